@@ -1,0 +1,521 @@
+//! The validated problem: every field checked, every real number an exact rational.
+//!
+//! [`ProblemModel::from_format`] is the one place where a `hjrl/problem/v1` document is
+//! judged well-formed: dimensions agree, `lambda > 0` for an infinite horizon, `K = T/dt`
+//! is an integer, actions lie in the control box, the node count is within the limit. Both
+//! the solver and the checker build on this model; the arithmetic here is exact
+//! (`BigRational`), so no rounding can make an invalid problem look valid.
+
+use super::decimal::Dec;
+use super::error::InputError;
+use super::error::InputErrorKind;
+use super::limits::Limits;
+use super::problem_v1::{
+    Boundary, CostKind, Horizon, Method, Mode, Problem, SystemKind, PROBLEM_SCHEMA,
+};
+use num_bigint::BigInt;
+use num_rational::BigRational;
+use num_traits::{One, Signed, ToPrimitive, Zero};
+
+/// A matrix of exact rationals, row-major.
+pub type QMatrix = Vec<Vec<BigRational>>;
+
+/// Largest magnitude accepted for a problem parameter.
+pub const MAX_PARAM_MAGNITUDE: i64 = 1_000_000_000;
+/// Most actions in the finite action set.
+pub const MAX_ACTIONS: usize = 4096;
+/// Most steps of a finite-horizon recursion.
+pub const MAX_STEPS: u64 = 1_000_000;
+
+/// The dynamics. Every system of this version is linear, x' = A x + B u.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SystemModel {
+    Linear {
+        kind: SystemKind,
+        /// n x n
+        a: QMatrix,
+        /// n x m
+        b: QMatrix,
+    },
+}
+
+/// The running cost over the coordinates `coords`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CostModel {
+    pub kind: CostKind,
+    /// alpha > 0 (travel); 1 for the reach cost, where it is unused.
+    pub alpha: BigRational,
+    /// r > 0.
+    pub radius: BigRational,
+    /// distinct coordinates, each < n
+    pub coords: Vec<usize>,
+}
+
+/// The horizon.
+#[derive(Clone, Debug, PartialEq)]
+pub enum HorizonModel {
+    /// Stationary discounted fixed point (lambda > 0).
+    Infinite,
+    /// K = T / dt steps of the recursion from V = 0.
+    Finite { t: BigRational, steps: u64 },
+}
+
+/// One axis: `nodes >= 2` nodes from `lo` to `hi > lo`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AxisModel {
+    pub lo: BigRational,
+    pub hi: BigRational,
+    pub nodes: usize,
+}
+
+impl AxisModel {
+    /// The exact spacing (hi - lo) / (nodes - 1).
+    pub fn spacing(&self) -> BigRational {
+        (&self.hi - &self.lo) / BigRational::from_integer(BigInt::from(self.nodes - 1))
+    }
+}
+
+/// Solver settings with defaults applied (paper: 1e-6, 2000, value iteration).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SolverModel {
+    pub tolerance: Dec,
+    pub max_iterations: u64,
+    pub method: Method,
+}
+
+/// A validated problem.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ProblemModel {
+    /// State dimension n.
+    pub dim: usize,
+    /// Control dimension m.
+    pub control_dim: usize,
+    pub system: SystemModel,
+    /// Control box U = [u_lo, u_hi].
+    pub u_lo: Vec<BigRational>,
+    pub u_hi: Vec<BigRational>,
+    /// The finite action set, each in U.
+    pub actions: Vec<Vec<BigRational>>,
+    pub cost: CostModel,
+    pub mode: Mode,
+    pub lambda: BigRational,
+    pub dt: BigRational,
+    pub horizon: HorizonModel,
+    pub axes: Vec<AxisModel>,
+    /// Product of the axes' node counts (<= the node limit).
+    pub node_count: usize,
+    pub boundary: Boundary,
+    pub solver: SolverModel,
+}
+
+fn q(n: i64) -> BigRational {
+    BigRational::from_integer(BigInt::from(n))
+}
+
+/// A parameter with its field path, checked for magnitude.
+fn param(d: &Dec, field: &str) -> Result<BigRational, InputError> {
+    let v = d.to_rational();
+    if v.abs() > q(MAX_PARAM_MAGNITUDE) {
+        return Err(InputError::invalid(
+            field,
+            format!("`{d}` is larger in magnitude than {MAX_PARAM_MAGNITUDE}"),
+        ));
+    }
+    Ok(v)
+}
+
+fn matrix(m: &[Vec<Dec>], rows: usize, cols: usize, field: &str) -> Result<QMatrix, InputError> {
+    if m.len() != rows {
+        return Err(InputError::invalid(
+            field,
+            format!("has {} rows, the system needs {rows}", m.len()),
+        ));
+    }
+    m.iter()
+        .enumerate()
+        .map(|(i, row)| {
+            if row.len() != cols {
+                return Err(InputError::invalid(
+                    format!("{field}[{i}]"),
+                    format!("has {} entries, the system needs {cols}", row.len()),
+                ));
+            }
+            row.iter()
+                .enumerate()
+                .map(|(j, d)| param(d, &format!("{field}[{i}][{j}]")))
+                .collect()
+        })
+        .collect()
+}
+
+/// A(i, j) = 1 for the listed pairs, else 0.
+fn pattern(rows: usize, cols: usize, ones: &[(usize, usize)]) -> QMatrix {
+    let mut m = vec![vec![BigRational::zero(); cols]; rows];
+    for &(i, j) in ones {
+        m[i][j] = BigRational::one();
+    }
+    m
+}
+
+impl ProblemModel {
+    /// Validates a problem document against `limits`.
+    pub fn from_format(p: &Problem, limits: &Limits) -> Result<ProblemModel, InputError> {
+        if p.schema != PROBLEM_SCHEMA {
+            return Err(InputError::new(
+                "schema",
+                InputErrorKind::Schema {
+                    found: p.schema.clone(),
+                    expected: PROBLEM_SCHEMA,
+                },
+            ));
+        }
+        // --- system
+        let named = |kind: SystemKind, a: QMatrix, b: QMatrix| {
+            if p.system.a.is_some() || p.system.b.is_some() {
+                return Err(InputError::invalid(
+                    "system",
+                    format!("`a` and `b` are only allowed with kind `linear`, not {kind:?}"),
+                ));
+            }
+            Ok(SystemModel::Linear { kind, a, b })
+        };
+        let system = match p.system.kind {
+            SystemKind::DoubleIntegrator => named(
+                SystemKind::DoubleIntegrator,
+                pattern(2, 2, &[(0, 1)]),
+                pattern(2, 1, &[(1, 0)]),
+            )?,
+            SystemKind::PlanarDoubleIntegrator => named(
+                SystemKind::PlanarDoubleIntegrator,
+                pattern(4, 4, &[(0, 2), (1, 3)]),
+                pattern(4, 2, &[(2, 0), (3, 1)]),
+            )?,
+            SystemKind::ChainedIntegrator => named(
+                SystemKind::ChainedIntegrator,
+                pattern(6, 6, &[(0, 2), (1, 3), (2, 4), (3, 5)]),
+                pattern(6, 2, &[(4, 0), (5, 1)]),
+            )?,
+            SystemKind::Linear => {
+                let a = p.system.a.as_ref().ok_or_else(|| {
+                    InputError::invalid("system.a", "missing: kind `linear` needs `a` and `b`")
+                })?;
+                let b = p.system.b.as_ref().ok_or_else(|| {
+                    InputError::invalid("system.b", "missing: kind `linear` needs `a` and `b`")
+                })?;
+                let n = a.len();
+                if n == 0 || n > 16 {
+                    return Err(InputError::invalid(
+                        "system.a",
+                        format!("has {n} rows; the state dimension must be 1 to 16"),
+                    ));
+                }
+                let m = b.first().map_or(0, |r| r.len());
+                if m == 0 || m > 16 {
+                    return Err(InputError::invalid(
+                        "system.b",
+                        "needs 1 to 16 columns (the control dimension)",
+                    ));
+                }
+                SystemModel::Linear {
+                    kind: SystemKind::Linear,
+                    a: matrix(a, n, n, "system.a")?,
+                    b: matrix(b, n, m, "system.b")?,
+                }
+            }
+        };
+        let SystemModel::Linear { a, b, .. } = &system;
+        let (dim, control_dim) = (a.len(), b[0].len());
+
+        // --- controls
+        let cb = &p.controls.bounds;
+        for (name, v) in [("lo", &cb.lo), ("hi", &cb.hi)] {
+            if v.len() != control_dim {
+                return Err(InputError::invalid(
+                    format!("controls.box.{name}"),
+                    format!(
+                        "has {} entries, the system has {control_dim} controls",
+                        v.len()
+                    ),
+                ));
+            }
+        }
+        let u_lo: Vec<BigRational> = (cb.lo.iter().enumerate())
+            .map(|(i, d)| param(d, &format!("controls.box.lo[{i}]")))
+            .collect::<Result<_, _>>()?;
+        let u_hi: Vec<BigRational> = (cb.hi.iter().enumerate())
+            .map(|(i, d)| param(d, &format!("controls.box.hi[{i}]")))
+            .collect::<Result<_, _>>()?;
+        for i in 0..control_dim {
+            if u_lo[i] > u_hi[i] {
+                return Err(InputError::invalid(
+                    format!("controls.box.lo[{i}]"),
+                    format!("lo {} is above hi {}", cb.lo[i], cb.hi[i]),
+                ));
+            }
+        }
+        if p.controls.actions.is_empty() {
+            return Err(InputError::invalid(
+                "controls.actions",
+                "the action set is empty",
+            ));
+        }
+        if p.controls.actions.len() > MAX_ACTIONS {
+            return Err(InputError::new(
+                "controls.actions",
+                InputErrorKind::Limit(format!("more than {MAX_ACTIONS} actions")),
+            ));
+        }
+        let mut actions = Vec::with_capacity(p.controls.actions.len());
+        for (k, act) in p.controls.actions.iter().enumerate() {
+            let field = format!("controls.actions[{k}]");
+            if act.len() != control_dim {
+                return Err(InputError::invalid(
+                    &field,
+                    format!(
+                        "has {} entries, the system has {control_dim} controls",
+                        act.len()
+                    ),
+                ));
+            }
+            let mut u = Vec::with_capacity(control_dim);
+            for (i, d) in act.iter().enumerate() {
+                let v = param(d, &format!("{field}[{i}]"))?;
+                if v < u_lo[i] || v > u_hi[i] {
+                    return Err(InputError::invalid(
+                        format!("{field}[{i}]"),
+                        format!(
+                            "action component {d} lies outside the control box [{}, {}]",
+                            cb.lo[i], cb.hi[i]
+                        ),
+                    ));
+                }
+                u.push(v);
+            }
+            actions.push(u);
+        }
+
+        // --- scalars
+        let lambda = param(&p.lambda, "lambda")?;
+        if lambda.is_negative() {
+            return Err(InputError::invalid(
+                "lambda",
+                format!("lambda = {} < 0", p.lambda),
+            ));
+        }
+        let dt = param(&p.dt, "dt")?;
+        if !dt.is_positive() {
+            return Err(InputError::invalid(
+                "dt",
+                format!("dt = {} must be > 0", p.dt),
+            ));
+        }
+        let horizon = match &p.horizon {
+            Horizon::Infinite => {
+                if !lambda.is_positive() {
+                    return Err(InputError::invalid(
+                        "lambda",
+                        format!(
+                            "an infinite horizon needs lambda > 0 (a contraction), got {}",
+                            p.lambda
+                        ),
+                    ));
+                }
+                HorizonModel::Infinite
+            }
+            Horizon::Finite(t_dec) => {
+                let t = param(t_dec, "horizon.finite")?;
+                if !t.is_positive() {
+                    return Err(InputError::invalid(
+                        "horizon.finite",
+                        format!("T = {t_dec} must be > 0"),
+                    ));
+                }
+                let k = &t / &dt;
+                if !k.is_integer() {
+                    return Err(InputError::invalid(
+                        "horizon.finite",
+                        format!("dt = {} does not divide T = {t_dec} (T/dt = {k})", p.dt),
+                    ));
+                }
+                let steps = k.to_integer().to_u64().filter(|&s| s <= MAX_STEPS);
+                let Some(steps) = steps else {
+                    return Err(InputError::new(
+                        "horizon.finite",
+                        InputErrorKind::Limit(format!("T/dt = {k} steps, over {MAX_STEPS}")),
+                    ));
+                };
+                HorizonModel::Finite { t, steps }
+            }
+        };
+
+        // --- cost
+        let c = &p.cost;
+        let radius = param(&c.radius, "cost.radius")?;
+        if !radius.is_positive() {
+            return Err(InputError::invalid(
+                "cost.radius",
+                format!("r = {} must be > 0", c.radius),
+            ));
+        }
+        let alpha = match (c.kind, &c.alpha) {
+            (CostKind::Travel, Some(a)) => {
+                let v = param(a, "cost.alpha")?;
+                if !v.is_positive() {
+                    return Err(InputError::invalid(
+                        "cost.alpha",
+                        format!("alpha = {a} must be > 0"),
+                    ));
+                }
+                v
+            }
+            (CostKind::Travel, None) => {
+                return Err(InputError::invalid(
+                    "cost.alpha",
+                    "missing: the travel cost needs alpha",
+                ))
+            }
+            (CostKind::Reach, Some(_)) => {
+                return Err(InputError::invalid(
+                    "cost.alpha",
+                    "the reach cost takes no alpha",
+                ))
+            }
+            (CostKind::Reach, None) => BigRational::one(),
+        };
+        if c.kind == CostKind::Reach {
+            if !lambda.is_zero() {
+                return Err(InputError::invalid(
+                    "lambda",
+                    "the reach cost recursion is undiscounted: lambda must be 0",
+                ));
+            }
+            if horizon == HorizonModel::Infinite {
+                return Err(InputError::invalid(
+                    "horizon",
+                    "the reach cost needs a finite horizon",
+                ));
+            }
+        }
+        if c.coords.is_empty() {
+            return Err(InputError::invalid("cost.coords", "no coordinates given"));
+        }
+        for (i, &k) in c.coords.iter().enumerate() {
+            if k >= dim {
+                return Err(InputError::invalid(
+                    format!("cost.coords[{i}]"),
+                    format!("coordinate {k} does not exist in a {dim}-dimensional state"),
+                ));
+            }
+            if c.coords[..i].contains(&k) {
+                return Err(InputError::invalid(
+                    format!("cost.coords[{i}]"),
+                    format!("coordinate {k} is listed twice"),
+                ));
+            }
+        }
+
+        // --- grid
+        if p.grid.axes.len() != dim {
+            return Err(InputError::invalid(
+                "grid.axes",
+                format!(
+                    "has {} axes, the system's state has dimension {dim}",
+                    p.grid.axes.len()
+                ),
+            ));
+        }
+        let mut axes = Vec::with_capacity(dim);
+        let mut count: u64 = 1;
+        for (k, ax) in p.grid.axes.iter().enumerate() {
+            let field = format!("grid.axes[{k}]");
+            if ax.nodes < 2 {
+                return Err(InputError::invalid(
+                    format!("{field}.nodes"),
+                    format!("{} node(s); an axis needs at least 2", ax.nodes),
+                ));
+            }
+            let lo = param(&ax.lo, &format!("{field}.lo"))?;
+            let hi = param(&ax.hi, &format!("{field}.hi"))?;
+            if lo >= hi {
+                return Err(InputError::invalid(
+                    format!("{field}.lo"),
+                    format!("lo = {} is not below hi = {}", ax.lo, ax.hi),
+                ));
+            }
+            count = count.checked_mul(ax.nodes).ok_or_else(|| {
+                InputError::new(
+                    "grid.axes",
+                    InputErrorKind::Limit("the node count overflows 64 bits".into()),
+                )
+            })?;
+            if count > limits.max_nodes {
+                return Err(InputError::new(
+                    "grid.axes",
+                    InputErrorKind::Limit(format!(
+                        "the grid has more than {} nodes (--max-nodes)",
+                        limits.max_nodes
+                    )),
+                ));
+            }
+            axes.push(AxisModel {
+                lo,
+                hi,
+                nodes: usize::try_from(ax.nodes).unwrap_or(usize::MAX),
+            });
+        }
+        let node_count = usize::try_from(count).unwrap_or(usize::MAX);
+
+        // --- solver settings
+        let s = p.solver.clone().unwrap_or_default();
+        let tolerance = s.tolerance.unwrap_or_else(|| Dec::literal("1e-6"));
+        if !tolerance.to_rational().is_positive() {
+            return Err(InputError::invalid("solver.tolerance", "must be > 0"));
+        }
+        let max_iterations = s.max_iterations.unwrap_or(2000);
+        if max_iterations == 0 || max_iterations > 10_000_000 {
+            return Err(InputError::invalid(
+                "solver.max_iterations",
+                "must be 1 to 10000000",
+            ));
+        }
+        let solver = SolverModel {
+            tolerance,
+            max_iterations,
+            method: s.method.unwrap_or(Method::ValueIteration),
+        };
+
+        Ok(ProblemModel {
+            dim,
+            control_dim,
+            system,
+            u_lo,
+            u_hi,
+            actions,
+            cost: CostModel {
+                kind: c.kind,
+                alpha,
+                radius,
+                coords: c.coords.clone(),
+            },
+            mode: p.mode,
+            lambda,
+            dt,
+            horizon,
+            axes,
+            node_count,
+            boundary: p.grid.boundary,
+            solver,
+        })
+    }
+
+    /// Shape of the value grid (nodes per axis).
+    pub fn shape(&self) -> Vec<usize> {
+        self.axes.iter().map(|a| a.nodes).collect()
+    }
+
+    /// A (n x n) and B (n x m) of x' = A x + B u.
+    pub fn linear(&self) -> (&QMatrix, &QMatrix) {
+        let SystemModel::Linear { a, b, .. } = &self.system;
+        (a, b)
+    }
+}

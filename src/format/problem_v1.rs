@@ -1,0 +1,184 @@
+//! `hjrl/problem/v1`: the problem file, exactly as it is written on disk.
+//!
+//! Plain data mirroring the JSON: no defaults that change meaning, `deny_unknown_fields`
+//! everywhere, every real number a [`Dec`]. Semantic validation (dimensions agree, `dt`
+//! divides `T`, limits) lives in [`crate::format::model`].
+
+use super::decimal::Dec;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+/// Schema identifier of this format.
+pub const PROBLEM_SCHEMA: &str = "hjrl/problem/v1";
+
+/// A reachability problem: dynamics, controls, running cost, discount, horizon and grid.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Problem {
+    /// Always `"hjrl/problem/v1"`.
+    pub schema: String,
+    /// A short name, for reports only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+    /// Free text, for reports only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    pub system: System,
+    pub controls: Controls,
+    pub cost: Cost,
+    /// `reach`: minimize over actions (some control reaches the target);
+    /// `avoid`: maximize (every control reaches it; paper, remark on avoid problems).
+    pub mode: Mode,
+    /// Discount rate lambda >= 0 (paper, "Relative Exponential Discount").
+    pub lambda: Dec,
+    /// Time step dt > 0 of the scheme (the paper's Delta tau).
+    pub dt: Dec,
+    pub horizon: Horizon,
+    pub grid: Grid,
+    /// How to solve; not part of the mathematical problem.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub solver: Option<SolverSettings>,
+}
+
+/// The dynamics x' = f(x, u).
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct System {
+    pub kind: SystemKind,
+    /// `linear` only: the n x n matrix A of x' = A x + B u, row by row.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub a: Option<Vec<Vec<Dec>>>,
+    /// `linear` only: the n x m matrix B of x' = A x + B u, row by row.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub b: Option<Vec<Vec<Dec>>>,
+}
+
+/// The systems known by name. All are linear; a nonlinear system is a new variant here and
+/// a visible edit to the checker.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum SystemKind {
+    /// 2D: x1' = x2, x2' = u (paper, eq. "double-int").
+    DoubleIntegrator,
+    /// 4D: (px, py, vx, vy), p' = v, v' = u, u in R^2 (appendix, eq. 4D).
+    PlanarDoubleIntegrator,
+    /// 6D: (px, py, vx, vy, ax, ay), p' = v, v' = a, a' = j, j in R^2 (appendix, eq. 6D).
+    ChainedIntegrator,
+    /// x' = A x + B u with A and B given.
+    Linear,
+}
+
+/// The control box U (continuous semantics) and the finite action set of the scheme.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Controls {
+    /// U = [lo_1, hi_1] x ... x [lo_m, hi_m].
+    #[serde(rename = "box")]
+    pub bounds: ControlBox,
+    /// The actions the scheme minimizes (maximizes) over; each lies in the box.
+    pub actions: Vec<Vec<Dec>>,
+}
+
+/// An axis-aligned box.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ControlBox {
+    pub lo: Vec<Dec>,
+    pub hi: Vec<Dec>,
+}
+
+/// The running cost.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Cost {
+    pub kind: CostKind,
+    /// `travel` only: the scale alpha > 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha: Option<Dec>,
+    /// Radius r > 0 of the open target disk {||x_D|| < r}.
+    pub radius: Dec,
+    /// The state coordinates D (0-based) whose Euclidean norm defines the target.
+    pub coords: Vec<usize>,
+}
+
+/// Which running cost.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum CostKind {
+    /// The paper's travel cost h(x) = alpha min(0, ||x_D|| - r) (eq. "travel-cost").
+    Travel,
+    /// The classical reach cost l(x) = ||x_D|| - r with R <- min(l, min_u R(next)).
+    Reach,
+}
+
+/// Optimization direction over actions.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    Reach,
+    Avoid,
+}
+
+/// `"infinite"`: the stationary discounted fixed point (needs lambda > 0);
+/// `{"finite": "T"}`: K = T/dt steps of the recursion from V = 0.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Horizon {
+    Infinite,
+    Finite(Dec),
+}
+
+/// A uniform Cartesian grid; node i of axis k at lo_k + i (hi_k - lo_k) / (n_k - 1).
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Grid {
+    pub axes: Vec<Axis>,
+    /// Off-grid queries: `clamp` (the paper's boundary treatment).
+    pub boundary: Boundary,
+}
+
+/// One grid axis.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Axis {
+    pub lo: Dec,
+    pub hi: Dec,
+    /// Number of nodes, at least 2.
+    pub nodes: u64,
+}
+
+/// Boundary treatment of off-grid queries.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Boundary {
+    /// Foot points are clamped coordinate-wise to the grid box.
+    Clamp,
+}
+
+/// Solver settings (how to solve, not what).
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct SolverSettings {
+    /// Stop when the sup-norm change of one sweep is below this (paper: 1e-6).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerance: Option<Dec>,
+    /// Iteration cap (paper: 2000).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_iterations: Option<u64>,
+    /// `value_iteration` (the paper's synchronous iteration), `gauss_seidel` or
+    /// `policy_iteration`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub method: Option<Method>,
+}
+
+/// Fixed-point method for infinite-horizon problems.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Synchronous value iteration V <- T V (the paper's method).
+    ValueIteration,
+    /// In-place Gauss-Seidel sweeps (alternating direction).
+    GaussSeidel,
+    /// Howard's policy iteration with Gauss-Seidel policy evaluation.
+    PolicyIteration,
+}

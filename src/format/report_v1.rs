@@ -1,0 +1,71 @@
+//! `hjrl/report/v1`: the checker's JSON report (`hjrl-verify --json`).
+
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+/// Schema identifier of this format.
+pub const REPORT_SCHEMA: &str = "hjrl/report/v1";
+
+/// The report of one verification run.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+pub struct Report {
+    pub schema: String,
+    /// `verified` (exit 0), `refuted` (exit 1) or `error` (exit 2).
+    pub verdict: Verdict,
+    pub checks: Vec<CheckReport>,
+    /// What the verdict is about: the hashes of every input.
+    pub inputs: Inputs,
+    /// Wall-clock seconds of the check.
+    pub elapsed_s: f64,
+    /// Present when the verdict is `error`: why the input could not be checked.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+}
+
+/// The overall verdict.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    Verified,
+    Refuted,
+    Error,
+}
+
+/// One check.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+pub struct CheckReport {
+    pub name: String,
+    pub status: Status,
+    /// The claimed number (decimal string), if the check has one.
+    pub claimed: Option<String>,
+    /// The proved number (decimal string, rounded outward), if the check has one.
+    pub proved: Option<String>,
+    /// What exactly was proved, or why the check failed and where.
+    pub detail: String,
+}
+
+/// Pass or fail of one check.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    Pass,
+    Fail,
+}
+
+/// The inputs the verdict is bound to.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq, Default)]
+pub struct Inputs {
+    pub certificate: String,
+    pub certificate_sha256: String,
+    /// sha256 of the canonical JSON of the embedded problem.
+    pub problem_sha256: String,
+    pub files: Vec<InputFile>,
+}
+
+/// One referenced file.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+pub struct InputFile {
+    pub role: String,
+    pub path: String,
+    pub sha256: String,
+}

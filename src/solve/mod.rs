@@ -1,0 +1,1 @@
+//! Untrusted f64 solver.

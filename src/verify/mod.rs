@@ -1,0 +1,1 @@
+//! TRUSTED: the checker (see proofs-notes/).
