@@ -1,1 +1,264 @@
-fn main() {}
+//! `hjrl`: the untrusted producer. `hjrl solve PROBLEM.json -o CERT.json` solves a problem
+//! with the semi-Lagrangian scheme and writes a certificate for `hjrl-verify` to check.
+
+use anyhow::Context;
+use clap::{Parser, Subcommand, ValueEnum};
+use hjrl::format::error::InputError;
+use hjrl::format::limits::{Limits, DEFAULT_MAX_BYTES, DEFAULT_MAX_NODES};
+use hjrl::format::model::ProblemModel;
+use hjrl::format::problem_v1::Method;
+use hjrl::format::{decimal::Dec, read_problem};
+use hjrl::solve::{self, write_cert, SolveOptions};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "hjrl",
+    version,
+    about = "Hamilton-Jacobi reachability: solve problems and write certificates for hjrl-verify"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Solve a problem (hjrl/problem/v1) and write a certificate (hjrl/cert/v1).
+    ///
+    /// The value grid is written beside the certificate as STEM.npy (float64, C order, axis k =
+    /// state coordinate k) and the greedy policy as STEM.policy.npy (<u2 action indices), where
+    /// STEM is the certificate's name without `.cert.json`. All files are written atomically.
+    Solve(SolveArgs),
+    /// Print the JSON Schema of a format.
+    Schema {
+        /// Which format.
+        #[arg(value_enum)]
+        format: SchemaKind,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum SchemaKind {
+    Problem,
+    Cert,
+    Report,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum MethodArg {
+    /// Synchronous value iteration V <- T V, stopping when the sup change is below the
+    /// tolerance (the paper's method).
+    ValueIteration,
+    /// In-place alternating Gauss-Seidel sweeps, stopping when the Bellman residual is
+    /// below the tolerance.
+    GaussSeidel,
+    /// Howard's policy iteration with exact policy evaluation (strongly connected
+    /// components in dependency order), stopping when the Bellman residual is below the
+    /// tolerance.
+    PolicyIteration,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum DtypeArg {
+    F64,
+    F32,
+}
+
+#[derive(clap::Args)]
+struct SolveArgs {
+    /// The problem file (hjrl/problem/v1).
+    problem: PathBuf,
+    /// Where to write the certificate (e.g. out/di2d.cert.json).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Fixed-point method for infinite horizons [default: the problem's solver.method, else
+    /// value-iteration]. Finite horizons always run the K-step recursion.
+    #[arg(long, value_enum)]
+    method: Option<MethodArg>,
+    /// Stopping tolerance, a decimal [default: the problem's solver.tolerance, else 1e-6].
+    #[arg(long)]
+    tolerance: Option<String>,
+    /// Iteration cap [default: the problem's solver.max_iterations, else 2000].
+    #[arg(long)]
+    max_iterations: Option<u64>,
+    /// Added to the computed f64 residual before it is claimed (absorbs rounding).
+    #[arg(long, default_value = "1e-12")]
+    residual_margin: String,
+    /// Element type of the value grid written.
+    #[arg(long, value_enum, default_value = "f64")]
+    dtype: DtypeArg,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Refuse grids with more nodes than this.
+    #[arg(long, default_value_t = DEFAULT_MAX_NODES)]
+    max_nodes: u64,
+    /// Refuse input files larger than this many bytes.
+    #[arg(long, default_value_t = DEFAULT_MAX_BYTES)]
+    max_bytes: u64,
+    /// No progress bar and no summary.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+/// An error with the exit code it maps to: 2 for bad input, 1 otherwise.
+enum Failure {
+    Input(InputError),
+    Other(anyhow::Error),
+}
+
+impl From<anyhow::Error> for Failure {
+    fn from(e: anyhow::Error) -> Self {
+        Failure::Other(e)
+    }
+}
+
+fn cli_error(field: &str, msg: String) -> Failure {
+    Failure::Input(InputError::invalid(field, msg))
+}
+
+fn run_solve(a: SolveArgs) -> Result<(), Failure> {
+    let limits = Limits {
+        max_nodes: a.max_nodes,
+        max_bytes: a.max_bytes,
+    };
+    let problem = read_problem(&a.problem, limits.max_bytes).map_err(Failure::Input)?;
+    let model = ProblemModel::from_format(&problem, &limits)
+        .map_err(|e| Failure::Input(e.in_file(&a.problem)))?;
+    let mut opts = SolveOptions::from_model(&model);
+    if let Some(m) = a.method {
+        opts.method = match m {
+            MethodArg::ValueIteration => Method::ValueIteration,
+            MethodArg::GaussSeidel => Method::GaussSeidel,
+            MethodArg::PolicyIteration => Method::PolicyIteration,
+        };
+    }
+    if let Some(t) = &a.tolerance {
+        let d = Dec::parse(t).map_err(|e| cli_error("--tolerance", e.to_string()))?;
+        opts.tolerance = d.as_str().parse().unwrap_or(f64::NAN);
+        if opts.tolerance.is_nan() || opts.tolerance <= 0.0 {
+            return Err(cli_error("--tolerance", format!("{t} must be > 0")));
+        }
+    }
+    if let Some(k) = a.max_iterations {
+        if k == 0 {
+            return Err(cli_error("--max-iterations", "must be at least 1".into()));
+        }
+        opts.max_iterations = k;
+    }
+    let margin: f64 = Dec::parse(&a.residual_margin)
+        .map_err(|e| cli_error("--residual-margin", e.to_string()))?
+        .as_str()
+        .parse()
+        .unwrap_or(f64::NAN);
+    if margin.is_nan() || margin < 0.0 {
+        return Err(cli_error("--residual-margin", "must be >= 0".into()));
+    }
+    opts.f32_output = matches!(a.dtype, DtypeArg::F32);
+    if let Some(t) = a.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t.max(1))
+            .build_global()
+            .context("cannot start the thread pool")?;
+    }
+
+    let show = !a.quiet && std::io::stderr().is_terminal();
+    let bar = if show {
+        let len = match model.horizon {
+            hjrl::format::model::HorizonModel::Finite { steps, .. } => steps,
+            hjrl::format::model::HorizonModel::Infinite => opts.max_iterations,
+        };
+        let b = ProgressBar::new(len);
+        b.set_style(
+            ProgressStyle::with_template(
+                "{spinner} solve [{bar:30}] {pos}/{len} it  {msg}  {elapsed}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+    let progress = |k: u64, change: f64| {
+        bar.set_position(k);
+        bar.set_message(format!("change {change:.3e}"));
+    };
+    let sol = solve::solve(&model, &opts, &progress)
+        .map_err(|e| Failure::Input(InputError::invalid("", e.to_string()).in_file(&a.problem)))?;
+    bar.finish_and_clear();
+    let claim_opts = write_cert::ClaimOptions {
+        residual_margin: margin,
+        f32_output: opts.f32_output,
+    };
+    let written = write_cert::write_certificate(&a.output, &problem, &sol, &claim_opts)
+        .with_context(|| format!("cannot write {}", a.output.display()))?;
+    if !a.quiet {
+        let claims = &written.claims;
+        println!(
+            "solved {} nodes by {} in {} iterations ({} sweeps), {:.3} s{}",
+            sol.values.len(),
+            sol.method,
+            sol.iterations,
+            sol.sweeps,
+            sol.seconds,
+            if sol.converged {
+                ""
+            } else {
+                " (iteration cap reached before the tolerance)"
+            }
+        );
+        if let Some(r) = sol.residual {
+            println!(
+                "residual max|TV - V| = {r:.3e}, fixed-point distance <= {:.3e} (f64 estimate)",
+                r / (1.0 - sol.gamma)
+            );
+        }
+        let show = |d: &Option<Dec>| d.as_ref().map_or("-".to_string(), |d| d.to_string());
+        println!(
+            "claims: contraction_modulus {}, bellman_residual {}",
+            show(&claims.contraction_modulus),
+            show(&claims.bellman_residual)
+        );
+        println!(
+            "wrote {} ({}, {})",
+            written.certificate.display(),
+            written.value.display(),
+            written.policy.display()
+        );
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.cmd {
+        Cmd::Solve(a) => run_solve(a),
+        Cmd::Schema { format } => {
+            let schema = match format {
+                SchemaKind::Problem => schemars::schema_for!(hjrl::format::problem_v1::Problem),
+                SchemaKind::Cert => schemars::schema_for!(hjrl::format::cert_v1::Certificate),
+                SchemaKind::Report => schemars::schema_for!(hjrl::format::report_v1::Report),
+            };
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&schema).unwrap_or_default()
+            );
+            Ok(())
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Input(e)) => {
+            eprintln!("hjrl: error: {e}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Other(e)) => {
+            eprintln!("hjrl: error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}

@@ -179,6 +179,6 @@ pub enum Method {
     ValueIteration,
     /// In-place Gauss-Seidel sweeps (alternating direction).
     GaussSeidel,
-    /// Howard's policy iteration with Gauss-Seidel policy evaluation.
+    /// Howard's policy iteration with exact policy evaluation.
     PolicyIteration,
 }

@@ -1,0 +1,151 @@
+//! The uniform grid and multilinear interpolation (untrusted, f64).
+
+/// A uniform Cartesian grid, C order (last axis fastest).
+#[derive(Clone, Debug)]
+pub struct Grid {
+    pub lo: Vec<f64>,
+    pub hi: Vec<f64>,
+    pub n: Vec<usize>,
+    /// spacing h_k = (hi_k - lo_k) / (n_k - 1)
+    pub h: Vec<f64>,
+    /// flat-index stride of each axis
+    pub strides: Vec<usize>,
+    pub len: usize,
+}
+
+/// Where a point falls: the flat index of the cell's lowest vertex and the local
+/// coordinates t_k in [0, 1].
+#[derive(Clone, Copy, Debug)]
+pub struct Stencil<const D: usize> {
+    pub base: usize,
+    pub t: [f64; D],
+}
+
+impl Grid {
+    /// A grid with the given bounds and node counts (each >= 2).
+    pub fn new(lo: Vec<f64>, hi: Vec<f64>, n: Vec<usize>) -> Self {
+        let d = n.len();
+        let h = (0..d)
+            .map(|k| (hi[k] - lo[k]) / (n[k] - 1) as f64)
+            .collect();
+        let mut strides = vec![1; d];
+        for k in (0..d.saturating_sub(1)).rev() {
+            strides[k] = strides[k + 1] * n[k + 1];
+        }
+        let len = n.iter().product();
+        Grid {
+            lo,
+            hi,
+            n,
+            h,
+            strides,
+            len,
+        }
+    }
+
+    /// Dimension.
+    pub fn dim(&self) -> usize {
+        self.n.len()
+    }
+
+    /// Coordinates of node `flat` written into `x`.
+    pub fn node(&self, flat: usize, x: &mut [f64]) {
+        let mut r = flat;
+        for k in 0..self.dim() {
+            let i = r / self.strides[k];
+            r %= self.strides[k];
+            x[k] = self.lo[k] + i as f64 * self.h[k];
+        }
+    }
+
+    /// Multi-index of node `flat`.
+    pub fn multi_index(&self, flat: usize) -> Vec<usize> {
+        let mut r = flat;
+        (0..self.dim())
+            .map(|k| {
+                let i = r / self.strides[k];
+                r %= self.strides[k];
+                i
+            })
+            .collect()
+    }
+
+    /// The stencil of `y` after clamping it to the grid box.
+    #[inline]
+    pub fn locate<const D: usize>(&self, y: &[f64]) -> Stencil<D> {
+        let mut base = 0;
+        let mut t = [0.0; D];
+        for k in 0..D {
+            let yk = y[k].clamp(self.lo[k], self.hi[k]);
+            let s = (yk - self.lo[k]) / self.h[k];
+            let c = (s.floor().max(0.0) as usize).min(self.n[k] - 2);
+            t[k] = (s - c as f64).clamp(0.0, 1.0);
+            base += c * self.strides[k];
+        }
+        Stencil { base, t }
+    }
+
+    /// The multilinear interpolant of `v` at a located point.
+    #[inline]
+    pub fn interp<const D: usize>(&self, v: &[f64], s: &Stencil<D>) -> f64 {
+        let mut acc = 0.0;
+        for corner in 0..(1usize << D) {
+            let mut w = 1.0;
+            let mut idx = s.base;
+            for k in 0..D {
+                if corner >> (D - 1 - k) & 1 == 1 {
+                    w *= s.t[k];
+                    idx += self.strides[k];
+                } else {
+                    w *= 1.0 - s.t[k];
+                }
+            }
+            if w != 0.0 {
+                acc += w * v[idx];
+            }
+        }
+        acc
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exact_on_multilinear_functions() {
+        let g = Grid::new(vec![-1.0, 0.0], vec![1.0, 2.0], vec![5, 9]);
+        let f = |x: &[f64]| 0.5 + 2.0 * x[0] - x[1] + 3.0 * x[0] * x[1];
+        let mut x = [0.0; 2];
+        let v: Vec<f64> = (0..g.len)
+            .map(|i| {
+                g.node(i, &mut x);
+                f(&x)
+            })
+            .collect();
+        for y in [
+            [0.13, 1.71],
+            [-1.0, 0.0],
+            [1.0, 2.0],
+            [0.5, 0.25],
+            [-0.999, 1.999],
+        ] {
+            let s = g.locate::<2>(&y);
+            assert!((g.interp(&v, &s) - f(&y)).abs() < 1e-12, "{y:?}");
+        }
+        // clamped: the value at the clamped point
+        let s = g.locate::<2>(&[5.0, -3.0]);
+        assert!((g.interp(&v, &s) - f(&[1.0, 0.0])).abs() < 1e-12);
+    }
+
+    #[test]
+    fn weights_nonnegative_and_sum_to_one() {
+        let g = Grid::new(vec![0.0; 3], vec![1.0; 3], vec![4, 3, 6]);
+        let ones = vec![1.0; g.len];
+        for y in [[0.1, 0.7, 0.33], [0.0, 1.0, 0.5], [0.999, 0.001, 1.0]] {
+            let s = g.locate::<3>(&y);
+            assert!(s.t.iter().all(|t| (0.0..=1.0).contains(t)));
+            assert!((g.interp(&ones, &s) - 1.0).abs() < 1e-15);
+        }
+    }
+}

@@ -1,0 +1,295 @@
+//! The discrete Bellman operator of the semi-Lagrangian scheme (untrusted, f64).
+//!
+//! (T V)_i = opt_u { w h(x_i) + gamma I[V](clamp(x_i + dt f(x_i, u))) } for the travel cost,
+//! (R V)_i = min(l(x_i), opt_u I[V](clamp(x_i + dt f(x_i, u)))) for the reach cost,
+//! opt = min (reach) or max (avoid); see proofs-notes/semantics.md.
+
+use super::dynamics::Dynamics;
+use super::grid::{Grid, Stencil};
+use crate::format::problem_v1::{CostKind, Mode};
+use rayon::prelude::*;
+
+/// Foot-point stencils are cached when they take at most this many bytes.
+const STENCIL_CACHE_BYTES: usize = 512 << 20;
+
+/// The operator on a D-dimensional grid.
+pub struct Operator<const D: usize> {
+    pub grid: Grid,
+    dynamics: Box<dyn Dynamics>,
+    actions: Vec<Vec<f64>>,
+    dt: f64,
+    /// gamma = e^{-lambda dt} (1 for the reach cost)
+    pub gamma: f64,
+    /// per node: w h(x_i) (travel) or l(x_i) (reach)
+    pub cost: Vec<f64>,
+    kind: CostKind,
+    mode: Mode,
+    /// node-major, action-minor; empty when not cached
+    cache: Vec<Stencil<D>>,
+}
+
+/// The scalar parameters of an operator.
+pub struct OperatorParams {
+    pub actions: Vec<Vec<f64>>,
+    pub dt: f64,
+    pub gamma: f64,
+    pub w: f64,
+    pub kind: CostKind,
+    pub mode: Mode,
+    pub alpha: f64,
+    pub radius: f64,
+    pub coords: Vec<usize>,
+}
+
+impl<const D: usize> Operator<D> {
+    /// Builds the operator; precomputes costs and (memory permitting) foot-point stencils.
+    pub fn new(grid: Grid, dynamics: Box<dyn Dynamics>, p: OperatorParams) -> Self {
+        let cost = (0..grid.len)
+            .into_par_iter()
+            .map(|i| {
+                let mut x = [0.0; D];
+                grid.node(i, &mut x);
+                let norm = p.coords.iter().map(|&k| x[k] * x[k]).sum::<f64>().sqrt();
+                match p.kind {
+                    CostKind::Travel => p.w * p.alpha * (norm - p.radius).min(0.0),
+                    CostKind::Reach => norm - p.radius,
+                }
+            })
+            .collect();
+        let mut op = Operator {
+            grid,
+            dynamics,
+            actions: p.actions,
+            dt: p.dt,
+            gamma: p.gamma,
+            cost,
+            kind: p.kind,
+            mode: p.mode,
+            cache: Vec::new(),
+        };
+        let n = op.grid.len * op.actions.len();
+        if n.saturating_mul(std::mem::size_of::<Stencil<D>>()) <= STENCIL_CACHE_BYTES {
+            let na = op.actions.len();
+            op.cache = (0..n)
+                .into_par_iter()
+                .map(|j| op.compute_stencil(j / na, j % na))
+                .collect();
+        }
+        op
+    }
+
+    /// Number of actions.
+    pub fn actions(&self) -> usize {
+        self.actions.len()
+    }
+
+    fn compute_stencil(&self, i: usize, a: usize) -> Stencil<D> {
+        let mut x = [0.0; D];
+        let mut f = [0.0; D];
+        self.grid.node(i, &mut x);
+        self.dynamics.f(&x, &self.actions[a], &mut f);
+        for k in 0..D {
+            x[k] += self.dt * f[k];
+        }
+        self.grid.locate::<D>(&x)
+    }
+
+    #[inline]
+    fn stencil(&self, i: usize, a: usize) -> Stencil<D> {
+        if self.cache.is_empty() {
+            self.compute_stencil(i, a)
+        } else {
+            self.cache[i * self.actions.len() + a]
+        }
+    }
+
+    /// The continuation value of action `a` at node `i`: gamma I[V](foot) (travel) or
+    /// I[V](foot) (reach).
+    #[inline]
+    fn continuation(&self, v: &[f64], i: usize, a: usize) -> f64 {
+        let s = self.stencil(i, a);
+        self.gamma * self.grid.interp(v, &s)
+    }
+
+    /// The optimization direction.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// Appends the grid nodes whose values (T V)_i depends on under action `a`: the
+    /// vertices of the foot point's cell that carry a nonzero interpolation weight.
+    pub fn dependencies(&self, i: usize, a: u16, out: &mut Vec<usize>) {
+        let s = self.stencil(i, usize::from(a));
+        for corner in 0..(1usize << D) {
+            let mut idx = s.base;
+            let mut nonzero = true;
+            for k in 0..D {
+                if corner >> (D - 1 - k) & 1 == 1 {
+                    nonzero &= s.t[k] != 0.0;
+                    idx += self.grid.strides[k];
+                } else {
+                    nonzero &= s.t[k] != 1.0;
+                }
+            }
+            if nonzero {
+                out.push(idx);
+            }
+        }
+    }
+
+    /// (T V)_i and the first optimal action.
+    #[inline]
+    pub fn backup(&self, v: &[f64], i: usize) -> (f64, u16) {
+        let mut best = self.continuation(v, i, 0);
+        let mut arg = 0u16;
+        for a in 1..self.actions.len() {
+            let c = self.continuation(v, i, a);
+            let better = match self.mode {
+                Mode::Reach => c < best,
+                Mode::Avoid => c > best,
+            };
+            if better {
+                best = c;
+                arg = a as u16;
+            }
+        }
+        (self.combine(i, best), arg)
+    }
+
+    /// The value of node `i` under the fixed action `a`.
+    #[inline]
+    pub fn backup_action(&self, v: &[f64], i: usize, a: u16) -> f64 {
+        self.combine(i, self.continuation(v, i, usize::from(a)))
+    }
+
+    #[inline]
+    fn combine(&self, i: usize, cont: f64) -> f64 {
+        match self.kind {
+            CostKind::Travel => self.cost[i] + cont,
+            CostKind::Reach => self.cost[i].min(cont),
+        }
+    }
+
+    /// out = T v (synchronous, parallel); writes the greedy policy; returns max |out - v|.
+    pub fn apply(&self, v: &[f64], out: &mut [f64], policy: &mut [u16]) -> f64 {
+        const CHUNK: usize = 1024;
+        out.par_chunks_mut(CHUNK)
+            .zip(policy.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, (o, p))| {
+                let mut change: f64 = 0.0;
+                for (j, (oj, pj)) in o.iter_mut().zip(p.iter_mut()).enumerate() {
+                    let i = c * CHUNK + j;
+                    let (val, arg) = self.backup(v, i);
+                    change = change.max((val - v[i]).abs());
+                    *oj = val;
+                    *pj = arg;
+                }
+                change
+            })
+            .reduce(|| 0.0, f64::max)
+    }
+
+    /// max_i |(T v)_i - v_i| and the node where it is attained.
+    pub fn residual(&self, v: &[f64]) -> (f64, usize) {
+        (0..self.grid.len)
+            .into_par_iter()
+            .map(|i| ((self.backup(v, i).0 - v[i]).abs(), i))
+            .reduce(
+                || (0.0, 0),
+                |a, b| {
+                    if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
+                        b
+                    } else {
+                        a
+                    }
+                },
+            )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::dynamics::Linear;
+    use super::*;
+
+    fn di(n: usize, mode: Mode) -> Operator<2> {
+        let grid = Grid::new(vec![-2.5, -2.5], vec![2.5, 2.5], vec![n, n]);
+        let dynamics = Box::new(Linear::new(
+            vec![vec![0.0, 1.0], vec![0.0, 0.0]],
+            vec![vec![0.0], vec![1.0]],
+        ));
+        let (lambda, dt) = (1.0f64, 0.05f64);
+        let gamma = (-lambda * dt).exp();
+        Operator::new(
+            grid,
+            dynamics,
+            OperatorParams {
+                actions: vec![vec![-1.0], vec![1.0]],
+                dt,
+                gamma,
+                w: -(-lambda * dt).exp_m1() / lambda,
+                kind: CostKind::Travel,
+                mode,
+                alpha: 1.0,
+                radius: 0.5,
+                coords: vec![0, 1],
+            },
+        )
+    }
+
+    fn pseudo_random(n: usize, seed: u64) -> Vec<f64> {
+        let mut s = seed;
+        (0..n)
+            .map(|_| {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            })
+            .collect()
+    }
+
+    #[test]
+    fn monotone_and_contractive() {
+        for mode in [Mode::Reach, Mode::Avoid] {
+            let op = di(21, mode);
+            let n = op.grid.len;
+            let v1 = pseudo_random(n, 1);
+            let bump = pseudo_random(n, 2);
+            let v2: Vec<f64> = v1.iter().zip(&bump).map(|(a, b)| a + b.abs()).collect();
+            let (mut t1, mut t2, mut p) = (vec![0.0; n], vec![0.0; n], vec![0u16; n]);
+            op.apply(&v1, &mut t1, &mut p);
+            op.apply(&v2, &mut t2, &mut p);
+            // monotone: v1 <= v2 implies T v1 <= T v2
+            assert!(t1.iter().zip(&t2).all(|(a, b)| a <= b));
+            // contraction with modulus gamma
+            let d_in = v1
+                .iter()
+                .zip(&v2)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            let d_out = t1
+                .iter()
+                .zip(&t2)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                d_out <= op.gamma * d_in + 1e-15,
+                "{d_out} > {} * {d_in}",
+                op.gamma
+            );
+        }
+    }
+
+    #[test]
+    fn zero_off_target_is_a_fixed_point_of_the_cost_free_part() {
+        // T 0 equals the cost term: zero at nodes off the target, negative on it.
+        let op = di(11, Mode::Reach);
+        let n = op.grid.len;
+        let (mut t, mut p) = (vec![0.0; n], vec![0u16; n]);
+        op.apply(&vec![0.0; n], &mut t, &mut p);
+        assert_eq!(t, op.cost);
+        assert!(t.iter().any(|&c| c < 0.0) && t.iter().all(|&c| c <= 0.0));
+    }
+}

@@ -1,0 +1,196 @@
+//! Writes a solution as a `hjrl/cert/v1` certificate with its `.npy` files, atomically.
+//!
+//! Each file is written to a temporary file in the target folder and renamed into place;
+//! the certificate is renamed last, so an interrupted run never leaves a certificate that
+//! points at missing or half-written data.
+
+use super::Solution;
+use crate::format::cert_v1::{
+    Certificate, Claims, FileRef, Hints, ValueKind, ValueRef, CERT_SCHEMA,
+};
+use crate::format::decimal::Dec;
+use crate::format::npy;
+use crate::format::problem_v1::Problem;
+use crate::format::sha256_hex;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Options for the claims a certificate makes.
+#[derive(Clone, Debug)]
+pub struct ClaimOptions {
+    /// Added to the f64 residual before it is claimed, to absorb rounding.
+    pub residual_margin: f64,
+    /// Ship float32 values (`<f4`).
+    pub f32_output: bool,
+}
+
+impl Default for ClaimOptions {
+    fn default() -> Self {
+        ClaimOptions {
+            residual_margin: 1e-12,
+            f32_output: false,
+        }
+    }
+}
+
+/// What was written.
+#[derive(Clone, Debug)]
+pub struct Written {
+    pub certificate: PathBuf,
+    pub value: PathBuf,
+    pub policy: PathBuf,
+    pub claims: Claims,
+}
+
+/// A decimal string strictly above the non-negative finite `v`: the shortest decimal that
+/// reads back as the next float up, which lies above `v`.
+pub fn dec_above(v: f64) -> Dec {
+    let w = if v.is_finite() { v.next_up() } else { f64::MAX };
+    Dec::parse(&format!("{w:e}")).unwrap_or_else(|_| Dec::literal("1e300"))
+}
+
+/// Atomically writes `bytes` to `path` (temporary file in the same folder, then rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".hjrl-")
+        .suffix(".tmp")
+        .tempfile_in(dir)?;
+    tmp.write_all(bytes)?;
+    tmp.as_file().sync_all()?;
+    #[cfg(unix)]
+    {
+        // tempfile creates files 0600; a certificate is an ordinary shared file
+        use std::os::unix::fs::PermissionsExt;
+        tmp.as_file()
+            .set_permissions(std::fs::Permissions::from_mode(0o644))?;
+    }
+    tmp.persist(path).map_err(|e| e.error)?;
+    Ok(())
+}
+
+/// `out/di2d.cert.json` -> `di2d`; `x.json` -> `x`.
+fn stem(cert: &Path) -> String {
+    let name = cert
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "value".into());
+    let name = name.strip_suffix(".json").unwrap_or(&name);
+    let name = name.strip_suffix(".cert").unwrap_or(name);
+    name.to_string()
+}
+
+/// The claims of a solution: a modulus above gamma, a residual above the f64 residual.
+pub fn claims_for(sol: &Solution, opts: &ClaimOptions) -> Claims {
+    let modulus = if sol.gamma == 1.0 {
+        Dec::literal("1")
+    } else {
+        dec_above(sol.gamma.next_up())
+    };
+    let residual = match sol.residual {
+        Some(r) => r + opts.residual_margin,
+        None => {
+            // finite horizon: rounding of K steps of the f64 recursion, generously bounded
+            let vmax = sol.values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            opts.residual_margin + sol.iterations as f64 * 16.0 * f64::EPSILON * vmax.max(1.0)
+        }
+    };
+    Claims {
+        contraction_modulus: Some(modulus),
+        bellman_residual: Some(dec_above(residual)),
+        other: Default::default(),
+    }
+}
+
+/// Writes the value grid, the policy and the certificate for `sol` at `cert_path`.
+pub fn write_certificate(
+    cert_path: &Path,
+    problem: &Problem,
+    sol: &Solution,
+    opts: &ClaimOptions,
+) -> std::io::Result<Written> {
+    let dir = match cert_path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&dir)?;
+    let stem = stem(cert_path);
+    let value_name = format!("{stem}.npy");
+    let policy_name = format!("{stem}.policy.npy");
+    let value_bytes = if opts.f32_output {
+        let v: Vec<f32> = sol.values.iter().map(|&x| x as f32).collect();
+        npy::encode_f32(&sol.shape, &v)
+    } else {
+        npy::encode_f64(&sol.shape, &sol.values)
+    };
+    let policy_bytes = npy::encode_u16(&sol.shape, &sol.policy);
+    write_atomic(&dir.join(&value_name), &value_bytes)?;
+    write_atomic(&dir.join(&policy_name), &policy_bytes)?;
+    let claims = claims_for(sol, opts);
+    let fixed_point_distance = sol.residual.map(|r| r / (1.0 - sol.gamma));
+    let stats = serde_json::json!({
+        "producer": format!("hjrl {}", env!("CARGO_PKG_VERSION")),
+        "method": sol.method,
+        "iterations": sol.iterations,
+        "sweeps": sol.sweeps,
+        "converged": sol.converged,
+        "final_change": format!("{:e}", sol.final_change),
+        "residual": sol.residual.map(|r| format!("{r:e}")),
+        "residual_node": sol.residual_node,
+        "fixed_point_distance": fixed_point_distance.map(|d| format!("{d:e}")),
+        "seconds": format!("{:.6}", sol.seconds),
+        "threads": sol.threads,
+        "dtype": if opts.f32_output { "<f4" } else { "<f8" },
+    });
+    let cert = Certificate {
+        schema: CERT_SCHEMA.to_string(),
+        problem: problem.clone(),
+        value: ValueRef {
+            kind: ValueKind::Grid,
+            path: value_name.clone(),
+            sha256: sha256_hex(&value_bytes),
+        },
+        hints: Some(Hints {
+            policy: Some(FileRef {
+                path: policy_name.clone(),
+                sha256: sha256_hex(&policy_bytes),
+            }),
+        }),
+        claims: claims.clone(),
+        solver: Some(stats),
+    };
+    let mut text = serde_json::to_string_pretty(&cert).map_err(std::io::Error::other)?;
+    text.push('\n');
+    write_atomic(cert_path, text.as_bytes())?;
+    Ok(Written {
+        certificate: cert_path.to_path_buf(),
+        value: dir.join(value_name),
+        policy: dir.join(policy_name),
+        claims,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dec_above_is_above() {
+        use num_rational::BigRational;
+        for v in [0.0, 1e-12, 0.951229424500714, 3.0, 1e-300] {
+            let d = dec_above(v);
+            let exact = BigRational::from_float(v).unwrap();
+            assert!(d.to_rational() > exact, "{v} -> {d}");
+        }
+    }
+
+    #[test]
+    fn stems() {
+        assert_eq!(stem(Path::new("out/di2d.cert.json")), "di2d");
+        assert_eq!(stem(Path::new("x.json")), "x");
+        assert_eq!(stem(Path::new("y")), "y");
+    }
+}
