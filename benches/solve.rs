@@ -1,1 +1,92 @@
-fn main() {}
+//! `cargo bench --bench solve`: solver throughput on the paper's presets.
+//!
+//! Prints one row per run: problem, method, tolerance, nodes, iterations, sweeps, seconds,
+//! ns per node-update (seconds / (sweeps x nodes x actions)), final residual. With
+//! `HJRL_BENCH_NUMPY=1` (and numpy in `.venv` or `$HJRL_PYTHON`) it also times the loop of the
+//! straightforward numpy implementation (scripts/reference_solver.py) on the Stage II preset.
+//! `HJRL_BENCH_QUICK=1` skips the 4D and 6D rows.
+
+use hjrl::format::limits::Limits;
+use hjrl::format::model::ProblemModel;
+use hjrl::format::problem_v1::Method;
+use hjrl::format::read_problem;
+use hjrl::solve::{self, SolveOptions};
+use std::path::Path;
+use std::time::Instant;
+
+fn row(name: &str, method: Method, tol: f64, max_iter: u64) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("certificates/problems")
+        .join(format!("{name}.json"));
+    let problem = read_problem(&path, 1 << 20).expect("preset parses");
+    let model = ProblemModel::from_format(&problem, &Limits::default()).expect("preset is valid");
+    let opts = SolveOptions {
+        method,
+        tolerance: tol,
+        max_iterations: max_iter,
+        f32_output: false,
+    };
+    let t = Instant::now();
+    let sol = solve::solve(&model, &opts, &|_, _| {}).expect("solves");
+    let secs = t.elapsed().as_secs_f64();
+    let updates = sol.sweeps as f64 * sol.values.len() as f64 * model.actions.len() as f64;
+    println!(
+        "{:<16} {:<17} {:>7.0e} {:>9} {:>6} {:>6} {:>9.4} {:>8.2} {:>10.2e}",
+        name,
+        sol.method,
+        tol,
+        sol.values.len(),
+        sol.iterations,
+        sol.sweeps,
+        secs,
+        secs * 1e9 / updates,
+        sol.residual.unwrap_or(f64::NAN)
+    );
+}
+
+fn main() {
+    // `cargo bench` passes `--bench`; ignore arguments
+    println!(
+        "threads: {}\n{:<16} {:<17} {:>7} {:>9} {:>6} {:>6} {:>9} {:>8} {:>10}",
+        rayon::current_num_threads(),
+        "problem",
+        "method",
+        "tol",
+        "nodes",
+        "iter",
+        "sweeps",
+        "seconds",
+        "ns/upd",
+        "residual"
+    );
+    row("di2d-stage2", Method::ValueIteration, 1e-6, 2000);
+    row("di2d-stage2", Method::ValueIteration, 1e-12, 5000);
+    row("di2d-stage2", Method::GaussSeidel, 1e-12, 5000);
+    row("di2d-stage2", Method::PolicyIteration, 1e-6, 5000);
+    row("di2d-stage2", Method::PolicyIteration, 1e-12, 5000);
+    if std::env::var("HJRL_BENCH_QUICK").is_err() {
+        row("pdi4d", Method::ValueIteration, 1e-6, 2000);
+        row("pdi4d", Method::PolicyIteration, 1e-6, 2000);
+        row("ci6d", Method::PolicyIteration, 1e-6, 2000);
+    }
+    if std::env::var("HJRL_BENCH_NUMPY").is_ok() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let py = std::env::var("HJRL_PYTHON")
+            .unwrap_or_else(|_| root.join(".venv/bin/python").display().to_string());
+        let out = std::env::temp_dir().join("hjrl-bench-reference.npy");
+        let o = std::process::Command::new(py)
+            .arg(root.join("scripts/reference_solver.py"))
+            .arg(root.join("certificates/problems/di2d-stage2.json"))
+            .arg(&out)
+            .arg("--time")
+            .output();
+        match o {
+            Ok(o) => print!(
+                "{}{}",
+                String::from_utf8_lossy(&o.stdout),
+                String::from_utf8_lossy(&o.stderr)
+            ),
+            Err(e) => println!("numpy reference not run: {e}"),
+        }
+    }
+}

@@ -11,6 +11,8 @@ pub struct Grid {
     /// flat-index stride of each axis
     pub strides: Vec<usize>,
     pub len: usize,
+    /// flat offset of cell corner c (bit D-1-k of c set: +1 on axis k)
+    pub corner_offsets: Vec<usize>,
 }
 
 /// Where a point falls: the flat index of the cell's lowest vertex and the local
@@ -33,7 +35,16 @@ impl Grid {
             strides[k] = strides[k + 1] * n[k + 1];
         }
         let len = n.iter().product();
+        let corner_offsets = (0..1usize << d)
+            .map(|c| {
+                (0..d)
+                    .filter(|k| c >> (d - 1 - k) & 1 == 1)
+                    .map(|k| strides[k])
+                    .sum()
+            })
+            .collect();
         Grid {
+            corner_offsets,
             lo,
             hi,
             n,
@@ -86,22 +97,41 @@ impl Grid {
     }
 
     /// The multilinear interpolant of `v` at a located point.
+    ///
+    /// D <= 2 and D > 6: the weight form sum_c prod_k w_k(c) v[c]. 3 <= D <= 6: gather the
+    /// 2^D corner values and reduce them axis by axis (2^D - 1 linear interpolations instead
+    /// of D 2^D products).
     #[inline]
     pub fn interp<const D: usize>(&self, v: &[f64], s: &Stencil<D>) -> f64 {
+        if (3..=6).contains(&D) {
+            let mut buf = [0.0f64; 64];
+            let corners = 1usize << D;
+            for (c, b) in buf.iter_mut().enumerate().take(corners) {
+                *b = v[s.base + self.corner_offsets[c]];
+            }
+            // the highest corner bit is axis 0
+            let mut half = corners >> 1;
+            for k in 0..D {
+                let t = s.t[k];
+                for j in 0..half {
+                    buf[j] = (1.0 - t) * buf[j] + t * buf[j + half];
+                }
+                half >>= 1;
+            }
+            return buf[0];
+        }
         let mut acc = 0.0;
         for corner in 0..(1usize << D) {
             let mut w = 1.0;
-            let mut idx = s.base;
             for k in 0..D {
                 if corner >> (D - 1 - k) & 1 == 1 {
                     w *= s.t[k];
-                    idx += self.strides[k];
                 } else {
                     w *= 1.0 - s.t[k];
                 }
             }
             if w != 0.0 {
-                acc += w * v[idx];
+                acc += w * v[s.base + self.corner_offsets[corner]];
             }
         }
         acc

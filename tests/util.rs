@@ -1,0 +1,150 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use hjrl::format::npy;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The `hjrl` binary.
+pub fn hjrl() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_hjrl"))
+}
+
+/// The `hjrl-verify` binary.
+pub fn hjrl_verify() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_hjrl-verify"))
+}
+
+/// The repository root.
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A preset problem file.
+pub fn preset(name: &str) -> PathBuf {
+    root()
+        .join("certificates/problems")
+        .join(format!("{name}.json"))
+}
+
+/// A fresh temporary directory (removed on drop).
+pub fn tempdir() -> tempfile::TempDir {
+    tempfile::tempdir().expect("temp dir")
+}
+
+/// Runs a command, returning its output.
+pub fn run(cmd: &mut Command) -> Output {
+    cmd.output().expect("binary runs")
+}
+
+/// Exit code of an output (panics on a signal: a crash is a test failure).
+pub fn code(o: &Output) -> i32 {
+    o.status
+        .code()
+        .unwrap_or_else(|| panic!("killed by a signal: {o:?}"))
+}
+
+/// stdout + stderr as text.
+pub fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// `hjrl solve PROBLEM -o DIR/NAME.cert.json --quiet EXTRA...`, asserting success.
+pub fn solve(problem: &Path, dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
+    let cert = dir.join(format!("{name}.cert.json"));
+    let o = run(hjrl()
+        .arg("solve")
+        .arg(problem)
+        .arg("-o")
+        .arg(&cert)
+        .arg("--quiet")
+        .args(extra));
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    cert
+}
+
+/// Reads a `.npy` value grid: (shape, values as f64).
+pub fn read_npy(path: &Path) -> (Vec<usize>, Vec<f64>) {
+    let bytes = std::fs::read(path).expect("npy exists");
+    let n = npy::parse(&bytes, u64::MAX).expect("valid npy");
+    (n.shape.clone(), n.to_f64())
+}
+
+/// The certificate as JSON.
+pub fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).expect("file exists")).expect("valid JSON")
+}
+
+/// Writes JSON to a file.
+pub fn write_json(path: &Path, v: &serde_json::Value) {
+    std::fs::write(path, serde_json::to_string_pretty(v).expect("serializes")).expect("writes");
+}
+
+/// A Python with numpy: `$HJRL_PYTHON`, else `.venv/bin/python` (made by .ci/run), else
+/// `python3`. The tests that use it fail (they do not skip) when numpy is missing.
+pub fn python() -> Command {
+    let p = std::env::var("HJRL_PYTHON")
+        .ok()
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            let venv = root().join(".venv/bin/python");
+            if venv.exists() {
+                venv
+            } else {
+                PathBuf::from("python3")
+            }
+        });
+    Command::new(p)
+}
+
+/// Runs scripts/reference_solver.py on a problem; returns its grid.
+pub fn reference(problem: &Path, dir: &Path) -> Vec<f64> {
+    let out = dir.join("reference.npy");
+    let o = run(python()
+        .arg(root().join("scripts/reference_solver.py"))
+        .arg(problem)
+        .arg(&out));
+    assert_eq!(
+        code(&o),
+        0,
+        "reference solver failed (is numpy installed? see .ci/run): {}",
+        text(&o)
+    );
+    read_npy(&out).1
+}
+
+/// max_i |a_i - b_i|.
+pub fn max_diff(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+/// A small double-integrator problem as JSON (travel cost, r 0.5, alpha 1, actions {-1,1}).
+pub fn di_problem(
+    nodes: u64,
+    half_width: &str,
+    lambda: &str,
+    horizon: serde_json::Value,
+) -> serde_json::Value {
+    let lo = format!("-{half_width}");
+    serde_json::json!({
+        "schema": "hjrl/problem/v1",
+        "system": {"kind": "double_integrator"},
+        "controls": {"box": {"lo": ["-1"], "hi": ["1"]}, "actions": [["-1"], ["1"]]},
+        "cost": {"kind": "travel", "alpha": "1", "radius": "0.5", "coords": [0, 1]},
+        "mode": "reach",
+        "lambda": lambda,
+        "dt": "0.05",
+        "horizon": horizon,
+        "grid": {"axes": [{"lo": lo, "hi": half_width, "nodes": nodes},
+                          {"lo": lo, "hi": half_width, "nodes": nodes}], "boundary": "clamp"},
+        "solver": {"tolerance": "1e-6", "max_iterations": 2000}
+    })
+}
