@@ -338,3 +338,15 @@ fn bad_problems_are_refused_before_any_work() {
     assert_eq!(code(&o), 2, "{}", text(&o));
     assert!(text(&o).contains("trunc.json"));
 }
+
+/// The committed JSON Schemas are the ones the serde types generate (regenerate with
+/// `for f in problem cert report; do hjrl schema $f > certificates/schema/$f.schema.json; done`).
+#[test]
+fn committed_schemas_are_current() {
+    for f in ["problem", "cert", "report"] {
+        let o = run(hjrl().arg("schema").arg(f));
+        assert_eq!(code(&o), 0);
+        let committed = std::fs::read_to_string(root().join(format!("certificates/schema/{f}.schema.json"))).unwrap();
+        assert_eq!(String::from_utf8_lossy(&o.stdout), committed, "certificates/schema/{f}.schema.json is stale");
+    }
+}
