@@ -4,6 +4,7 @@ set -euo pipefail
 cd "$(dirname "$0")"
 secs="${1:-30}"
 export RUSTFLAGS="-Ctarget-cpu=haswell"
+cargo fuzz build --sanitizer none
 for t in $(sed -n 's/^name = "\(.*\)"$/\1/p' Cargo.toml | grep -v hjrl-fuzz); do
   seeds="seeds/$(case $t in npy_parse) echo npy;; safetensors_parse) echo safetensors;; *) echo cert;; esac)"
   mkdir -p "corpus/$t"
