@@ -101,7 +101,7 @@ impl Grid {
     /// D <= 2 and D > 6: the weight form sum_c prod_k w_k(c) v[c]. 3 <= D <= 6: gather the
     /// 2^D corner values and reduce them axis by axis (2^D - 1 linear interpolations instead
     /// of D 2^D products).
-    #[inline]
+    #[inline(always)]
     pub fn interp<const D: usize>(&self, v: &[f64], s: &Stencil<D>) -> f64 {
         if (3..=6).contains(&D) {
             let mut buf = [0.0f64; 64];
@@ -120,6 +120,15 @@ impl Grid {
             }
             return buf[0];
         }
+        if D == 2 {
+            // the common case, written out: bilinear interpolation
+            let (t0, t1) = (s.t[0], s.t[1]);
+            let (o1, o2) = (self.strides[1], self.strides[0]);
+            let b = s.base;
+            let lo = (1.0 - t1) * v[b] + t1 * v[b + o1];
+            let hi = (1.0 - t1) * v[b + o2] + t1 * v[b + o2 + o1];
+            return (1.0 - t0) * lo + t0 * hi;
+        }
         let mut acc = 0.0;
         for corner in 0..(1usize << D) {
             let mut w = 1.0;
@@ -130,9 +139,7 @@ impl Grid {
                     w *= 1.0 - s.t[k];
                 }
             }
-            if w != 0.0 {
-                acc += w * v[s.base + self.corner_offsets[corner]];
-            }
+            acc += w * v[s.base + self.corner_offsets[corner]];
         }
         acc
     }
