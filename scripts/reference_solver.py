@@ -68,12 +68,21 @@ def main():
         c1 = np.minimum(np.floor(s1).astype(int), n[1] - 2)
         t0 = np.clip(s0 - c0, 0.0, 1.0)
         t1 = np.clip(s1 - c1, 0.0, 1.0)
-        stencils.append((c0, c1, t0, t1))
+        # flat corner indices and bilinear weights, computed once
+        n1 = n[1]
+        idx = [(c0 * n1 + c1).ravel(), (c0 * n1 + c1 + 1).ravel(),
+               ((c0 + 1) * n1 + c1).ravel(), ((c0 + 1) * n1 + c1 + 1).ravel()]
+        wts = [((1 - t0) * (1 - t1)).ravel(), ((1 - t0) * t1).ravel(),
+               (t0 * (1 - t1)).ravel(), (t0 * t1).ravel()]
+        stencils.append((idx, wts))
 
     def interp(V, st):
-        c0, c1, t0, t1 = st
-        return ((1 - t0) * (1 - t1) * V[c0, c1] + (1 - t0) * t1 * V[c0, c1 + 1]
-                + t0 * (1 - t1) * V[c0 + 1, c1] + t0 * t1 * V[c0 + 1, c1 + 1])
+        idx, wts = st
+        flat = V.ravel()
+        out = wts[0] * flat[idx[0]]
+        for i, w in zip(idx[1:], wts[1:]):
+            out += w * flat[i]
+        return out.reshape(V.shape)
 
     opt = np.minimum if reach_mode else np.maximum
 
