@@ -1,1 +1,22 @@
-//! integration tests
+//! The integration-test binary: every module runs the real `hjrl` / `hjrl-verify` binaries.
+
+/// Shared helpers: binaries, temp dirs, problem builders, the numpy reference.
+mod util;
+
+/// `hjrl solve`: certificates, agreement with the independent numpy reference, the accelerated
+/// methods, determinism, the Stage II regression, bad problems.
+mod solve_cli;
+
+/// `hjrl-verify` end to end: tiny certificates built in the test, exit codes, messages.
+mod verify_checks;
+
+/// proptest: an f64 evaluation of (TV)_i lies in the checker's enclosure at every node.
+mod verify_differential;
+
+/// `hjrl-verify` on certificates written by `hjrl solve` in the test: Stage II verifies, each
+/// tampered variant fails the right check at the right place.
+mod soundness;
+
+/// The architecture invariants, executable: no solver imports in trusted code, module docs,
+/// no should_panic, the TRUSTED_BASE hash lock.
+mod tidy;

@@ -1,1 +1,134 @@
-fn main() {}
+//! TRUSTED: `hjrl-verify`, the certificate checker (see proofs-notes/README.md).
+//!
+//! args -> `verify::run` -> table + verdict line -> exit code. Exit 0: every check passed;
+//! 1: a check failed or a claim is unchecked; 2: the input could not be checked (bad file,
+//! bad field, over a limit) or the command line is wrong.
+
+#![forbid(unsafe_code)]
+
+use clap::Parser;
+use hjrl::format::error::{InputError, InputErrorKind};
+use hjrl::format::limits::{Limits, DEFAULT_MAX_BYTES, DEFAULT_MAX_NODES};
+use hjrl::format::report_v1;
+use hjrl::verify::{self, report, Options};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// Verify an hjrl certificate (`hjrl/cert/v1`) in outward-rounded interval arithmetic.
+#[derive(Parser, Debug)]
+#[command(name = "hjrl-verify", version)]
+struct Args {
+    /// The certificate (JSON); referenced files are resolved inside its folder.
+    cert: PathBuf,
+    /// Also write the report (`hjrl/report/v1`) to this file (atomically).
+    #[arg(long, value_name = "REPORT.json")]
+    json: Option<PathBuf>,
+    /// Refuse (check `problem_match`) unless the embedded problem equals this one.
+    #[arg(long, value_name = "PROBLEM.json")]
+    problem: Option<PathBuf>,
+    /// Print the embedded problem as the checker understood it, and exit.
+    #[arg(long)]
+    show_problem: bool,
+    /// Worker threads (default: one per core). Results do not depend on it.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1024))]
+    threads: Option<u64>,
+    /// No progress bar and no table: only the verdict line.
+    #[arg(long)]
+    quiet: bool,
+    /// Most grid nodes accepted.
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_NODES)]
+    max_nodes: u64,
+    /// Largest file read, in bytes.
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_BYTES)]
+    max_bytes: u64,
+}
+
+/// Writes `text` to `path` through a temporary file in the same folder and a rename.
+fn write_atomic(path: &Path, text: &str) -> std::io::Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
+    tmp.write_all(text.as_bytes())?;
+    tmp.as_file().sync_all()?;
+    tmp.persist(path).map_err(|e| e.error)?;
+    Ok(())
+}
+
+fn write_json(path: &Path, r: &report_v1::Report) -> Result<(), InputError> {
+    let fail = |msg: String| {
+        InputError::new(
+            "--json",
+            InputErrorKind::Invalid(format!("cannot write the report: {msg}")),
+        )
+        .in_file(path)
+    };
+    let text = serde_json::to_string_pretty(r).map_err(|e| fail(e.to_string()))? + "\n";
+    write_atomic(path, &text).map_err(|e| fail(e.to_string()))
+}
+
+fn main() -> ExitCode {
+    let start = Instant::now();
+    let args = Args::parse();
+    let limits = Limits {
+        max_nodes: args.max_nodes,
+        max_bytes: args.max_bytes,
+    };
+    let mut stdout = std::io::stdout().lock();
+
+    if args.show_problem {
+        return match verify::show_problem(&args.cert, &limits) {
+            Ok(text) => {
+                let _ = write!(stdout, "{text}");
+                ExitCode::from(0)
+            }
+            Err(e) => {
+                eprintln!("hjrl-verify: {e}");
+                ExitCode::from(2)
+            }
+        };
+    }
+
+    let result: Result<verify::Report, InputError> = (|| {
+        let expected_problem = match &args.problem {
+            Some(p) => Some(verify::load_expected_problem(p, &limits)?),
+            None => None,
+        };
+        let opts = Options {
+            limits,
+            threads: args.threads.and_then(|n| usize::try_from(n).ok()),
+            expected_problem,
+            progress: !args.quiet,
+        };
+        verify::run(&args.cert, &opts)
+    })();
+
+    // A report that could not be written turns the run into an input error (exit 2).
+    let mut json_error = None;
+    if let Some(path) = &args.json {
+        let wire = match &result {
+            Ok(r) => r.to_wire(),
+            Err(e) => report::error_wire(
+                verify::error_inputs(&args.cert, &limits),
+                e,
+                start.elapsed(),
+            ),
+        };
+        json_error = write_json(path, &wire).err();
+    }
+    let outcome = match (&result, &json_error) {
+        (Err(e), _) | (Ok(_), Some(e)) => report::Outcome::Error(e),
+        (Ok(r), None) => report::Outcome::Checked(r),
+    };
+    if let (Ok(r), false) = (&result, args.quiet) {
+        let _ = report::print_table(&mut stdout, r);
+    }
+    if let report::Outcome::Error(e) = outcome {
+        eprintln!("hjrl-verify: {e}");
+    }
+    let _ = report::print_verdict(&mut stdout, outcome);
+    ExitCode::from(report::exit_code(outcome))
+}

@@ -62,10 +62,10 @@ impl Grid {
     /// Coordinates of node `flat` written into `x`.
     pub fn node(&self, flat: usize, x: &mut [f64]) {
         let mut r = flat;
-        for k in 0..self.dim() {
+        for (k, xk) in x.iter_mut().enumerate().take(self.dim()) {
             let i = r / self.strides[k];
             r %= self.strides[k];
-            x[k] = self.lo[k] + i as f64 * self.h[k];
+            *xk = self.lo[k] + i as f64 * self.h[k];
         }
     }
 

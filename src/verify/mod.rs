@@ -1,1 +1,185 @@
-//! TRUSTED: the checker (see proofs-notes/).
+//! TRUSTED: the checker behind `hjrl-verify` (see `proofs-notes/`).
+//!
+//! [`run`] reads a certificate, verifies its integrity, builds the interval model of its
+//! problem, recomputes the discrete operator in outward-rounded interval arithmetic, and
+//! reports one check per claim. A failed check is a value (`Status::Fail`); an input that
+//! cannot be checked is an `Err(InputError)` (exit 2).
+//!
+//! Layout: [`exact`] (rationals in and out), [`ival`] (the interval primitive, the only
+//! file naming inari), [`model`] (the interval model), [`interp`] (the hull over touched
+//! cells), [`operator`] (the node enclosure and sweeps), [`checks`] (one file per check),
+//! [`report`] (table, verdict line).
+//!
+//! **Architecture Invariant:** nothing here names the solver module; no f64 arithmetic (the
+//! lint wall below); claims are compared with bounds exactly, in rationals.
+
+#![forbid(unsafe_code)]
+#![deny(
+    clippy::float_arithmetic,
+    clippy::float_cmp,
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::cast_possible_truncation
+)]
+
+pub mod checks;
+pub mod exact;
+pub mod interp;
+pub mod ival;
+pub mod model;
+pub mod operator;
+pub mod report;
+
+#[doc = include_str!("../../proofs-notes/README.md")]
+pub mod notes {}
+
+use crate::format::error::{InputError, InputErrorKind};
+use crate::format::limits::Limits;
+use crate::format::model::ProblemModel;
+use crate::format::problem_v1::Problem;
+use crate::format::report_v1::Inputs;
+use model::{Horizon, IntervalModel};
+use report::Progress;
+pub use report::Report;
+use std::path::Path;
+use std::time::Instant;
+
+/// How to check.
+#[derive(Clone, Debug, Default)]
+pub struct Options {
+    /// Size limits (nodes, bytes), checked before allocating.
+    pub limits: Limits,
+    /// Worker threads; `None`: rayon's default (one per core). Results do not depend on it.
+    pub threads: Option<usize>,
+    /// `--problem`: the problem the user holds; the check `problem_match` compares it with
+    /// the embedded one.
+    pub expected_problem: Option<Problem>,
+    /// Draw a progress bar on stderr (only when stderr is a terminal).
+    pub progress: bool,
+}
+
+/// Checks the certificate at `cert_path`.
+pub fn run(cert_path: &Path, opts: &Options) -> Result<Report, InputError> {
+    let start = Instant::now();
+    match opts.threads {
+        None => run_inner(cert_path, opts, start),
+        Some(n) => {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(n.max(1))
+                .build()
+                .map_err(|e| {
+                    InputError::new("--threads", InputErrorKind::Invalid(e.to_string()))
+                })?;
+            pool.install(|| run_inner(cert_path, opts, start))
+        }
+    }
+}
+
+fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report, InputError> {
+    let loaded = checks::integrity::load(cert_path, &opts.limits)?;
+    let m = IntervalModel::new(&loaded.problem);
+    let claims = &loaded.cert.claims;
+    let mut out = vec![loaded.check.clone()];
+    if let Some(p) = &opts.expected_problem {
+        out.push(checks::problem_match(&loaded.cert.problem, p));
+    }
+    // the shipped grid as exact point intervals (integrity checked finiteness)
+    let v = operator::points(&loaded.values).map_err(|i| {
+        InputError::invalid("value", format!("non-finite value at flat index {i}"))
+            .in_file(cert_path)
+    })?;
+    let nodes = u64::try_from(m.node_count).unwrap_or(u64::MAX);
+    let actions = u64::try_from(m.actions.len()).unwrap_or(u64::MAX);
+    let sweeps = match m.horizon {
+        Horizon::Infinite => 1,
+        Horizon::Finite { steps } => steps,
+    };
+    let progress = Progress::new(opts.progress, nodes.saturating_mul(sweeps));
+    let t0 = Instant::now();
+    match m.horizon {
+        Horizon::Infinite => {
+            let r = checks::bellman_residual::compute(&m, &v, &progress);
+            let sweep_time = t0.elapsed();
+            out.push(checks::contraction::check(&m, claims, &r.structure));
+            let residual = checks::bellman_residual::check(&m, claims, &r);
+            let passed = residual.status == crate::format::report_v1::Status::Pass;
+            out.push(residual);
+            out.push(checks::fixed_point_distance::check(&m, &r, passed));
+            progress.finish();
+            out.extend(checks::unchecked_claims(claims));
+            Ok(finish(
+                out,
+                loaded.inputs,
+                start,
+                sweep_time,
+                nodes,
+                actions,
+                1,
+            ))
+        }
+        Horizon::Finite { steps } => {
+            let r = checks::finite_horizon::compute(&m, &v, steps, &progress);
+            let sweep_time = t0.elapsed();
+            out.push(checks::contraction::check(&m, claims, &r.structure));
+            out.push(checks::finite_horizon::check(&m, claims, &r));
+            progress.finish();
+            out.extend(checks::unchecked_claims(claims));
+            Ok(finish(
+                out,
+                loaded.inputs,
+                start,
+                sweep_time,
+                nodes,
+                actions,
+                steps,
+            ))
+        }
+    }
+}
+
+fn finish(
+    checks: Vec<crate::format::report_v1::CheckReport>,
+    inputs: Inputs,
+    start: Instant,
+    sweep_time: std::time::Duration,
+    nodes: u64,
+    actions: u64,
+    sweeps: u64,
+) -> Report {
+    Report {
+        checks,
+        inputs,
+        elapsed: start.elapsed(),
+        sweep_time,
+        node_checks: nodes.saturating_mul(actions).saturating_mul(sweeps),
+    }
+}
+
+/// `--show-problem`: the embedded problem as the checker understood it.
+pub fn show_problem(cert_path: &Path, limits: &Limits) -> Result<String, InputError> {
+    let (_, problem, inputs) = checks::integrity::read_certificate(cert_path, limits)?;
+    let m = IntervalModel::new(&problem);
+    Ok(report::render_problem(&problem, &m, &inputs.problem_sha256))
+}
+
+/// `--problem P`: reads P and validates it (an invalid P is an input error, exit 2).
+pub fn load_expected_problem(path: &Path, limits: &Limits) -> Result<Problem, InputError> {
+    let p = crate::format::read_problem(path, limits.max_bytes)?;
+    ProblemModel::from_format(&p, limits).map_err(|e| e.in_file(path))?;
+    Ok(p)
+}
+
+/// What can be said about the inputs of a run that failed with an input error: the
+/// certificate's path and, when it can be read within the limits, its sha256.
+pub fn error_inputs(cert_path: &Path, limits: &Limits) -> Inputs {
+    let sha = crate::format::read_file(cert_path, limits.max_bytes)
+        .map(|b| crate::format::sha256_hex(&b))
+        .unwrap_or_default();
+    Inputs {
+        certificate: cert_path.display().to_string(),
+        certificate_sha256: sha,
+        problem_sha256: String::new(),
+        files: Vec::new(),
+    }
+}

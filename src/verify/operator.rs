@@ -1,0 +1,360 @@
+//! The enclosure of the discrete operator at one node, and sweeps over all nodes.
+//!
+//! `(TV)_i = opt_u { w h(x_i) + gamma I[V](y_i(u)) }` (travel cost, paper eq.
+//! bellman-discrete-stationary), and `(RV)_i = min( l(x_i), opt_u I[V](y_i(u)) )` (reach
+//! cost), with opt = min for mode `reach` and max for mode `avoid` (semantics.md).
+//!
+//! Because gamma > 0 and w h(x_i) does not depend on u, opt_u {w h + gamma I_u} =
+//! w h + gamma opt_u I_u exactly; the checker encloses the right-hand side. Interval `min`
+//! and `max` enclose the min and max of any reals taken from their arguments, so the
+//! enclosure of opt_u I_u contains the real opt_u I_u.
+
+use super::interp::{self, AxisPieces, PieceError, MAX_DIM};
+use super::ival::{self, Ival};
+use super::model::{IntervalModel, RowPlan};
+use super::report::Progress;
+use crate::format::problem_v1::{CostKind, Mode};
+use rayon::prelude::*;
+
+/// Nodes per parallel work item. Results do not depend on it or on the thread count:
+/// every node is computed independently and the reductions are order-independent.
+pub const CHUNK: usize = 2048;
+
+/// What the structural checks saw during a sweep (reported by `contraction`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Structure {
+    /// Foot boxes examined (nodes x actions).
+    pub feet: u64,
+    /// Foot boxes that failed a structural property.
+    pub bad: u64,
+    /// The first (smallest node, then action) failure.
+    pub first_bad: Option<(usize, usize, &'static str)>,
+    /// Foot boxes that met more than two cells on an axis (enclosed by the hull of all
+    /// values instead; sound, only coarse).
+    pub wide: u64,
+}
+
+impl Structure {
+    fn note_bad(&mut self, node: usize, action: usize, why: &'static str) {
+        self.bad += 1;
+        let earlier = match self.first_bad {
+            None => true,
+            Some((n, a, _)) => (node, action) < (n, a),
+        };
+        if earlier {
+            self.first_bad = Some((node, action, why));
+        }
+    }
+
+    /// Merges two partial results (associative and commutative, so the result does not
+    /// depend on how rayon splits the work).
+    pub fn merge(self, o: Structure) -> Structure {
+        let first_bad = match (self.first_bad, o.first_bad) {
+            (Some(x), Some(y)) => Some(if (y.0, y.1) < (x.0, x.1) { y } else { x }),
+            (x, None) => x,
+            (None, y) => y,
+        };
+        Structure {
+            feet: self.feet + o.feet,
+            bad: self.bad + o.bad,
+            first_bad,
+            wide: self.wide + o.wide,
+        }
+    }
+}
+
+/// The running-cost part at node `idx`: w h(x_i) for the travel cost, l(x_i) for the reach
+/// cost (semantics.md, "Costs").
+pub fn node_cost(m: &IntervalModel, idx: &[usize]) -> Ival {
+    // ||x_D||^2 = sum over D of x_k^2, each x_k an enclosure of lo_k + i_k h_k
+    let mut norm_sq = ival::EMPTY;
+    for (n, &k) in m.coords.iter().enumerate() {
+        let sq = m
+            .x_sq
+            .get(k)
+            .and_then(|t| t.get(idx.get(k).copied().unwrap_or(usize::MAX)));
+        let sq = sq.copied().unwrap_or(ival::ENTIRE);
+        norm_sq = if n == 0 { sq } else { norm_sq + sq };
+    }
+    match m.cost {
+        CostKind::Travel => {
+            // Off target (||x_D||^2 >= r^2 certainly): min(0, ||x_D|| - r) = 0 exactly.
+            if ival::certainly_le(m.radius_sq, norm_sq) {
+                return ival::ZERO;
+            }
+            // h = alpha min(0, ||x_D|| - r); the cost part is w h.
+            let dist = ival::sqrt(norm_sq) - m.radius;
+            m.w * (m.alpha * ival::min(ival::ZERO, dist))
+        }
+        CostKind::Reach => ival::sqrt(norm_sq) - m.radius,
+    }
+}
+
+/// The enclosure of I[V] at the foot of node `idx` under action `u`; `global` is the hull of
+/// all values (the fallback for a wide box). Structural failures are recorded in `st`.
+#[allow(clippy::too_many_arguments)]
+fn foot_value(
+    m: &IntervalModel,
+    values: &[Ival],
+    global: Ival,
+    idx: &[usize],
+    u: usize,
+    flat: usize,
+    axes: &mut [AxisPieces; MAX_DIM],
+    st: &mut Structure,
+) -> Ival {
+    for k in 0..m.dim {
+        // The pieces of the clamped foot on axis k (in index units): exact (RowPlan::Exact)
+        // or from an interval box that contains it (RowPlan::PerNode).
+        let done = match m.plans.get(k) {
+            Some(RowPlan::Exact {
+                j,
+                own,
+                n_j,
+                entries,
+            }) => {
+                let i = idx.get(*j).copied().unwrap_or(usize::MAX);
+                let offset = if *own { idx[k] } else { 0 };
+                match entries.get(u * n_j + i) {
+                    Some(Ok(e)) => interp::place(e, offset, m.shape[k], &mut axes[k])
+                        .ok_or(PieceError::Structure("exact foot outside index range")),
+                    Some(Err(e)) => Err(*e),
+                    None => Err(PieceError::Structure("table index out of range")),
+                }
+            }
+            // s_k = c_k + sum_j G_kj i_j + b_k(u), clamped: each term an enclosure of an
+            // exact rational (model.rs), so the box contains the exact clamped foot.
+            _ => interp::axis_pieces(m.clamped_box(k, u, |j| idx[j]), m.shape[k], m.top[k])
+                .map(|p| axes[k] = p),
+        };
+        match done {
+            Ok(()) => {}
+            Err(PieceError::Wide) => {
+                st.wide += 1;
+                return global;
+            }
+            Err(PieceError::Structure(why)) => {
+                st.note_bad(flat, u, why);
+                return global;
+            }
+        }
+    }
+    let axes = &axes[..m.dim];
+    interp::eval_simple(values, &m.strides, axes)
+        .unwrap_or_else(|| interp::eval(values, &m.strides, axes, 0, 0))
+}
+
+/// The enclosure of `opt_u I[V](y_i(u))` at node `flat` with multi-index `idx`.
+#[allow(clippy::too_many_arguments)]
+pub fn continuation(
+    m: &IntervalModel,
+    values: &[Ival],
+    global: Ival,
+    idx: &[usize],
+    flat: usize,
+    axes: &mut [AxisPieces; MAX_DIM],
+    st: &mut Structure,
+) -> Ival {
+    let mut best = ival::EMPTY;
+    for u in 0..m.shift.len() {
+        let v = foot_value(m, values, global, idx, u, flat, axes, st);
+        st.feet += 1;
+        best = if u == 0 {
+            v
+        } else {
+            match m.mode {
+                Mode::Reach => ival::min(best, v),
+                Mode::Avoid => ival::max(best, v),
+            }
+        };
+    }
+    best
+}
+
+/// Combines the cost part and the continuation: w h + gamma opt_u I_u (travel; gamma > 0,
+/// so gamma opt_u = opt_u gamma) or min(l, opt_u I_u) (reach).
+pub fn combine(m: &IntervalModel, cost: Ival, cont: Ival) -> Ival {
+    match m.cost {
+        CostKind::Travel => m.gamma.mul_add(cont, cost),
+        CostKind::Reach => ival::min(cost, cont),
+    }
+}
+
+/// The enclosure of (TV)_i (travel) or (RV)_i (reach) at node `flat` with multi-index
+/// `idx`, given its cost part `cost` ([`node_cost`]).
+#[allow(clippy::too_many_arguments)]
+pub fn enclose_node(
+    m: &IntervalModel,
+    values: &[Ival],
+    global: Ival,
+    cost: Ival,
+    idx: &[usize],
+    flat: usize,
+    axes: &mut [AxisPieces; MAX_DIM],
+    st: &mut Structure,
+) -> Ival {
+    let cont = continuation(m, values, global, idx, flat, axes, st);
+    combine(m, cost, cont)
+}
+
+/// Hull of all values (exact; order-independent).
+pub fn global_hull(values: &[Ival]) -> Ival {
+    values
+        .par_chunks(CHUNK)
+        .map(|c| c.iter().fold(ival::EMPTY, |a, &v| ival::hull(a, v)))
+        .reduce(|| ival::EMPTY, ival::hull)
+}
+
+/// Advances a C-order multi-index by one node.
+fn advance(idx: &mut [usize], shape: &[usize]) {
+    for k in (0..idx.len()).rev() {
+        idx[k] += 1;
+        if idx[k] < shape[k] {
+            return;
+        }
+        idx[k] = 0;
+    }
+}
+
+/// The cost parts of all nodes.
+pub fn all_costs(m: &IntervalModel) -> Vec<Ival> {
+    let mut out = vec![ival::ZERO; m.node_count];
+    out.par_chunks_mut(CHUNK)
+        .enumerate()
+        .for_each(|(ci, chunk)| {
+            let mut idx = m.multi_index(ci * CHUNK);
+            for slot in chunk.iter_mut() {
+                *slot = node_cost(m, &idx);
+                advance(&mut idx, &m.shape);
+            }
+        });
+    out
+}
+
+/// One application of the operator to all nodes: `out[i]` encloses (T src)_i, or (R src)_i.
+/// `costs` are the cost parts ([`all_costs`]); `None` computes them on the fly.
+pub fn sweep(
+    m: &IntervalModel,
+    src: &[Ival],
+    costs: Option<&[Ival]>,
+    out: &mut [Ival],
+    progress: &Progress,
+) -> Structure {
+    let global = global_hull(src);
+    out.par_chunks_mut(CHUNK)
+        .enumerate()
+        .map(|(ci, chunk)| {
+            let start = ci * CHUNK;
+            let mut idx = m.multi_index(start);
+            let mut axes = [AxisPieces::default(); MAX_DIM];
+            let mut st = Structure::default();
+            for (o, slot) in chunk.iter_mut().enumerate() {
+                let flat = start + o;
+                let cost = match costs {
+                    Some(c) => c.get(flat).copied().unwrap_or(ival::ENTIRE),
+                    None => node_cost(m, &idx),
+                };
+                *slot = enclose_node(m, src, global, cost, &idx, flat, &mut axes, &mut st);
+                advance(&mut idx, &m.shape);
+            }
+            progress.inc(chunk.len());
+            st
+        })
+        .reduce(Structure::default, Structure::merge)
+}
+
+/// The largest `f(i)` over `i < n` and the smallest index attaining it; NaN counts as
+/// +inf. The answer is the same for every thread count: each chunk keeps its first
+/// maximum, and the merge prefers the larger value, then the smaller index.
+pub fn argmax(n: usize, f: impl Fn(usize) -> f64 + Sync) -> (f64, usize) {
+    let key = |v: f64| if v.is_nan() { f64::INFINITY } else { v };
+    let best = |x: (f64, usize), y: (f64, usize)| match x.0.total_cmp(&y.0) {
+        std::cmp::Ordering::Greater => x,
+        std::cmp::Ordering::Less => y,
+        std::cmp::Ordering::Equal => {
+            if x.1 <= y.1 {
+                x
+            } else {
+                y
+            }
+        }
+    };
+    let chunks = n.div_ceil(CHUNK);
+    (0..chunks)
+        .into_par_iter()
+        .map(|ci| {
+            let (start, end) = (ci * CHUNK, ((ci + 1) * CHUNK).min(n));
+            (start..end).fold((f64::NEG_INFINITY, usize::MAX), |r, i| {
+                best(r, (key(f(i)), i))
+            })
+        })
+        .reduce(|| (f64::NEG_INFINITY, usize::MAX), best)
+}
+
+/// max_i sup |a_i - b_i| (exact: `mag` of an outward-rounded difference) and the smallest
+/// index where it is attained.
+pub fn max_distance(a: &[Ival], b: &[Ival]) -> (f64, usize) {
+    let n = a.len().min(b.len());
+    argmax(n, |i| match (a.get(i), b.get(i)) {
+        (Some(&x), Some(&y)) => ival::mag(x - y),
+        _ => f64::INFINITY,
+    })
+}
+
+/// Point intervals of finite values; `Err(flat index)` of the first non-finite value.
+pub fn points(values: &[f64]) -> Result<Vec<Ival>, usize> {
+    values
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| ival::point(v).ok_or(i))
+        .collect()
+}
+
+/// The enclosures (inf, sup) of (TV)_i (or (RV)_i) for every node, for the grid `values`
+/// (differential tests). `None` if a value is not finite or the length is wrong.
+pub fn enclose_all(m: &IntervalModel, values: &[f64]) -> Option<Vec<(f64, f64)>> {
+    if values.len() != m.node_count {
+        return None;
+    }
+    let src = points(values).ok()?;
+    let mut out = vec![ival::EMPTY; m.node_count];
+    sweep(m, &src, None, &mut out, &Progress::hidden());
+    Some(out.iter().map(|x| (x.inf(), x.sup())).collect())
+}
+
+/// The enclosures of one node's parts, as (inf, sup) pairs (differential tests).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NodeParts {
+    /// w h(x_i) (travel) or l(x_i) (reach).
+    pub cost: (f64, f64),
+    /// `opt_u I[V](y_i(u))`.
+    pub continuation: (f64, f64),
+    /// (TV)_i or (RV)_i.
+    pub value: (f64, f64),
+}
+
+/// [`NodeParts`] for every node (sequential; for tests). `None` if a value is not finite
+/// or the length is wrong.
+pub fn enclose_parts(m: &IntervalModel, values: &[f64]) -> Option<Vec<NodeParts>> {
+    if values.len() != m.node_count {
+        return None;
+    }
+    let src = points(values).ok()?;
+    let global = global_hull(&src);
+    let mut axes = [AxisPieces::default(); MAX_DIM];
+    let mut st = Structure::default();
+    let mut idx = m.multi_index(0);
+    let pair = |x: Ival| (x.inf(), x.sup());
+    let mut out = Vec::with_capacity(m.node_count);
+    for flat in 0..m.node_count {
+        let cost = node_cost(m, &idx);
+        let cont = continuation(m, &src, global, &idx, flat, &mut axes, &mut st);
+        out.push(NodeParts {
+            cost: pair(cost),
+            continuation: pair(cont),
+            value: pair(combine(m, cost, cont)),
+        });
+        advance(&mut idx, &m.shape);
+    }
+    Some(out)
+}
