@@ -7,6 +7,8 @@
 //! - [`verify`] (TRUSTED): the checker behind `hjrl-verify`; outward-rounded interval
 //!   arithmetic (inari) from exact rationals (num-rational).
 //! - [`solve`] (untrusted): the f64 semi-Lagrangian solver behind `hjrl solve`.
+//! - [`search`] (untrusted): heuristics the checker uses to *find* candidate proofs
+//!   (witness controls); their results are re-checked, never trusted.
 //!
 //! **Architecture Invariant:** nothing under `verify/` or `format/` names `crate::solve`.
 //! The checker recomputes; it never reuses producer code.
@@ -22,5 +24,6 @@
 //! to accept a claim.
 
 pub mod format;
+pub mod search;
 pub mod solve;
 pub mod verify;

@@ -346,7 +346,13 @@ fn committed_schemas_are_current() {
     for f in ["problem", "cert", "report"] {
         let o = run(hjrl().arg("schema").arg(f));
         assert_eq!(code(&o), 0);
-        let committed = std::fs::read_to_string(root().join(format!("certificates/schema/{f}.schema.json"))).unwrap();
-        assert_eq!(String::from_utf8_lossy(&o.stdout), committed, "certificates/schema/{f}.schema.json is stale");
+        let committed =
+            std::fs::read_to_string(root().join(format!("certificates/schema/{f}.schema.json")))
+                .unwrap();
+        assert_eq!(
+            String::from_utf8_lossy(&o.stdout),
+            committed,
+            "certificates/schema/{f}.schema.json is stale"
+        );
     }
 }

@@ -13,8 +13,17 @@ fn stage2(dir: &Path) -> PathBuf {
 /// Runs `hjrl-verify CERT --json REPORT`; returns (exit code, report, text).
 fn verify(cert: &Path, extra: &[&str]) -> (i32, serde_json::Value, String) {
     let report = cert.with_extension("report.json");
-    let o = run(hjrl_verify().arg(cert).arg("--json").arg(&report).arg("--quiet").args(extra));
-    let r = if report.exists() { read_json(&report) } else { serde_json::Value::Null };
+    let o = run(hjrl_verify()
+        .arg(cert)
+        .arg("--json")
+        .arg(&report)
+        .arg("--quiet")
+        .args(extra));
+    let r = if report.exists() {
+        read_json(&report)
+    } else {
+        serde_json::Value::Null
+    };
     (code(&o), r, text(&o))
 }
 
@@ -43,17 +52,36 @@ fn edit_grid(cert: &Path, edit: impl FnOnce(&mut Vec<f64>)) {
 fn stage2_certificate_verifies() {
     let dir = tempdir();
     let cert = stage2(dir.path());
-    let (code, r, t) = verify(&cert, &["--problem", preset("di2d-stage2").to_str().unwrap()]);
+    let (code, r, t) = verify(
+        &cert,
+        &["--problem", preset("di2d-stage2").to_str().unwrap()],
+    );
     assert_eq!(code, 0, "{t}");
     assert_eq!(r["verdict"], "verified");
-    for name in ["integrity", "contraction", "bellman_residual", "fixed_point_distance"] {
+    for name in [
+        "integrity",
+        "contraction",
+        "bellman_residual",
+        "fixed_point_distance",
+    ] {
         assert_eq!(check(&r, name)["status"], "pass", "{name}: {r}");
     }
     // the proved residual is at most the claim, and the claim is the solver's f64 residual
     // plus 1e-12: the proof is tight
-    let proved: f64 = check(&r, "bellman_residual")["proved"].as_str().unwrap().parse().unwrap();
-    let claimed: f64 = check(&r, "bellman_residual")["claimed"].as_str().unwrap().parse().unwrap();
-    assert!(proved <= claimed && claimed - proved < 2e-12, "proved {proved}, claimed {claimed}");
+    let proved: f64 = check(&r, "bellman_residual")["proved"]
+        .as_str()
+        .unwrap()
+        .parse()
+        .unwrap();
+    let claimed: f64 = check(&r, "bellman_residual")["claimed"]
+        .as_str()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        proved <= claimed && claimed - proved < 2e-12,
+        "proved {proved}, claimed {claimed}"
+    );
 }
 
 #[test]
@@ -130,7 +158,14 @@ fn finite_horizon_stage1_style_certificates_verify() {
         }
         let path = dir.path().join(format!("{name}.json"));
         write_json(&path, &p);
-        let cert = solve(&path, dir.path(), name, &[]);
+        // the paper's scheme smears tiny negative values outside the tube (tests/sign.rs):
+        // allow those sign mismatches here, this test is about the recursion
+        let cert = solve(
+            &path,
+            dir.path(),
+            name,
+            &["--max-sign-mismatches", "100000"],
+        );
         let (code, r, t) = verify(&cert, &[]);
         assert_eq!(code, 0, "{name}: {t}");
         assert_eq!(check(&r, "finite_horizon")["status"], "pass");

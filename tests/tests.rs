@@ -20,3 +20,7 @@ mod soundness;
 /// The architecture invariants, executable: no solver imports in trusted code, module docs,
 /// no should_panic, the TRUSTED_BASE hash lock.
 mod tidy;
+
+/// `sign`: cell classification against the continuous dynamics (known answers, planted
+/// mismatches, dense sampling).
+mod sign;

@@ -53,7 +53,9 @@ fn no_float_methods_in_trusted_code() {
             continue;
         }
         let s = non_test_code(&p);
-        for bad in ["f64::exp", ".exp(", ".ln(", ".powi(", ".powf(", "as f32", ".sin(", ".cos("] {
+        for bad in [
+            "f64::exp", ".exp(", ".ln(", ".powi(", ".powf(", "as f32", ".sin(", ".cos(",
+        ] {
             assert!(!s.contains(bad), "{} contains {bad}", p.display());
         }
     }
@@ -67,7 +69,11 @@ fn every_source_file_starts_with_a_module_doc() {
     rust_files(&root().join("tests"), &mut v);
     for p in v {
         let s = std::fs::read_to_string(&p).unwrap();
-        assert!(s.starts_with("//!"), "{} does not start with a //! doc comment", p.display());
+        assert!(
+            s.starts_with("//!"),
+            "{} does not start with a //! doc comment",
+            p.display()
+        );
     }
 }
 
@@ -93,7 +99,11 @@ fn no_should_panic_or_ignore() {
 fn trusted_base_hash_lock() {
     let mut all = Vec::new();
     for p in trusted_files() {
-        let rel = p.strip_prefix(root()).unwrap().to_string_lossy().replace('\\', "/");
+        let rel = p
+            .strip_prefix(root())
+            .unwrap()
+            .to_string_lossy()
+            .replace('\\', "/");
         all.extend_from_slice(rel.as_bytes());
         all.push(0);
         all.extend_from_slice(&std::fs::read(&p).unwrap());

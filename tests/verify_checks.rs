@@ -199,6 +199,8 @@ pub fn claims(modulus: &str, residual: &str) -> Claims {
     Claims {
         contraction_modulus: dec(modulus),
         bellman_residual: dec(residual),
+        zero_tolerance: None,
+        max_sign_mismatches: None,
         other: BTreeMap::new(),
     }
 }

@@ -37,6 +37,13 @@ struct Args {
     /// No progress bar and no table: only the verdict line.
     #[arg(long)]
     quiet: bool,
+    /// Bisection depth of undecided cells in the `sign` check.
+    #[arg(long, value_name = "N", default_value_t = verify::DEFAULT_SIGN_DEPTH, value_parser = clap::value_parser!(u32).range(0..=8))]
+    sign_depth: u32,
+    /// Write the `sign` check's top-level verdict of every cell as an int8 `.npy` of shape
+    /// (n_1 - 1, ..., n_d - 1): 0 undecided, 1 inside, 2 outside, 3 mixed.
+    #[arg(long, value_name = "FILE.npy")]
+    cells_out: Option<PathBuf>,
     /// Most grid nodes accepted.
     #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_NODES)]
     max_nodes: u64,
@@ -68,6 +75,27 @@ fn write_json(path: &Path, r: &report_v1::Report) -> Result<(), InputError> {
     };
     let text = serde_json::to_string_pretty(r).map_err(|e| fail(e.to_string()))? + "\n";
     write_atomic(path, &text).map_err(|e| fail(e.to_string()))
+}
+
+/// `--cells-out`: the cell classes as an int8 `.npy` (atomically).
+fn write_cells(path: &Path, r: &verify::Report) -> Result<(), InputError> {
+    let fail =
+        |msg: String| InputError::new("--cells-out", InputErrorKind::Invalid(msg)).in_file(path);
+    let Some((shape, classes)) = &r.cells else {
+        return Err(fail(
+            "the certificate makes no sign claim, so no cells were classified".into(),
+        ));
+    };
+    let payload: Vec<u8> = classes.iter().map(|&c| c.to_le_bytes()[0]).collect();
+    let bytes = hjrl::format::npy::encode(hjrl::format::npy::Dtype::I8, shape, &payload);
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(|e| fail(e.to_string()))?;
+    tmp.write_all(&bytes).map_err(|e| fail(e.to_string()))?;
+    tmp.persist(path).map_err(|e| fail(e.error.to_string()))?;
+    Ok(())
 }
 
 fn main() -> ExitCode {
@@ -102,12 +130,16 @@ fn main() -> ExitCode {
             threads: args.threads.and_then(|n| usize::try_from(n).ok()),
             expected_problem,
             progress: !args.quiet,
+            sign_depth: args.sign_depth,
         };
         verify::run(&args.cert, &opts)
     })();
 
     // A report that could not be written turns the run into an input error (exit 2).
     let mut json_error = None;
+    if let (Some(path), Ok(r)) = (&args.cells_out, &result) {
+        json_error = write_cells(path, r).err();
+    }
     if let Some(path) = &args.json {
         let wire = match &result {
             Ok(r) => r.to_wire(),

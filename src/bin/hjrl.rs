@@ -88,6 +88,14 @@ struct SolveArgs {
     /// Added to the computed f64 residual before it is claimed (absorbs rounding).
     #[arg(long, default_value = "1e-12")]
     residual_margin: String,
+    /// The claimed `zero_tolerance`: |V| is at most this on every cell outside the
+    /// backward reachable tube (checked by hjrl-verify's `sign`).
+    #[arg(long, default_value = "1e-9")]
+    zero_tolerance: String,
+    /// The claimed `max_sign_mismatches`: at most this many cells whose proved
+    /// classification contradicts the value's sign.
+    #[arg(long, default_value_t = 0)]
+    max_sign_mismatches: u64,
     /// Element type of the value grid written.
     #[arg(long, value_enum, default_value = "f64")]
     dtype: DtypeArg,
@@ -190,9 +198,16 @@ fn run_solve(a: SolveArgs) -> Result<(), Failure> {
     let sol = solve::solve(&model, &opts, &progress)
         .map_err(|e| Failure::Input(InputError::invalid("", e.to_string()).in_file(&a.problem)))?;
     bar.finish_and_clear();
+    let zero_tolerance =
+        Dec::parse(&a.zero_tolerance).map_err(|e| cli_error("--zero-tolerance", e.to_string()))?;
+    if zero_tolerance.to_rational() < num_rational::BigRational::from_integer(0.into()) {
+        return Err(cli_error("--zero-tolerance", "must be >= 0".into()));
+    }
     let claim_opts = write_cert::ClaimOptions {
         residual_margin: margin,
         f32_output: opts.f32_output,
+        zero_tolerance,
+        max_sign_mismatches: a.max_sign_mismatches,
     };
     let written = write_cert::write_certificate(&a.output, &problem, &sol, &claim_opts)
         .with_context(|| format!("cannot write {}", a.output.display()))?;
@@ -219,9 +234,11 @@ fn run_solve(a: SolveArgs) -> Result<(), Failure> {
         }
         let show = |d: &Option<Dec>| d.as_ref().map_or("-".to_string(), |d| d.to_string());
         println!(
-            "claims: contraction_modulus {}, bellman_residual {}",
+            "claims: contraction_modulus {}, bellman_residual {}, zero_tolerance {}, max_sign_mismatches {}",
             show(&claims.contraction_modulus),
-            show(&claims.bellman_residual)
+            show(&claims.bellman_residual),
+            show(&claims.zero_tolerance),
+            claims.max_sign_mismatches.unwrap_or(0)
         );
         println!(
             "wrote {} ({}, {})",

@@ -81,6 +81,13 @@ pub struct Claims {
     /// bound on max_i |V_i - (T^K 0)_i|.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bellman_residual: Option<Dec>,
+    /// The value is within this of 0 on every cell proved outside the backward reachable
+    /// tube (travel cost: |V| <= zero_tolerance; reach cost: V >= -zero_tolerance).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zero_tolerance: Option<Dec>,
+    /// At most this many cells whose proved classification contradicts the value's sign.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_sign_mismatches: Option<u64>,
     /// Claims this version does not know.
     #[serde(flatten)]
     pub other: BTreeMap<String, serde_json::Value>,

@@ -19,6 +19,8 @@ pub enum Dtype {
     F32,
     U16,
     U8,
+    /// `|i1`: written for cell maps, never accepted by [`parse`].
+    I8,
 }
 
 impl Dtype {
@@ -28,7 +30,7 @@ impl Dtype {
             Dtype::F64 => 8,
             Dtype::F32 => 4,
             Dtype::U16 => 2,
-            Dtype::U8 => 1,
+            Dtype::U8 | Dtype::I8 => 1,
         }
     }
     /// The NumPy `descr` string.
@@ -38,6 +40,7 @@ impl Dtype {
             Dtype::F32 => "<f4",
             Dtype::U16 => "<u2",
             Dtype::U8 => "|u1",
+            Dtype::I8 => "|i1",
         }
     }
 }
@@ -111,6 +114,11 @@ impl Npy<'_> {
                 .map(|c| f64::from(u16::from_le_bytes([c[0], c[1]])))
                 .collect(),
             Dtype::U8 => self.data.iter().map(|&b| f64::from(b)).collect(),
+            Dtype::I8 => self
+                .data
+                .iter()
+                .map(|&b| f64::from(i8::from_le_bytes([b])))
+                .collect(),
         }
     }
     /// The values as u16 (`<u2` and `|u1` only; `None` for float dtypes).

@@ -42,6 +42,30 @@ pub struct CheckReport {
     pub proved: Option<String>,
     /// What exactly was proved, or why the check failed and where.
     pub detail: String,
+    /// `sign` only: counts of top-level cells by verdict (inside, outside, undecided,
+    /// mixed, mismatched).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cells: Option<std::collections::BTreeMap<String, u64>>,
+    /// `sign` only: the fraction of the grid's area in each verdict (pieces of bisected
+    /// cells count with their area).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub area_fraction: Option<std::collections::BTreeMap<String, f64>>,
+    /// `sign` only: every mismatched piece.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mismatches: Option<Vec<Mismatch>>,
+}
+
+/// A piece of a cell whose proved classification contradicts the value's sign.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+pub struct Mismatch {
+    /// Multi-index of the cell (its lowest node).
+    pub cell: Vec<usize>,
+    /// `inside` or `outside`: what was proved.
+    pub proved: String,
+    /// The piece as [lo, hi] per coordinate (decimal strings, rounded outward).
+    pub piece: Vec<[String; 2]>,
+    /// Bounds of the value on the piece: [lower, upper] (decimal strings, outward).
+    pub value: [String; 2],
 }
 
 /// Pass or fail of one check.

@@ -22,6 +22,10 @@ pub struct ClaimOptions {
     pub residual_margin: f64,
     /// Ship float32 values (`<f4`).
     pub f32_output: bool,
+    /// The claimed `zero_tolerance` (|V| on cells outside the tube).
+    pub zero_tolerance: Dec,
+    /// The claimed `max_sign_mismatches`.
+    pub max_sign_mismatches: u64,
 }
 
 impl Default for ClaimOptions {
@@ -29,6 +33,8 @@ impl Default for ClaimOptions {
         ClaimOptions {
             residual_margin: 1e-12,
             f32_output: false,
+            zero_tolerance: Dec::literal("1e-9"),
+            max_sign_mismatches: 0,
         }
     }
 }
@@ -101,6 +107,8 @@ pub fn claims_for(sol: &Solution, opts: &ClaimOptions) -> Claims {
     Claims {
         contraction_modulus: Some(modulus),
         bellman_residual: Some(dec_above(residual)),
+        zero_tolerance: Some(opts.zero_tolerance.clone()),
+        max_sign_mismatches: Some(opts.max_sign_mismatches),
         other: Default::default(),
     }
 }

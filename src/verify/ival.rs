@@ -75,6 +75,27 @@ pub fn sqrt(x: Ival) -> Ival {
     x.sqrt()
 }
 
+/// sin and cos of x, MPFR-backed (used only to place candidate directions; any direction
+/// is sound).
+pub fn sin_cos(x: Ival) -> (Ival, Ival) {
+    (x.sin(), x.cos())
+}
+
+/// {|y| : y in x}.
+pub fn abs(x: Ival) -> Ival {
+    x.abs()
+}
+
+/// The midpoint of a nonempty bounded interval (a selection, not a bound).
+pub fn mid(x: Ival) -> f64 {
+    x.mid()
+}
+
+/// True when every element of `a` is < every element of `b` (a.sup < b.inf), both nonempty.
+pub fn certainly_lt(a: Ival, b: Ival) -> bool {
+    !a.is_empty() && !b.is_empty() && a.strict_precedes(b)
+}
+
 /// {y^2 : y in x}.
 pub fn sqr(x: Ival) -> Ival {
     x.sqr()

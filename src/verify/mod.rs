@@ -25,11 +25,13 @@
 
 pub mod checks;
 pub mod exact;
+pub mod flow;
 pub mod interp;
 pub mod ival;
 pub mod model;
 pub mod operator;
 pub mod report;
+pub mod sign;
 
 #[doc = include_str!("../../proofs-notes/README.md")]
 pub mod notes {}
@@ -46,7 +48,7 @@ use std::path::Path;
 use std::time::Instant;
 
 /// How to check.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct Options {
     /// Size limits (nodes, bytes), checked before allocating.
     pub limits: Limits,
@@ -57,7 +59,12 @@ pub struct Options {
     pub expected_problem: Option<Problem>,
     /// Draw a progress bar on stderr (only when stderr is a terminal).
     pub progress: bool,
+    /// `--sign-depth`: bisection depth of undecided cells in the `sign` check.
+    pub sign_depth: u32,
 }
+
+/// Default bisection depth of the `sign` check.
+pub const DEFAULT_SIGN_DEPTH: u32 = 3;
 
 /// Checks the certificate at `cert_path`.
 pub fn run(cert_path: &Path, opts: &Options) -> Result<Report, InputError> {
@@ -107,8 +114,10 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
             out.push(residual);
             out.push(checks::fixed_point_distance::check(&m, &r, passed));
             progress.finish();
+            let cells = sign_check(&loaded, &m, &v, opts, &mut out);
             out.extend(checks::unchecked_claims(claims));
             Ok(finish(
+                cells,
                 out,
                 loaded.inputs,
                 start,
@@ -124,8 +133,10 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
             out.push(checks::contraction::check(&m, claims, &r.structure));
             out.push(checks::finite_horizon::check(&m, claims, &r));
             progress.finish();
+            let cells = sign_check(&loaded, &m, &v, opts, &mut out);
             out.extend(checks::unchecked_claims(claims));
             Ok(finish(
+                cells,
                 out,
                 loaded.inputs,
                 start,
@@ -138,7 +149,33 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
     }
 }
 
+/// Runs `sign` when the certificate claims it; returns the cell classes for `--cells-out`.
+fn sign_check(
+    loaded: &checks::integrity::Loaded,
+    m: &IntervalModel,
+    v: &[ival::Ival],
+    opts: &Options,
+    out: &mut Vec<crate::format::report_v1::CheckReport>,
+) -> Option<(Vec<usize>, Vec<i8>)> {
+    let claims = &loaded.cert.claims;
+    if !checks::sign::claimed(claims) {
+        return None;
+    }
+    let r = checks::sign::compute(
+        &loaded.problem,
+        m,
+        &loaded.values,
+        v,
+        claims,
+        opts.sign_depth,
+    );
+    out.push(checks::sign::check(m, claims, &r));
+    Some((r.shape.clone(), r.classes()))
+}
+
+#[allow(clippy::too_many_arguments)]
 fn finish(
+    cells: Option<(Vec<usize>, Vec<i8>)>,
     checks: Vec<crate::format::report_v1::CheckReport>,
     inputs: Inputs,
     start: Instant,
@@ -148,6 +185,7 @@ fn finish(
     sweeps: u64,
 ) -> Report {
     Report {
+        cells,
         checks,
         inputs,
         elapsed: start.elapsed(),

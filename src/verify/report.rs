@@ -17,6 +17,8 @@ use std::time::Duration;
 /// The result of checking a certificate that could be read.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Report {
+    /// `sign`: the cell grid's shape and the top-level class of every cell (`--cells-out`).
+    pub cells: Option<(Vec<usize>, Vec<i8>)>,
     /// The checks, in the order they are reported.
     pub checks: Vec<CheckReport>,
     /// The hashes of everything the verdict is about.
@@ -90,6 +92,9 @@ pub fn check(
         claimed,
         proved,
         detail: detail.into(),
+        cells: None,
+        area_fraction: None,
+        mismatches: None,
     }
 }
 

@@ -9,6 +9,7 @@ pub mod contraction;
 pub mod finite_horizon;
 pub mod fixed_point_distance;
 pub mod integrity;
+pub mod sign;
 
 use crate::format::cert_v1::Claims;
 use crate::format::problem_v1::Problem;

@@ -1,0 +1,100 @@
+//! Greedy control sequences from a value grid: candidates for "inside" witnesses.
+//!
+//! From a start state, repeatedly take the action whose exact step lands where the
+//! certificate's (interpolated, clamped) value is lowest (reach mode), as the greedy policy
+//! of the grid would, until the state is well inside the target or the step budget ends.
+
+/// The data of a greedy search (all f64, all untrusted).
+#[derive(Clone, Debug)]
+pub struct Greedy {
+    pub n: usize,
+    /// Phi (n x n) and Gamma (n x m) of one step, row-major
+    pub phi: Vec<f64>,
+    pub gamma: Vec<f64>,
+    pub actions: Vec<Vec<f64>>,
+    pub lo: Vec<f64>,
+    pub h: Vec<f64>,
+    pub nodes: Vec<usize>,
+    pub strides: Vec<usize>,
+    pub values: Vec<f64>,
+    pub coords: Vec<usize>,
+    pub radius: f64,
+}
+
+impl Greedy {
+    fn step(&self, x: &[f64], a: usize, out: &mut [f64]) {
+        let m = self.actions[a].len();
+        for (i, o) in out.iter_mut().enumerate() {
+            let mut s = 0.0;
+            for (j, xj) in x.iter().enumerate() {
+                s += self.phi[i * self.n + j] * xj;
+            }
+            for (j, uj) in self.actions[a].iter().enumerate() {
+                s += self.gamma[i * m + j] * uj;
+            }
+            *o = s;
+        }
+    }
+
+    /// The multilinear interpolant of the grid at `y`, clamped to the grid box.
+    pub fn value_at(&self, y: &[f64]) -> f64 {
+        let d = self.n;
+        let mut base = 0;
+        let mut t = vec![0.0; d];
+        for (k, tk) in t.iter_mut().enumerate() {
+            let top = (self.nodes[k] - 1) as f64;
+            let s = ((y[k] - self.lo[k]) / self.h[k]).clamp(0.0, top);
+            let c = (s.floor() as usize).min(self.nodes[k] - 2);
+            *tk = s - c as f64;
+            base += c * self.strides[k];
+        }
+        let mut acc = 0.0;
+        for corner in 0..(1usize << d) {
+            let mut w = 1.0;
+            let mut idx = base;
+            for (k, &tk) in t.iter().enumerate() {
+                if corner >> k & 1 == 1 {
+                    w *= tk;
+                    idx += self.strides[k];
+                } else {
+                    w *= 1.0 - tk;
+                }
+            }
+            if w != 0.0 {
+                acc += w * self.values[idx];
+            }
+        }
+        acc
+    }
+
+    fn norm_d(&self, x: &[f64]) -> f64 {
+        self.coords.iter().map(|&k| x[k] * x[k]).sum::<f64>().sqrt()
+    }
+
+    /// The greedy action sequence from `start` (at most `max_steps` actions; it stops once
+    /// the state is within half the radius of the target's center).
+    pub fn sequence(&self, start: &[f64], max_steps: usize) -> Vec<u16> {
+        let mut x = start.to_vec();
+        let mut next = vec![0.0; self.n];
+        let mut best_next = vec![0.0; self.n];
+        let mut out = Vec::new();
+        for _ in 0..max_steps {
+            if self.norm_d(&x) < 0.5 * self.radius {
+                break;
+            }
+            let mut best = (f64::INFINITY, 0usize);
+            for a in 0..self.actions.len() {
+                self.step(&x, a, &mut next);
+                // prefer low value; break ties by distance to the target
+                let v = self.value_at(&next) + 1e-9 * self.norm_d(&next);
+                if v < best.0 {
+                    best = (v, a);
+                    best_next.copy_from_slice(&next);
+                }
+            }
+            out.push(best.1 as u16);
+            x.copy_from_slice(&best_next);
+        }
+        out
+    }
+}

@@ -1,0 +1,261 @@
+//! `sign`: the value's sign against the proved classification of every cell (inside the
+//! strict backward reachable tube: V < 0; outside: |V| <= zero_tolerance).
+
+use crate::format::cert_v1::Claims;
+use crate::format::decimal::Dec;
+use crate::format::model::ProblemModel;
+use crate::format::problem_v1::Mode;
+use crate::format::report_v1::{CheckReport, Mismatch};
+use crate::verify::exact::{print_lower, print_upper};
+use crate::verify::ival::{self, Ival};
+use crate::verify::model::{index_text, IntervalModel};
+use crate::verify::report;
+use crate::verify::sign::{CellClass, CellResult, Classifier, Unsupported, Verdict};
+use num_rational::BigRational;
+use std::collections::BTreeMap;
+
+#[doc = include_str!("../../../proofs-notes/sign.md")]
+pub mod note {}
+
+/// Default zero tolerance when the certificate claims none.
+pub const DEFAULT_ZERO_TOLERANCE: &str = "1e-9";
+/// Mismatched cells listed in the table's detail.
+const LISTED: usize = 20;
+
+/// The classification of every cell.
+pub struct SignResult {
+    /// `None` when the problem is out of the classifier's scope (with the reason)
+    pub cells: Result<Vec<CellResult>, Unsupported>,
+    /// cell grid shape (n_k - 1 per axis)
+    pub shape: Vec<usize>,
+    pub depth: u32,
+    pub outside_proved: bool,
+}
+
+impl SignResult {
+    /// The top-level verdict per cell as int8 (0 undecided, 1 inside, 2 outside, 3 mixed).
+    pub fn classes(&self) -> Vec<i8> {
+        match &self.cells {
+            Ok(c) => c.iter().map(|r| r.class as i8).collect(),
+            Err(_) => vec![0; self.shape.iter().product()],
+        }
+    }
+}
+
+/// The claimed zero tolerance (or the default) as an exact rational.
+pub fn zero_tolerance(claims: &Claims) -> Dec {
+    claims
+        .zero_tolerance
+        .clone()
+        .unwrap_or_else(|| Dec::literal(DEFAULT_ZERO_TOLERANCE))
+}
+
+/// Classifies every cell and evaluates the value's sign on the decided pieces.
+pub fn compute(
+    p: &ProblemModel,
+    m: &IntervalModel,
+    values: &[f64],
+    v: &[Ival],
+    claims: &Claims,
+    depth: u32,
+) -> SignResult {
+    let zeta: BigRational = zero_tolerance(claims).to_rational();
+    let shape: Vec<usize> = m.shape.iter().map(|&s| s - 1).collect();
+    match Classifier::new(p, m, values, depth) {
+        Ok(c) => {
+            let outside_proved = c.proves_outside();
+            SignResult {
+                cells: Ok(c.run(m, v, m.cost, &zeta)),
+                shape,
+                depth: c.depth,
+                outside_proved,
+            }
+        }
+        Err(e) => SignResult {
+            cells: Err(e),
+            shape,
+            depth,
+            outside_proved: false,
+        },
+    }
+}
+
+fn cell_coords(m: &IntervalModel, cell: &[usize], level: u32, local: &[u64]) -> Vec<[String; 2]> {
+    let denom = ival::point_u64(1u64 << level).unwrap_or(ival::ONE);
+    cell.iter()
+        .enumerate()
+        .map(|(k, &i)| {
+            let i = ival::point_u64(i as u64).unwrap_or(ival::ENTIRE);
+            let l = ival::point_u64(local[k]).unwrap_or(ival::ENTIRE);
+            let a = m.h[k].mul_add(i + l / denom, m.lo[k]);
+            let b = m.h[k].mul_add(i + (l + ival::ONE) / denom, m.lo[k]);
+            [print_lower(a.inf()), print_upper(b.sup())]
+        })
+        .collect()
+}
+
+/// The `sign` check row.
+pub fn check(m: &IntervalModel, claims: &Claims, r: &SignResult) -> CheckReport {
+    let allowed = claims.max_sign_mismatches.unwrap_or(0);
+    let zeta = zero_tolerance(claims);
+    let cells = match &r.cells {
+        Ok(c) => c,
+        Err(why) => {
+            let reason = match why {
+                Unsupported::Avoid => "avoid mode: the classification (every control reaches / some control avoids) is not implemented yet",
+                Unsupported::NotNilpotent => "the system matrix A is not nilpotent: the exact flow this check needs is not implemented",
+            };
+            let mut c = report::check(
+                "sign",
+                true,
+                Some(format!("<= {allowed} mismatched cells")),
+                Some("0 mismatched of 0 decided cells".into()),
+                format!("every cell undecided ({reason}); the claim holds vacuously"),
+            );
+            c.cells = Some(BTreeMap::from([(
+                "undecided".to_string(),
+                r.classes().len() as u64,
+            )]));
+            return c;
+        }
+    };
+    let mut counts: BTreeMap<String, u64> =
+        ["inside", "outside", "undecided", "mixed", "mismatched"]
+            .iter()
+            .map(|k| (k.to_string(), 0))
+            .collect();
+    let mut area = [0u64; 3];
+    let mut mismatches = Vec::new();
+    let mut cell_idx = vec![0usize; r.shape.len()];
+    for (flat, c) in cells.iter().enumerate() {
+        let key = match c.class {
+            CellClass::Inside => "inside",
+            CellClass::Outside => "outside",
+            CellClass::Undecided => "undecided",
+            CellClass::Mixed => "mixed",
+        };
+        *counts.entry(key.into()).or_default() += 1;
+        for (a, &ca) in area.iter_mut().zip(&c.area) {
+            *a += ca;
+        }
+        if !c.mismatches.is_empty() {
+            *counts.entry("mismatched".into()).or_default() += 1;
+            let mut rem = flat;
+            for k in (0..r.shape.len()).rev() {
+                cell_idx[k] = rem % r.shape[k];
+                rem /= r.shape[k];
+            }
+            for pm in &c.mismatches {
+                mismatches.push(Mismatch {
+                    cell: cell_idx.clone(),
+                    proved: if pm.verdict == Verdict::Inside {
+                        "inside"
+                    } else {
+                        "outside"
+                    }
+                    .into(),
+                    piece: cell_coords(m, &cell_idx, pm.level, &pm.local),
+                    value: [print_lower(pm.value_lo), print_upper(pm.value_hi)],
+                });
+            }
+        }
+    }
+    let mismatched = counts.get("mismatched").copied().unwrap_or(0);
+    let total: u64 = area.iter().sum::<u64>().max(1);
+    // area fractions for the report only (not a verdict): exact integer ratios printed
+    let frac = |x: u64| -> f64 { ratio(x, total) };
+    let mismatched_area: u64 = cells
+        .iter()
+        .map(|c| {
+            c.mismatches
+                .iter()
+                .map(|pm| crate::verify::sign::piece_area(r.shape.len(), r.depth, pm.level))
+                .sum::<u64>()
+        })
+        .sum();
+    let area_fraction = BTreeMap::from([
+        ("inside".to_string(), frac(area[0])),
+        ("outside".to_string(), frac(area[1])),
+        ("undecided".to_string(), frac(area[2])),
+        ("mismatched".to_string(), frac(mismatched_area)),
+    ]);
+    let pass = mismatched <= allowed;
+    let listed: Vec<String> = mismatches
+        .iter()
+        .take(LISTED)
+        .map(|x| {
+            format!(
+                "cell {} proved {}, piece {}, V in [{}, {}]",
+                index_text(&x.cell),
+                x.proved,
+                x.piece
+                    .iter()
+                    .map(|p| format!("[{}, {}]", p[0], p[1]))
+                    .collect::<Vec<_>>()
+                    .join(" x "),
+                x.value[0],
+                x.value[1]
+            )
+        })
+        .collect();
+    let n = |k: &str| counts.get(k).copied().unwrap_or(0);
+    let mut detail = format!(
+        "cells: {} inside (V < 0 required), {} outside (|V| <= {zeta} required), {} undecided, {} mixed (bisection depth {}); area: inside {:.4}, outside {:.4}, undecided {:.4}; {} mismatched cells{}",
+        n("inside"),
+        n("outside"),
+        n("undecided"),
+        n("mixed"),
+        r.depth,
+        frac(area[0]),
+        frac(area[1]),
+        frac(area[2]),
+        mismatched,
+        if pass { String::new() } else { format!(" > claimed {allowed}") }
+    );
+    if !r.outside_proved {
+        detail.push_str("; outside cannot be proved here (infinite horizon: a state may reach the target after any finite time; or a target in more than 2 coordinates), so only inside cells are decided");
+    }
+    if !listed.is_empty() {
+        detail.push_str(&format!(
+            "; mismatches (first {}): {}",
+            listed.len().min(LISTED),
+            listed.join("; ")
+        ));
+    }
+    let mut c = report::check(
+        "sign",
+        pass,
+        Some(format!(
+            "<= {allowed} mismatched cells, zero_tolerance {zeta}"
+        )),
+        Some(format!("{mismatched} mismatched cells")),
+        detail,
+    );
+    c.cells = Some(counts);
+    c.area_fraction = Some(area_fraction);
+    c.mismatches = Some(mismatches);
+    c
+}
+
+/// x / total as the nearest f64, for display (integers below 2^53 convert exactly).
+fn ratio(x: u64, total: u64) -> f64 {
+    // the division of two exactly converted integers: a display value, not a bound
+    let (a, b) = (
+        ival::point_u64(x.min((1 << 53) - 1)),
+        ival::point_u64(total.min((1 << 53) - 1)),
+    );
+    match (a, b) {
+        (Some(a), Some(b)) => ival::mid(a / b),
+        _ => 0.0,
+    }
+}
+
+/// Whether the certificate makes a sign claim (then `sign` runs).
+pub fn claimed(claims: &Claims) -> bool {
+    claims.zero_tolerance.is_some() || claims.max_sign_mismatches.is_some()
+}
+
+/// The mode the classification assumes.
+pub fn supported_mode(mode: Mode) -> bool {
+    mode == Mode::Reach
+}

@@ -1,0 +1,629 @@
+//! Cell classification against the strict backward reachable tube of the continuous system.
+//!
+//! A cell is the box between adjacent grid nodes. For every point of a box at once the
+//! checker tries to prove (semantics.md, "Sign semantics"; paper, Propositions "Negative
+//! sublevel equals strict BRT" and "Zero level equals complement"):
+//! - **inside**: one piecewise-constant control (constant over steps of length dt, values in
+//!   the action set, hence in U) drives the whole box, by the exact affine step map of
+//!   [`Flow`], strictly inside the open target at a step time k dt < T. The image of a box
+//!   under an affine map is the convex hull of its corners' images, and the target disc is
+//!   convex, so it suffices that every corner image lies in the open disc.
+//! - **outside** (finite horizon only): no measurable control with values in the box U
+//!   reaches the target on [0, T). For a time slab [t_a, t_b] and a direction d in the
+//!   target's coordinates, every state reachable at a time t in the slab satisfies
+//!   d.x(t) >= min_{x0 in cell} (e^{A^T t} d).x0 - int_0^{t_b} max(0, rho_U(-B^T e^{A^T s} d)) ds
+//!   (support functions of the linear flow); when this lower bound is >= r ||d|| the
+//!   slab's reachable states satisfy ||x_D|| >= r (Cauchy-Schwarz), outside the open target.
+//!   Slabs covering [0, T] are split in halves when no direction works.
+//! - **undecided** otherwise; undecided boxes are bisected (all axes) up to a depth.
+//!
+//! Candidates (control sequences, directions) come from untrusted heuristics
+//! ([`crate::search`]); only their interval checks count.
+
+use super::exact::{enclose, ge_f64_rat, le_f64_rat};
+use super::flow::{affine, eval_poly, Flow, IMatrix};
+use super::ival::{self, Ival};
+use super::model::IntervalModel;
+use crate::format::model::{HorizonModel, ProblemModel};
+use crate::format::problem_v1::{CostKind, Mode};
+use crate::search::witness::Greedy;
+use num_bigint::BigInt;
+use num_rational::BigRational;
+use rayon::prelude::*;
+
+/// Largest number of witness steps for an infinite horizon.
+pub const MAX_WITNESS_STEPS: usize = 4000;
+/// Candidate directions for the outside proofs (|D| = 2).
+const DIRECTIONS: usize = 64;
+/// Time-grid points per scheme step for the support-integral table.
+const TABLE_PER_STEP: usize = 8;
+/// Sub-intervals per table interval in the integral's upper Riemann sum.
+const TABLE_SUB: usize = 4;
+
+/// A verdict on one box.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    Inside,
+    Outside,
+    Undecided,
+}
+
+/// Top-level cell categories, as written by `--cells-out`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CellClass {
+    Undecided = 0,
+    Inside = 1,
+    Outside = 2,
+    Mixed = 3,
+}
+
+/// A decided piece whose value contradicts its verdict.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PieceMismatch {
+    pub verdict: Verdict,
+    /// bisection level and local piece index per axis
+    pub level: u32,
+    pub local: Vec<u64>,
+    pub value_lo: f64,
+    pub value_hi: f64,
+}
+
+/// The classification and sign result of one top-level cell.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CellResult {
+    pub class: CellClass,
+    /// area of the inside, outside and undecided pieces, in units of 2^(-n depth) cells
+    pub area: [u64; 3],
+    pub mismatches: Vec<PieceMismatch>,
+}
+
+/// The area of a piece at `level` in units of 2^(-n depth) cells: 2^(n (depth - level)).
+/// `depth` is capped by [`effective_depth`], so the shift stays below 64.
+pub fn piece_area(n: usize, depth: u32, level: u32) -> u64 {
+    let bits = u32::try_from(n)
+        .unwrap_or(u32::MAX)
+        .saturating_mul(depth.saturating_sub(level));
+    1u64.checked_shl(bits).unwrap_or(u64::MAX)
+}
+
+/// The bisection depth actually used: at most `requested`, and at most 9 / n (a cell is
+/// split into 2^n children per level: 2D up to depth 4, 4D up to 2, 6D up to 1), so that
+/// an undecided cell costs at most 2^9 pieces.
+pub fn effective_depth(n: usize, requested: u32) -> u32 {
+    requested.min(u32::try_from(9 / n.max(1)).unwrap_or(0))
+}
+
+/// Why no classification was attempted, if so.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Unsupported {
+    NotNilpotent,
+    Avoid,
+}
+
+struct Outside {
+    /// directions (n-vectors, zero off D) and their norms ||d||
+    dirs: Vec<Vec<Ival>>,
+    r_norm: Vec<Ival>,
+    /// coefficients of e^{A^T t} d per direction
+    coeffs: Vec<Vec<Vec<Ival>>>,
+    /// table[dir][i] >= int_0^{i delta} max(0, rho_U(-B^T e^{A^T s} d)) ds
+    table: Vec<Vec<f64>>,
+    delta: Ival,
+    points: usize,
+    /// e^{A t} at each table interval's midpoint, for direction guesses
+    exp_mid: Vec<IMatrix>,
+}
+
+/// Everything the classification needs, built once per certificate.
+pub struct Classifier {
+    pub n: usize,
+    coords: Vec<usize>,
+    r_sq: Ival,
+    phi: IMatrix,
+    /// Gamma u for each action
+    gamma_u: Vec<Vec<Ival>>,
+    /// witness steps allowed: step k is at time k dt, which must be < T
+    max_steps: usize,
+    /// offsets[k][corner] = D-rows of Phi^k diag(h/2) eps (level-0 half widths)
+    offsets: Vec<Vec<Vec<Ival>>>,
+    /// level-0 half widths h_k / 2
+    half: Vec<Ival>,
+    lo: Vec<Ival>,
+    h: Vec<Ival>,
+    outside: Option<Outside>,
+    search: Greedy,
+    pub depth: u32,
+}
+
+fn q_int(k: usize) -> BigRational {
+    BigRational::from_integer(BigInt::from(k))
+}
+
+fn norm_sq_d(coords: &[usize], x: &[Ival]) -> Ival {
+    coords.iter().fold(ival::ZERO, |s, &k| s + ival::sqr(x[k]))
+}
+
+impl Classifier {
+    /// Builds the classifier, or says why the problem is out of scope.
+    pub fn new(
+        p: &ProblemModel,
+        m: &IntervalModel,
+        values: &[f64],
+        depth: u32,
+    ) -> Result<Classifier, Unsupported> {
+        if p.mode == Mode::Avoid {
+            return Err(Unsupported::Avoid);
+        }
+        let (a, b) = p.linear();
+        let flow = Flow::new(a, b).ok_or(Unsupported::NotNilpotent)?;
+        let n = p.dim;
+        let (phi, gamma) = flow.step(&p.dt);
+        let gamma_u: Vec<Vec<Ival>> = m
+            .actions
+            .iter()
+            .map(|u| affine(&gamma, u, &vec![ival::ZERO; n]))
+            .collect();
+        let max_steps = match p.horizon {
+            // step k is at time k dt < T = K dt: k <= K - 1
+            HorizonModel::Finite { steps, .. } => {
+                usize::try_from(steps.saturating_sub(1)).unwrap_or(0)
+            }
+            HorizonModel::Infinite => MAX_WITNESS_STEPS,
+        };
+        let two = ival::point(2.0).unwrap_or(ival::ONE);
+        let half: Vec<Ival> = m.h.iter().map(|&h| h / two).collect();
+        // Phi^k diag(half) restricted to the D rows, applied to every sign pattern
+        let corners = 1usize << n;
+        let mut pk: IMatrix = (0..n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| if i == j { ival::ONE } else { ival::ZERO })
+                    .collect()
+            })
+            .collect();
+        let mut offsets = Vec::with_capacity(max_steps + 1);
+        for _ in 0..=max_steps {
+            let per: Vec<Vec<Ival>> = (0..corners)
+                .map(|c| {
+                    p.cost
+                        .coords
+                        .iter()
+                        .map(|&row| {
+                            (0..n).fold(ival::ZERO, |s, j| {
+                                let e = if c >> j & 1 == 1 {
+                                    half[j]
+                                } else {
+                                    ival::ZERO - half[j]
+                                };
+                                pk[row][j].mul_add(e, s)
+                            })
+                        })
+                        .collect()
+                })
+                .collect();
+            offsets.push(per);
+            pk = (0..n)
+                .map(|i| {
+                    (0..n)
+                        .map(|j| (0..n).fold(ival::ZERO, |s, l| phi[i][l].mul_add(pk[l][j], s)))
+                        .collect()
+                })
+                .collect();
+        }
+        let outside = match &p.horizon {
+            HorizonModel::Finite { t, steps } if p.cost.coords.len() <= 2 => {
+                Some(build_outside(&flow, p, m, t, *steps))
+            }
+            _ => None,
+        };
+        let mids =
+            |v: &IMatrix| -> Vec<f64> { v.iter().flatten().map(|&x| ival::mid(x)).collect() };
+        let search = Greedy {
+            n,
+            phi: mids(&phi),
+            gamma: mids(&gamma),
+            actions: m
+                .actions
+                .iter()
+                .map(|u| u.iter().map(|&x| ival::mid(x)).collect())
+                .collect(),
+            lo: m.lo.iter().map(|&x| ival::mid(x)).collect(),
+            h: m.h.iter().map(|&x| ival::mid(x)).collect(),
+            nodes: m.shape.clone(),
+            strides: m.strides.clone(),
+            values: values.to_vec(),
+            coords: p.cost.coords.clone(),
+            radius: ival::mid(m.radius),
+        };
+        Ok(Classifier {
+            n,
+            coords: p.cost.coords.clone(),
+            r_sq: m.radius_sq,
+            phi,
+            gamma_u,
+            max_steps,
+            offsets,
+            half,
+            lo: m.lo.clone(),
+            h: m.h.clone(),
+            outside,
+            search,
+            depth: effective_depth(n, depth),
+        })
+    }
+
+    /// True when outside proofs are attempted (finite horizon, |D| <= 2).
+    pub fn proves_outside(&self) -> bool {
+        self.outside.is_some()
+    }
+
+    /// Whether the box with center `c` and half widths `hw` (= level-0 half widths times
+    /// `scale`) is inside: some candidate control sequence puts every corner image in the
+    /// open target at a step k <= max_steps.
+    fn inside(&self, c: &[Ival], scale: Ival) -> bool {
+        // the greedy sequence of the grid first (it usually works), then constant actions
+        let start: Vec<f64> = c.iter().map(|&x| ival::mid(x)).collect();
+        let seq = self.search.sequence(&start, self.max_steps);
+        if self.witness_ok(c, scale, seq.into_iter().map(usize::from)) {
+            return true;
+        }
+        let constant_steps = self.max_steps.min(400);
+        (0..self.gamma_u.len()).any(|a| self.witness_ok(c, scale, (0..constant_steps).map(|_| a)))
+    }
+
+    fn witness_ok(&self, c: &[Ival], scale: Ival, seq: impl Iterator<Item = usize>) -> bool {
+        let mut x = c.to_vec();
+        let mut seq = seq;
+        for k in 0..=self.max_steps {
+            if self.box_in_target(&x, k, scale) {
+                return true;
+            }
+            let Some(a) = seq.next() else { return false };
+            let Some(gu) = self.gamma_u.get(a) else {
+                return false;
+            };
+            x = affine(&self.phi, &x, gu);
+        }
+        false
+    }
+
+    fn box_in_target(&self, center: &[Ival], k: usize, scale: Ival) -> bool {
+        // necessary: the center is in the disc
+        if !ival::certainly_lt(norm_sq_d(&self.coords, center), self.r_sq) {
+            return false;
+        }
+        let Some(offs) = self.offsets.get(k) else {
+            return false;
+        };
+        offs.iter().all(|o| {
+            let sq = self
+                .coords
+                .iter()
+                .zip(o)
+                .fold(ival::ZERO, |s, (&row, &off)| {
+                    s + ival::sqr(off.mul_add(scale, center[row]))
+                });
+            ival::certainly_lt(sq, self.r_sq)
+        })
+    }
+
+    /// Whether no control reaches the target from the box on [0, T].
+    fn outside(&self, c: &[Ival], scale: Ival) -> bool {
+        let Some(o) = &self.outside else { return false };
+        let hw: Vec<Ival> = self.half.iter().map(|&h| h * scale).collect();
+        self.outside_slab(o, c, &hw, 0, o.points - 1)
+    }
+
+    fn outside_slab(&self, o: &Outside, c: &[Ival], hw: &[Ival], i0: usize, i1: usize) -> bool {
+        let (Some(t0), Some(t1)) = (
+            u64::try_from(i0).ok().and_then(ival::point_u64),
+            u64::try_from(i1).ok().and_then(ival::point_u64),
+        ) else {
+            return false;
+        };
+        let t = ival::hull(t0 * o.delta, t1 * o.delta);
+        // direction guess: the direction best aligned with the free response at mid-slab
+        let mid = (i0 + i1) / 2;
+        let guess = o
+            .exp_mid
+            .get(mid.min(o.exp_mid.len().saturating_sub(1)))
+            .map(|e| affine(e, c, &vec![ival::ZERO; self.n]));
+        let nd = o.dirs.len();
+        let best = match (guess, self.coords.as_slice()) {
+            (Some(g), [k0, k1]) => {
+                crate::search::direction::nearest(ival::mid(g[*k0]), ival::mid(g[*k1]), nd)
+            }
+            (Some(g), [k0]) => usize::from(ival::mid(g[*k0]) < 0.0),
+            _ => 0,
+        };
+        for off in [0usize, 1, nd - 1, 2, nd - 2] {
+            let j = (best + off) % nd;
+            let w = eval_poly(&o.coeffs[j], t);
+            // min over the box of w . x0 >= inf of sum_k (w_k c_k - |w_k| hw_k)
+            let free = w
+                .iter()
+                .zip(c)
+                .zip(hw)
+                .fold(ival::ZERO, |s, ((&wk, &ck), &hk)| {
+                    s + wk * ck - ival::abs(wk) * hk
+                });
+            let Some(integral) = o.table[j].get(i1).copied().and_then(ival::point) else {
+                continue;
+            };
+            if ival::certainly_le(o.r_norm[j], free - integral) {
+                return true;
+            }
+        }
+        if i1 - i0 >= 2 {
+            let m = (i0 + i1) / 2;
+            return self.outside_slab(o, c, hw, i0, m) && self.outside_slab(o, c, hw, m, i1);
+        }
+        false
+    }
+
+    /// Classifies one box: level-0 cell with lowest node `idx`, piece `local` at `level`.
+    fn classify(&self, idx: &[usize], level: u32, local: &[u64]) -> Verdict {
+        let scale = ival::ONE / ival::point_u64(1u64 << level).unwrap_or(ival::ONE);
+        // center = lo + h (idx + (local + 1/2) / 2^level)
+        let c: Vec<Ival> = (0..self.n)
+            .map(|k| {
+                let i = u64::try_from(idx[k])
+                    .ok()
+                    .and_then(ival::point_u64)
+                    .unwrap_or(ival::ENTIRE);
+                let l = ival::point_u64(local[k]).unwrap_or(ival::ENTIRE);
+                let half = ival::point(0.5).unwrap_or(ival::ENTIRE);
+                self.h[k].mul_add(i + (l + half) * scale, self.lo[k])
+            })
+            .collect();
+        // most cells of a finite-horizon grid are far from the tube: try the cheap outside
+        // proof first there (the order changes only the work, not what is proved)
+        if self.outside.is_some() && self.outside(&c, scale) {
+            Verdict::Outside
+        } else if self.inside(&c, scale) {
+            Verdict::Inside
+        } else {
+            Verdict::Undecided
+        }
+    }
+}
+
+fn build_outside(
+    flow: &Flow,
+    p: &ProblemModel,
+    m: &IntervalModel,
+    t: &BigRational,
+    steps: u64,
+) -> Outside {
+    let n = p.dim;
+    let per = usize::try_from(steps).unwrap_or(1).max(1) * TABLE_PER_STEP;
+    let delta_q = t / q_int(per);
+    let delta = enclose(&delta_q);
+    let sub = enclose(&(&delta_q / q_int(TABLE_SUB)));
+    let two_pi = ival::point(2.0).unwrap_or(ival::ONE) * inari::Interval::PI;
+    let dcount = if p.cost.coords.len() == 1 {
+        2
+    } else {
+        DIRECTIONS
+    };
+    let mut dirs = Vec::with_capacity(dcount);
+    for j in 0..dcount {
+        let mut d = vec![ival::ZERO; n];
+        if p.cost.coords.len() == 1 {
+            d[p.cost.coords[0]] = if j == 0 {
+                ival::ONE
+            } else {
+                ival::ZERO - ival::ONE
+            };
+        } else {
+            let theta = two_pi * ival::point_u64(j as u64).unwrap_or(ival::ZERO)
+                / ival::point_u64(dcount as u64).unwrap_or(ival::ONE);
+            let (s, c) = ival::sin_cos(theta);
+            // any direction is sound: use exact f64 points near (cos, sin)
+            d[p.cost.coords[0]] = ival::point(ival::mid(c)).unwrap_or(ival::ZERO);
+            d[p.cost.coords[1]] = ival::point(ival::mid(s)).unwrap_or(ival::ZERO);
+        }
+        dirs.push(d);
+    }
+    let r_norm = dirs
+        .iter()
+        .map(|d| m.radius * ival::sqrt(norm_sq_d(&p.cost.coords, d)))
+        .collect();
+    let coeffs: Vec<Vec<Vec<Ival>>> = dirs.iter().map(|d| flow.adjoint_coeffs(d)).collect();
+    let ulo: Vec<Ival> = p.u_lo.iter().map(enclose).collect();
+    let uhi: Vec<Ival> = p.u_hi.iter().map(enclose).collect();
+    let table = coeffs
+        .iter()
+        .map(|cf| {
+            let mut acc = ival::ZERO;
+            let mut out = Vec::with_capacity(per + 1);
+            out.push(0.0);
+            for i in 0..per {
+                for s in 0..TABLE_SUB {
+                    let k = (i * TABLE_SUB + s) as u64;
+                    let s_lo = ival::point_u64(k).unwrap_or(ival::ENTIRE) * sub;
+                    let s_hi = ival::point_u64(k + 1).unwrap_or(ival::ENTIRE) * sub;
+                    let sigma = ival::hull(s_lo, s_hi);
+                    let g = flow.b_transpose(&eval_poly(cf, sigma));
+                    // rho_U(-g) = sum_j max(-g_j ulo_j, -g_j uhi_j)
+                    let rho = g.iter().enumerate().fold(ival::ZERO, |acc, (j, &gj)| {
+                        acc + ival::max(ival::ZERO - gj * ulo[j], ival::ZERO - gj * uhi[j])
+                    });
+                    let top = ival::point(ival::max(rho, ival::ZERO).sup()).unwrap_or(ival::ENTIRE);
+                    acc = top.mul_add(sub, acc);
+                }
+                out.push(acc.sup());
+            }
+            out
+        })
+        .collect();
+    let exp_mid = (0..per)
+        .map(|i| {
+            let tm = (ival::point_u64(i as u64).unwrap_or(ival::ZERO)
+                + ival::point(0.5).unwrap_or(ival::ZERO))
+                * delta;
+            flow.exp_at(tm)
+        })
+        .collect();
+    Outside {
+        dirs,
+        r_norm,
+        coeffs,
+        table,
+        delta,
+        points: per + 1,
+        exp_mid,
+    }
+}
+
+/// The value bounds of the multilinear interpolant on a piece: [min, max] over the piece's
+/// corners (a multilinear function on a box attains its extremes at corners), each corner
+/// value enclosed in interval arithmetic from the exact vertex values.
+fn piece_bounds(
+    values: &[Ival],
+    strides: &[usize],
+    base: usize,
+    n: usize,
+    level: u32,
+    local: &[u64],
+) -> (f64, f64) {
+    let denom = ival::point_u64(1u64 << level).unwrap_or(ival::ONE);
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for corner in 0..(1usize << n) {
+        // local coordinate of this corner of the piece on each axis: (local + bit) / 2^level
+        let t: Vec<Ival> = (0..n)
+            .map(|k| {
+                (ival::point_u64(local[k] + (corner as u64 >> k & 1)).unwrap_or(ival::ENTIRE))
+                    / denom
+            })
+            .collect();
+        let mut v = ival::ZERO;
+        for vert in 0..(1usize << n) {
+            let mut w = ival::ONE;
+            let mut idx = base;
+            for k in 0..n {
+                if vert >> k & 1 == 1 {
+                    w *= t[k];
+                    idx += strides[k];
+                } else {
+                    w *= ival::ONE - t[k];
+                }
+            }
+            v = w.mul_add(values.get(idx).copied().unwrap_or(ival::ENTIRE), v);
+        }
+        lo = lo.min(v.inf());
+        hi = hi.max(v.sup());
+    }
+    (lo, hi)
+}
+
+/// The sign requirement of a decided piece: inside => V < 0 on the piece; outside =>
+/// |V| <= zeta (travel cost) or V >= -zeta (reach cost).
+fn violates(verdict: Verdict, cost: CostKind, lo: f64, hi: f64, zeta: &BigRational) -> bool {
+    match verdict {
+        Verdict::Inside => hi.partial_cmp(&0.0) != Some(std::cmp::Ordering::Less),
+        Verdict::Outside => match cost {
+            CostKind::Travel => !(le_f64_rat(hi, zeta) && ge_f64_rat(lo, &(-zeta.clone()))),
+            CostKind::Reach => !ge_f64_rat(lo, &(-zeta.clone())),
+        },
+        Verdict::Undecided => false,
+    }
+}
+
+impl Classifier {
+    /// Classifies every cell (bisecting undecided ones) and checks the value's sign on every
+    /// decided piece. Deterministic: cells are independent and collected in order.
+    pub fn run(
+        &self,
+        m: &IntervalModel,
+        values: &[Ival],
+        cost: CostKind,
+        zeta: &BigRational,
+    ) -> Vec<CellResult> {
+        let cell_shape: Vec<usize> = m.shape.iter().map(|&s| s - 1).collect();
+        let cells: usize = cell_shape.iter().product();
+        (0..cells)
+            .into_par_iter()
+            .map(|flat| {
+                let mut idx = vec![0usize; self.n];
+                let mut r = flat;
+                for k in (0..self.n).rev() {
+                    idx[k] = r % cell_shape[k];
+                    r /= cell_shape[k];
+                }
+                let base: usize = idx.iter().zip(&m.strides).map(|(i, s)| i * s).sum();
+                let mut res = CellResult {
+                    class: CellClass::Undecided,
+                    area: [0; 3],
+                    mismatches: Vec::new(),
+                };
+                let mut seen = [false; 3];
+                self.descend(
+                    m,
+                    values,
+                    cost,
+                    zeta,
+                    &idx,
+                    base,
+                    0,
+                    &vec![0; self.n],
+                    &mut res,
+                    &mut seen,
+                );
+                res.class = match seen {
+                    [true, false, false] => CellClass::Inside,
+                    [false, true, false] => CellClass::Outside,
+                    [false, false, true] => CellClass::Undecided,
+                    _ => CellClass::Mixed,
+                };
+                res
+            })
+            .collect()
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn descend(
+        &self,
+        m: &IntervalModel,
+        values: &[Ival],
+        cost: CostKind,
+        zeta: &BigRational,
+        idx: &[usize],
+        base: usize,
+        level: u32,
+        local: &[u64],
+        res: &mut CellResult,
+        seen: &mut [bool; 3],
+    ) {
+        let v = self.classify(idx, level, local);
+        if v == Verdict::Undecided && level < self.depth {
+            for child in 0..(1u64 << self.n) {
+                let l: Vec<u64> = (0..self.n)
+                    .map(|k| 2 * local[k] + (child >> k & 1))
+                    .collect();
+                self.descend(m, values, cost, zeta, idx, base, level + 1, &l, res, seen);
+            }
+            return;
+        }
+        let area = piece_area(self.n, self.depth, level);
+        let slot = match v {
+            Verdict::Inside => 0,
+            Verdict::Outside => 1,
+            Verdict::Undecided => 2,
+        };
+        res.area[slot] += area;
+        seen[slot] = true;
+        if v != Verdict::Undecided {
+            let (lo, hi) = piece_bounds(values, &m.strides, base, self.n, level, local);
+            if violates(v, cost, lo, hi, zeta) {
+                res.mismatches.push(PieceMismatch {
+                    verdict: v,
+                    level,
+                    local: local.to_vec(),
+                    value_lo: lo,
+                    value_hi: hi,
+                });
+            }
+        }
+    }
+}
