@@ -23,6 +23,7 @@
 //! **Architecture Invariant:** solver statistics and hints in a certificate are never read
 //! to accept a claim.
 
+pub mod experiment;
 pub mod format;
 pub mod search;
 pub mod solve;

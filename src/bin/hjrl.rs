@@ -33,11 +33,33 @@ enum Cmd {
     /// state coordinate k) and the greedy policy as STEM.policy.npy (<u2 action indices), where
     /// STEM is the certificate's name without `.cert.json`. All files are written atomically.
     Solve(SolveArgs),
+    /// Run one of the paper's experiments (solve, verify, compare, draw).
+    Experiment {
+        #[command(subcommand)]
+        which: ExperimentCmd,
+    },
     /// Print the JSON Schema of a format.
     Schema {
         /// Which format.
         #[arg(value_enum)]
         format: SchemaKind,
+    },
+}
+
+#[derive(Subcommand)]
+enum ExperimentCmd {
+    /// Stage I: travel cost vs reach cost on 501x501 over [-10,10]^2 (T = 2): both
+    /// certificates and reports, stage1.json, stage1.md and PNG pictures in DIR.
+    Stage1 {
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Horizon T (decimal; dt = 0.05 must divide it) [default: 2].
+        #[arg(long)]
+        horizon: Option<String>,
+        /// Bisection depth of the checker's `sign` classification.
+        #[arg(long, default_value_t = hjrl::verify::DEFAULT_SIGN_DEPTH)]
+        sign_depth: u32,
     },
 }
 
@@ -254,6 +276,23 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.cmd {
         Cmd::Solve(a) => run_solve(a),
+        Cmd::Experiment {
+            which:
+                ExperimentCmd::Stage1 {
+                    out,
+                    horizon,
+                    sign_depth,
+                },
+        } => {
+            let o = hjrl::experiment::stage1::Options {
+                out,
+                horizon,
+                sign_depth,
+            };
+            hjrl::experiment::stage1::run(&o)
+                .map(|md| println!("wrote {}", md.display()))
+                .map_err(Failure::Other)
+        }
         Cmd::Schema { format } => {
             let schema = match format {
                 SchemaKind::Problem => schemars::schema_for!(hjrl::format::problem_v1::Problem),

@@ -1,0 +1,4 @@
+//! UNTRUSTED: the paper's experiments as commands (`hjrl experiment ...`), with pictures.
+
+pub mod plot;
+pub mod stage1;
