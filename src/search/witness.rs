@@ -98,3 +98,42 @@ impl Greedy {
         out
     }
 }
+
+impl Greedy {
+    /// Two-phase bang-bang candidates: action `a` for `s` steps, then action `b` to the end
+    /// (time-optimal controls of integrator chains to a convex target switch rarely). Returns
+    /// the sequence whose center trajectory goes deepest into the target (largest
+    /// r - ||x_D|| at some step <= `max_steps`), if any enters it.
+    pub fn two_phase(&self, start: &[f64], max_steps: usize) -> Option<Vec<u16>> {
+        let na = self.actions.len();
+        let mut best: Option<(f64, usize, usize, usize)> = None;
+        let mut x = vec![0.0; self.n];
+        let mut next = vec![0.0; self.n];
+        for a in 0..na {
+            for b in 0..na {
+                if a == b {
+                    continue;
+                }
+                for s in 0..=max_steps {
+                    x.copy_from_slice(start);
+                    for k in 0..=max_steps {
+                        let depth = self.radius - self.norm_d(&x);
+                        if depth > 0.0 && best.is_none_or(|bst| depth > bst.0) {
+                            best = Some((depth, a, b, s));
+                        }
+                        if k == max_steps {
+                            break;
+                        }
+                        self.step(&x, if k < s { a } else { b }, &mut next);
+                        x.copy_from_slice(&next);
+                    }
+                }
+            }
+        }
+        best.map(|(_, a, b, s)| {
+            (0..max_steps)
+                .map(|k| if k < s { a as u16 } else { b as u16 })
+                .collect()
+        })
+    }
+}

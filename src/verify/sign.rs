@@ -268,7 +268,18 @@ impl Classifier {
             return true;
         }
         let constant_steps = self.max_steps.min(400);
-        (0..self.gamma_u.len()).any(|a| self.witness_ok(c, scale, (0..constant_steps).map(|_| a)))
+        if (0..self.gamma_u.len())
+            .any(|a| self.witness_ok(c, scale, (0..constant_steps).map(|_| a)))
+        {
+            return true;
+        }
+        // finite horizons: the deepest two-phase bang-bang sequence of the center
+        if self.outside.is_some() && self.max_steps <= 400 {
+            if let Some(seq) = self.search.two_phase(&start, self.max_steps) {
+                return self.witness_ok(c, scale, seq.into_iter().map(usize::from));
+            }
+        }
+        false
     }
 
     fn witness_ok(&self, c: &[Ival], scale: Ival, seq: impl Iterator<Item = usize>) -> bool {
@@ -336,8 +347,27 @@ impl Classifier {
             (Some(g), [k0]) => usize::from(ival::mid(g[*k0]) < 0.0),
             _ => 0,
         };
-        for off in [0usize, 1, nd - 1, 2, nd - 2] {
-            let j = (best + off) % nd;
+        // near the guess first; on the finest slabs every direction
+        let leaf = i1 - i0 < 2;
+        let tries: Vec<usize> = if leaf {
+            (0..nd)
+                .map(|k| {
+                    (best
+                        + if k % 2 == 0 {
+                            k / 2
+                        } else {
+                            nd - k.div_ceil(2)
+                        })
+                        % nd
+                })
+                .collect()
+        } else {
+            [0usize, 1, nd - 1, 2, nd - 2]
+                .iter()
+                .map(|off| (best + off) % nd)
+                .collect()
+        };
+        for j in tries {
             let w = eval_poly(&o.coeffs[j], t);
             // min over the box of w . x0 >= inf of sum_k (w_k c_k - |w_k| hw_k)
             let free = w
