@@ -77,8 +77,8 @@ fn known_answers_inside_and_outside() {
         "c",
         &["--max-sign-mismatches", "100000"],
     );
-    let (code, r, classes) = classify(&cert, &[]);
-    assert_eq!(code, 0, "{r}");
+    let (exit, r, classes) = classify(&cert, &[]);
+    assert_eq!(exit, 0, "{r}");
     assert_eq!(classes.len(), 40 * 40);
     let class = |i: usize, j: usize| classes[i * 40 + j];
     let mut checked_inside = 0;
@@ -119,6 +119,15 @@ fn known_answers_inside_and_outside() {
     );
     // the far corner cell near (9, 9) moving away is proved outside
     assert_eq!(class(38, 38), 2);
+    // --plot draws the verdict map as a PNG
+    let png = dir.path().join("cells.png");
+    let o = run(hjrl_verify()
+        .arg(&cert)
+        .arg("--quiet")
+        .arg("--plot")
+        .arg(&png));
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    assert_eq!(&std::fs::read(&png).unwrap()[..4], b"\x89PNG");
     let s = sign_check(&r);
     assert!(s["cells"]["inside"].as_u64().unwrap() > 0);
     assert!(s["cells"]["outside"].as_u64().unwrap() > 1000);

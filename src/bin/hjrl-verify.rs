@@ -44,6 +44,9 @@ struct Args {
     /// (n_1 - 1, ..., n_d - 1): 0 undecided, 1 inside, 2 outside, 3 mixed.
     #[arg(long, value_name = "FILE.npy")]
     cells_out: Option<PathBuf>,
+    /// Draw the `sign` check's cell verdicts of a 2D certificate as a PNG.
+    #[arg(long, value_name = "FILE.png")]
+    plot: Option<PathBuf>,
     /// Most grid nodes accepted.
     #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_NODES)]
     max_nodes: u64,
@@ -98,6 +101,49 @@ fn write_cells(path: &Path, r: &verify::Report) -> Result<(), InputError> {
     Ok(())
 }
 
+/// `--plot`: the cell verdicts of a 2D certificate as a PNG (drawing only, after the
+/// verdict; the picture code is untrusted and cannot change a check).
+fn plot_cells(
+    path: &Path,
+    cert: &Path,
+    r: &verify::Report,
+    limits: &Limits,
+) -> Result<(), InputError> {
+    let fail = |msg: String| InputError::new("--plot", InputErrorKind::Invalid(msg)).in_file(path);
+    let Some((shape, classes)) = &r.cells else {
+        return Err(fail(
+            "the certificate makes no sign claim, so no cells were classified".into(),
+        ));
+    };
+    if shape.len() != 2 {
+        return Err(fail(format!(
+            "--plot draws 2D certificates; this one has {} dimensions",
+            shape.len()
+        )));
+    }
+    let (_, problem, _) = hjrl::verify::checks::integrity::read_certificate(cert, limits)?;
+    let bound = |q: &num_rational::BigRational| num_traits::ToPrimitive::to_f64(q).unwrap_or(0.0);
+    let (ax, ay) = (&problem.axes[0], &problem.axes[1]);
+    let extent = (bound(&ax.lo), bound(&ax.hi), bound(&ay.lo), bound(&ay.hi));
+    let mismatched: Vec<(usize, usize)> = r
+        .checks
+        .iter()
+        .filter_map(|c| c.mismatches.as_ref())
+        .flatten()
+        .filter_map(|m| Some((*m.cell.first()?, *m.cell.get(1)?)))
+        .collect();
+    let title = format!("hjrl-verify cell verdicts: {}", cert.display());
+    hjrl::experiment::plot::cell_map(
+        path,
+        &title,
+        (shape[0], shape[1]),
+        classes,
+        extent,
+        &mismatched,
+    )
+    .map_err(|e| fail(e.to_string()))
+}
+
 fn main() -> ExitCode {
     let start = Instant::now();
     let args = Args::parse();
@@ -139,6 +185,9 @@ fn main() -> ExitCode {
     let mut json_error = None;
     if let (Some(path), Ok(r)) = (&args.cells_out, &result) {
         json_error = write_cells(path, r).err();
+    }
+    if let (Some(path), Ok(r), None) = (&args.plot, &result, &json_error) {
+        json_error = plot_cells(path, &args.cert, r, &limits).err();
     }
     if let Some(path) = &args.json {
         let wire = match &result {
