@@ -125,13 +125,7 @@ fn plot_cells(
     let bound = |q: &num_rational::BigRational| num_traits::ToPrimitive::to_f64(q).unwrap_or(0.0);
     let (ax, ay) = (&problem.axes[0], &problem.axes[1]);
     let extent = (bound(&ax.lo), bound(&ax.hi), bound(&ay.lo), bound(&ay.hi));
-    let mismatched: Vec<(usize, usize)> = r
-        .checks
-        .iter()
-        .filter_map(|c| c.mismatches.as_ref())
-        .flatten()
-        .filter_map(|m| Some((*m.cell.first()?, *m.cell.get(1)?)))
-        .collect();
+    let mismatched = hjrl::experiment::plot::mismatched_cells(&r.to_wire());
     let title = format!("hjrl-verify cell verdicts: {}", cert.display());
     hjrl::experiment::plot::cell_map(
         path,

@@ -186,6 +186,19 @@ pub fn histogram(
     Ok(())
 }
 
+/// The 2D cells listed as mismatched by a report's `sign` check.
+pub fn mismatched_cells(r: &crate::format::report_v1::Report) -> Vec<(usize, usize)> {
+    let mut v: Vec<(usize, usize)> = r
+        .checks
+        .iter()
+        .filter_map(|c| c.mismatches.as_ref())
+        .flatten()
+        .filter_map(|m| Some((*m.cell.first()?, *m.cell.get(1)?)))
+        .collect();
+    v.dedup();
+    v
+}
+
 /// The checker's cell verdicts (0 undecided, 1 inside, 2 outside, 3 mixed) with a legend.
 pub fn cell_map(
     path: &Path,

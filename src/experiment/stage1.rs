@@ -85,18 +85,6 @@ fn sign_counts(r: &WireReport) -> serde_json::Value {
         .unwrap_or(serde_json::Value::Null)
 }
 
-fn mismatched_cells(r: &WireReport) -> Vec<(usize, usize)> {
-    let mut v: Vec<(usize, usize)> = r
-        .checks
-        .iter()
-        .filter_map(|c| c.mismatches.as_ref())
-        .flatten()
-        .filter_map(|m| Some((*m.cell.first()?, *m.cell.get(1)?)))
-        .collect();
-    v.dedup();
-    v
-}
-
 /// Runs the experiment; writes everything into `o.out`.
 pub fn run(o: &Options) -> anyhow::Result<PathBuf> {
     std::fs::create_dir_all(&o.out)
@@ -223,7 +211,7 @@ Pictures: reach_value.png, travel_value.png, travel_hist.png, cells_travel.png, 
                 (nx - 1, ny - 1),
                 &run.classes,
                 extent,
-                &mismatched_cells(&run.report),
+                &plot::mismatched_cells(&run.report),
             )?;
         }
     }
