@@ -5,13 +5,24 @@ cd "$(dirname "$0")"
 secs="${1:-30}"
 export RUSTFLAGS="-Ctarget-cpu=haswell"
 cargo fuzz build --sanitizer none
+# seed folders that may be empty (git does not keep empty folders)
+mkdir -p seeds/bellman seeds/soundness seeds/cert seeds/npy
 for t in $(sed -n 's/^name = "\(.*\)"$/\1/p' Cargo.toml | grep -v hjrl-fuzz); do
-  seeds="seeds/$(case $t in npy_parse) echo npy;; safetensors_parse) echo safetensors;; *) echo cert;; esac)"
+  # the seed folders of each target kind (fuzz/README.md); the parsers also read the
+  # committed certificates, problems and the bad-input catalogue
+  seeds="$(case $t in
+    npy_parse) echo seeds/npy ../certificates/good ../certificates/bad;;
+    safetensors_parse) echo seeds/safetensors;;
+    bellman_differential) echo seeds/bellman;;
+    checker_soundness) echo seeds/soundness;;
+    *) echo seeds/cert ../certificates/problems ../certificates/good ../certificates/bad;;
+  esac)"
   mkdir -p "corpus/$t"
   echo "fuzz: $t for ${secs}s"
-  cargo fuzz run --sanitizer none "$t" "corpus/$t" "$seeds" -- -max_total_time="$secs" 2>&1 \
+  # shellcheck disable=SC2086 # $seeds is a list of folders
+  cargo fuzz run --sanitizer none "$t" "corpus/$t" $seeds -- -max_total_time="$secs" 2>&1 \
     | grep -E "^(Done|==|SUMMARY|thread|.*panicked)" || true
-  if ls "artifacts/$t"/crash-* >/dev/null 2>&1; then
-    echo "fuzz: $t found a crash: $(ls artifacts/$t/crash-*)"; exit 1
+  if ls "artifacts/$t"/{crash,timeout,oom,leak}-* >/dev/null 2>&1; then
+    echo "fuzz: $t found: $(ls artifacts/$t/{crash,timeout,oom,leak}-* 2>/dev/null)"; exit 1
   fi
 done

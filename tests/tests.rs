@@ -24,3 +24,12 @@ mod tidy;
 /// `sign`: cell classification against the continuous dynamics (known answers, planted
 /// mismatches, dense sampling).
 mod sign;
+
+/// proptest: monotonicity and contraction of the solver's operator, interpolation exactness
+/// (both sides), enclosure soundness of the checker's interval primitives, decimal parsing,
+/// the a-posteriori bound.
+mod properties;
+
+/// The bad-input catalogue (certificates/bad/) and the golden certificate through the real
+/// binaries; --max-nodes / --max-bytes; determinism across --threads and runs.
+mod golden;

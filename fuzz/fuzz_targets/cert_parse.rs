@@ -10,7 +10,10 @@ use hjrl::format::problem_v1::Problem;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let limits = Limits { max_nodes: 1 << 16, max_bytes: 1 << 20 };
+    let limits = Limits {
+        max_nodes: 1 << 16,
+        max_bytes: 1 << 20,
+    };
     if let Ok(p) = parse_json::<Problem>(data) {
         if let Ok(m) = ProblemModel::from_format(&p, &limits) {
             assert!(m.node_count as u64 <= limits.max_nodes);
