@@ -535,8 +535,9 @@ fuzz_target!(|data: &[u8]| {
     for &(pos, x) in &bops.npy_raw_flips {
         let n = on_disk.len();
         on_disk[pos % n] ^= x;
-        done.hash_broken = true;
     }
+    // (two flips of the same byte by the same mask cancel)
+    done.hash_broken = on_disk != npy;
     let dir = &w.dir;
     write(&dir.join("c.npy"), &on_disk);
     write(&dir.join("c.policy.npy"), &b.policy);
