@@ -13,9 +13,9 @@
 //!
 //! Properties:
 //! - never a panic (a panic is a finding);
-//! - mutations that must be refused are refused: a flipped `.npy` byte without a new sha256,
-//!   a truncated JSON, an escaping or broken path give `Err`; an unknown claim is never
-//!   verified;
+//! - mutations that must be refused are refused (when no JSON byte was flipped, which could
+//!   undo them): a flipped `.npy` byte without a new sha256, a truncated JSON, an escaping or
+//!   broken path give `Err`; an unknown claim is never verified;
 //! - **soundness**: when the verdict is `verified`, the certificate's claims are checked
 //!   independently of the checker. The certificate is re-read from its bytes with
 //!   `serde_json::Value` and a decimal parser written here (no `hjrl::format` type), the
@@ -581,6 +581,7 @@ fuzz_target!(|data: &[u8]| {
         text[pos % n] ^= x;
         done.json_bytes = true;
     }
+    let flipped = done.json_bytes;
     if let Some(t) = bops.truncate {
         let n = text.len();
         text.truncate(t % n);
@@ -592,8 +593,9 @@ fuzz_target!(|data: &[u8]| {
 
     let result = verify::run(&cert_path, &options());
 
-    // mutations that must be refused
-    if done.truncated {
+    // mutations that must be refused (a truncated certificate is never read, unless flips
+    // made a prefix of it a complete document)
+    if done.truncated && !flipped {
         assert!(
             result.is_err(),
             "a truncated certificate was read: {:?}",
