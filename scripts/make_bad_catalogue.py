@@ -350,6 +350,17 @@ solve_case("solve-action-outside-box", "controls.actions[0][0]: action component
            "an action outside U", edit=seti(["controls", "actions", 0], ["-2"]))
 solve_case("solve-dimension-mismatch", "grid.axes: has 1 axes, the system's state has dimension 2",
            "a 2D system on a 1-axis grid", edit=lambda p: p["grid"]["axes"].pop())
+solve_case("solve-exact-step-not-nilpotent",
+           "discretization.step: `exact` needs a nilpotent A",
+           "the exact-flow step for a linear system with A = [[0, 1], [-1, 0]] (not nilpotent)",
+           edit=lambda p: (p.__setitem__("system", {"kind": "linear", "a": [["0", "1"], ["-1", "0"]],
+                                                   "b": [["0"], ["1"]]}),
+                           p.__setitem__("discretization", {"step": "exact"})))
+solve_case("solve-sign-gate-infinite", "discretization.sign_gate: the reach gate needs a finite horizon",
+           "the reach-cost sign gate with an infinite horizon",
+           edit=seti(["discretization"], {"sign_gate": "reach"}))
+solve_case("solve-unknown-step", "discretization.step: malformed JSON: unknown variant `rk4`",
+           'discretization.step "rk4"', edit=seti(["discretization"], {"step": "rk4"}))
 solve_case("solve-dimension-9", "grid.axes: the solver handles state dimensions 1 to 8, not 9",
            "a valid 9D linear problem (2^9 nodes): beyond the solver, refused before anything is written",
            edit=lambda p: (p.__setitem__("system", {"kind": "linear",

@@ -249,3 +249,67 @@ fn decided_cells_agree_with_sampled_trajectories() {
         }
     }
 }
+
+fn status<'a>(r: &'a serde_json::Value, name: &str) -> &'a str {
+    r["checks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"] == name)
+        .and_then(|c| c["status"].as_str())
+        .unwrap_or("missing")
+}
+
+/// The sharp discretization (exact step flow, reach-cost sign gate): its recursion is
+/// recomputed and accepted by the checker, and its sign agrees with the proved BRT on more
+/// cells than the paper's scheme on the same grid.
+#[test]
+fn sharp_discretization_verifies_and_has_fewer_mismatches() {
+    let dir = tempdir();
+    let paper = coarse(dir.path());
+    let mut p = read_json(&paper);
+    p["discretization"] = json!({"step": "exact", "sign_gate": "reach"});
+    let sharp = dir.path().join("sharp.json");
+    write_json(&sharp, &p);
+    let c_paper = solve(&paper, dir.path(), "paper", &[]);
+    let c_sharp = solve(&sharp, dir.path(), "sharp", &[]);
+    let (_, r_paper, _) = classify(&c_paper, &[]);
+    let (_, r_sharp, _) = classify(&c_sharp, &[]);
+    assert_eq!(status(&r_sharp, "finite_horizon"), "pass", "{r_sharp}");
+    assert_eq!(status(&r_paper, "finite_horizon"), "pass", "{r_paper}");
+    let mism = |r: &serde_json::Value| sign_check(r)["cells"]["mismatched"].as_u64().unwrap();
+    let (m_paper, m_sharp) = (mism(&r_paper), mism(&r_sharp));
+    assert!(m_paper > 0, "the paper's scheme creeps on this grid");
+    assert!(m_sharp < m_paper, "sharp {m_sharp} vs paper {m_paper}");
+    // the gate can only remove negativity: the sharp grid is >= the exact-step ungated one
+    let (_, v_sharp) = read_npy(&dir.path().join("sharp.npy"));
+    let (_, v_paper) = read_npy(&dir.path().join("paper.npy"));
+    let neg = |v: &[f64]| v.iter().filter(|&&x| x < -1e-9).count();
+    assert!(neg(&v_sharp) < neg(&v_paper));
+}
+
+/// The checker recomputes the gated recursion itself: an ungated grid under a problem that
+/// declares the gate (and the other way round) is refuted by `finite_horizon`.
+#[test]
+fn gate_and_step_are_part_of_the_checked_operator() {
+    let dir = tempdir();
+    let mut p = read_json(&coarse(dir.path()));
+    p["discretization"] = json!({"step": "exact"});
+    let ungated = dir.path().join("ungated.json");
+    write_json(&ungated, &p);
+    let cert = solve(&ungated, dir.path(), "ungated", &[]);
+    let (code_ok, r_ok, _) = classify(&cert, &[]);
+    assert_eq!(status(&r_ok, "finite_horizon"), "pass", "{code_ok} {r_ok}");
+    for disc in [
+        json!({"step": "exact", "sign_gate": "reach"}),
+        json!({"step": "euler"}),
+    ] {
+        let mut c = read_json(&cert);
+        c["problem"]["discretization"] = disc.clone();
+        let edited = dir.path().join("edited.cert.json");
+        write_json(&edited, &c);
+        let (code, r, _) = classify(&edited, &[]);
+        assert_eq!(code, 1, "{disc}: {r}");
+        assert_eq!(status(&r, "finite_horizon"), "fail", "{disc}: {r}");
+    }
+}

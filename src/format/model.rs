@@ -11,7 +11,7 @@ use super::error::InputError;
 use super::error::InputErrorKind;
 use super::limits::Limits;
 use super::problem_v1::{
-    Boundary, CostKind, Horizon, Method, Mode, Problem, SystemKind, PROBLEM_SCHEMA,
+    Boundary, CostKind, Horizon, Method, Mode, Problem, SignGate, Step, SystemKind, PROBLEM_SCHEMA,
 };
 use num_bigint::BigInt;
 use num_rational::BigRational;
@@ -105,7 +105,27 @@ pub struct ProblemModel {
     /// Product of the axes' node counts (<= the node limit).
     pub node_count: usize,
     pub boundary: Boundary,
+    /// Foot points: Euler or the exact flow (then A is nilpotent, checked here).
+    pub step: Step,
+    /// The reach-cost sign gate of the travel continuation (finite horizon, travel cost).
+    pub sign_gate: SignGate,
     pub solver: SolverModel,
+}
+
+/// Whether A^n = 0 exactly (then e^{At} is a polynomial in t of degree < n).
+pub fn is_nilpotent(a: &QMatrix) -> bool {
+    let n = a.len();
+    let mut power = a.clone();
+    for _ in 1..n {
+        power = (0..n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| (0..n).fold(BigRational::zero(), |s, l| s + &power[i][l] * &a[l][j]))
+                    .collect()
+            })
+            .collect();
+    }
+    power.iter().flatten().all(|v| v.is_zero())
 }
 
 fn q(n: i64) -> BigRational {
@@ -465,6 +485,32 @@ impl ProblemModel {
         }
         let node_count = usize::try_from(count).unwrap_or(usize::MAX);
 
+        // --- discretization
+        let disc = p.discretization.clone().unwrap_or_default();
+        if disc.step == Step::Exact {
+            let SystemModel::Linear { a, .. } = &system;
+            if !is_nilpotent(a) {
+                return Err(InputError::invalid(
+                    "discretization.step",
+                    "`exact` needs a nilpotent A (A^n = 0, e.g. an integrator chain)",
+                ));
+            }
+        }
+        if disc.sign_gate == SignGate::Reach {
+            if c.kind != CostKind::Travel {
+                return Err(InputError::invalid(
+                    "discretization.sign_gate",
+                    "the reach gate applies to the travel cost only",
+                ));
+            }
+            if horizon == HorizonModel::Infinite {
+                return Err(InputError::invalid(
+                    "discretization.sign_gate",
+                    "the reach gate needs a finite horizon",
+                ));
+            }
+        }
+
         // --- solver settings
         let s = p.solver.clone().unwrap_or_default();
         let tolerance = s.tolerance.unwrap_or_else(|| Dec::literal("1e-6"));
@@ -504,6 +550,8 @@ impl ProblemModel {
             axes,
             node_count,
             boundary: p.grid.boundary,
+            step: disc.step,
+            sign_gate: disc.sign_gate,
             solver,
         })
     }

@@ -35,6 +35,10 @@ pub struct Problem {
     pub dt: Dec,
     pub horizon: Horizon,
     pub grid: Grid,
+    /// The scheme's discretization choices (absent: the paper's scheme, Euler foot points
+    /// and no sign gate). Part of the discrete operator, so the checker reads it too.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub discretization: Option<Discretization>,
     /// How to solve; not part of the mathematical problem.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub solver: Option<SolverSettings>,
@@ -153,6 +157,45 @@ pub struct Axis {
 pub enum Boundary {
     /// Foot points are clamped coordinate-wise to the grid box.
     Clamp,
+}
+
+/// Discretization choices of the semi-Lagrangian scheme (proofs-notes/semantics.md,
+/// "Discretizations").
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Discretization {
+    /// Foot points: `euler` (x + dt f(x, u), the paper's; the default) or `exact` (the exact
+    /// flow of x' = Ax + Bu over dt under the constant action; A must be nilpotent).
+    #[serde(default)]
+    pub step: Step,
+    /// `none` (the default) or `reach`: the continuation of the travel cost is kept only where
+    /// the classical reach recursion R (same grid, same foot points, R_0 = l) is negative at
+    /// the foot point, and is 0 elsewhere; keeps the zero set sharp (finite horizon, travel
+    /// cost only).
+    #[serde(default)]
+    pub sign_gate: SignGate,
+}
+
+/// How foot points are computed.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Step {
+    /// y = x + dt f(x, u) (paper).
+    #[default]
+    Euler,
+    /// y = e^{A dt} x + (int_0^dt e^{A s} ds) B u, exact for a constant action.
+    Exact,
+}
+
+/// Whether the travel-cost continuation is gated by the sign of a reach-cost companion.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum SignGate {
+    /// No gate (paper).
+    #[default]
+    None,
+    /// Gate by the reach-cost recursion.
+    Reach,
 }
 
 /// Solver settings (how to solve, not what).

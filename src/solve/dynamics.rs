@@ -11,6 +11,14 @@ pub trait Dynamics: Send + Sync {
     fn control_dim(&self) -> usize;
     /// Writes f(x, u) into `out` (length n).
     fn f(&self, x: &[f64], u: &[f64], out: &mut [f64]);
+    /// Writes the foot point of one step of length `dt` under the constant control `u` into
+    /// `out`: the Euler step x + dt f(x, u) unless the system knows its exact flow.
+    fn step(&self, x: &[f64], u: &[f64], dt: f64, out: &mut [f64]) {
+        self.f(x, u, out);
+        for (o, xi) in out.iter_mut().zip(x) {
+            *o = xi + dt * *o;
+        }
+    }
 }
 
 /// x' = A x + B u, with A (n x n) and B (n x m) dense, row-major.
@@ -20,6 +28,8 @@ pub struct Linear {
     m: usize,
     a: Vec<f64>,
     b: Vec<f64>,
+    /// (Phi, Gamma) row-major when the step is the exact flow x -> Phi x + Gamma u.
+    exact: Option<(Vec<f64>, Vec<f64>)>,
 }
 
 impl Linear {
@@ -32,7 +42,50 @@ impl Linear {
             m,
             a: a.into_iter().flatten().collect(),
             b: b.into_iter().flatten().collect(),
+            exact: None,
         }
+    }
+
+    /// The same system whose [`Dynamics::step`] is the exact flow over `dt` of a constant
+    /// control: Phi = sum_j A^j dt^j / j!, Gamma = sum_j A^j dt^{j+1} / (j+1)! B, the
+    /// series summed until A^j vanishes (A nilpotent, validated by the problem model; the
+    /// series is cut after n terms in any case).
+    pub fn with_exact_step(mut self, dt: f64) -> Self {
+        let n = self.n;
+        let mut phi = vec![0.0; n * n];
+        let mut integral = vec![0.0; n * n];
+        // term = A^j dt^j / j!
+        let mut term: Vec<f64> = (0..n * n)
+            .map(|k| if k / n == k % n { 1.0 } else { 0.0 })
+            .collect();
+        for j in 0..n {
+            for k in 0..n * n {
+                phi[k] += term[k];
+                integral[k] += term[k] * dt / (j + 1) as f64;
+            }
+            let mut next = vec![0.0; n * n];
+            for r in 0..n {
+                for c in 0..n {
+                    next[r * n + c] = (0..n)
+                        .map(|l| term[r * n + l] * self.a[l * n + c])
+                        .sum::<f64>()
+                        * dt
+                        / (j + 1) as f64;
+                }
+            }
+            term = next;
+        }
+        let m = self.m;
+        let gamma = (0..n * m)
+            .map(|k| {
+                let (r, c) = (k / m, k % m);
+                (0..n)
+                    .map(|l| integral[r * n + l] * self.b[l * m + c])
+                    .sum()
+            })
+            .collect();
+        self.exact = Some((phi, gamma));
+        self
     }
 }
 
@@ -61,6 +114,31 @@ impl Dynamics for Linear {
             *o = s;
         }
     }
+    fn step(&self, x: &[f64], u: &[f64], dt: f64, out: &mut [f64]) {
+        let Some((phi, gamma)) = &self.exact else {
+            self.f(x, u, out);
+            for (o, xi) in out.iter_mut().zip(x) {
+                *o = xi + dt * *o;
+            }
+            return;
+        };
+        for (i, o) in out.iter_mut().enumerate().take(self.n) {
+            let mut s = 0.0;
+            for (j, xj) in x.iter().enumerate() {
+                let p = phi[i * self.n + j];
+                if p != 0.0 {
+                    s += p * xj;
+                }
+            }
+            for (j, uj) in u.iter().enumerate() {
+                let g = gamma[i * self.m + j];
+                if g != 0.0 {
+                    s += g * uj;
+                }
+            }
+            *o = s;
+        }
+    }
 }
 
 #[cfg(test)]
@@ -76,5 +154,12 @@ mod tests {
         let mut out = [0.0; 2];
         d.f(&[3.0, -2.0], &[1.0], &mut out);
         assert_eq!(out, [-2.0, 1.0]);
+        // Euler: (3 - 0.5 * 2, -2 + 0.5)
+        d.step(&[3.0, -2.0], &[1.0], 0.5, &mut out);
+        assert_eq!(out, [2.0, -1.5]);
+        // exact: p + v dt + u dt^2 / 2, v + u dt
+        let e = d.clone().with_exact_step(0.5);
+        e.step(&[3.0, -2.0], &[1.0], 0.5, &mut out);
+        assert_eq!(out, [2.125, -1.5]);
     }
 }

@@ -277,10 +277,21 @@ pub fn finite_horizon<const D: usize>(
     let n = op.grid.len;
     let (mut v, mut next, mut policy) = (init, vec![0.0; n], vec![0u16; n]);
     let mut change = 0.0;
-    for k in 0..steps {
-        change = op.apply(&v, &mut next, &mut policy);
-        std::mem::swap(&mut v, &mut next);
-        progress(k + 1, change);
+    if let Some(l) = &op.gate {
+        // the gated travel recursion and its reach companion R_0 = l
+        let (mut r, mut next_r) = (l.clone(), vec![0.0; n]);
+        for k in 0..steps {
+            change = op.apply_gated(&v, &r, &mut next, &mut next_r, &mut policy);
+            std::mem::swap(&mut v, &mut next);
+            std::mem::swap(&mut r, &mut next_r);
+            progress(k + 1, change);
+        }
+    } else {
+        for k in 0..steps {
+            change = op.apply(&v, &mut next, &mut policy);
+            std::mem::swap(&mut v, &mut next);
+            progress(k + 1, change);
+        }
     }
     Iterated {
         values: v,

@@ -13,7 +13,7 @@ pub mod operator;
 pub mod write_cert;
 
 use crate::format::model::{HorizonModel, ProblemModel};
-use crate::format::problem_v1::{CostKind, Method};
+use crate::format::problem_v1::{CostKind, Method, SignGate, Step};
 use dynamics::Linear;
 use grid::Grid;
 use iterate::{Iterated, Progress};
@@ -120,7 +120,11 @@ pub fn build_operator<const D: usize>(m: &ProblemModel) -> Operator<D> {
     let to_f = |q: &Vec<Vec<num_rational::BigRational>>| -> Vec<Vec<f64>> {
         q.iter().map(|r| r.iter().map(f).collect()).collect()
     };
-    let dynamics = Box::new(Linear::new(to_f(a), to_f(b)));
+    let linear = Linear::new(to_f(a), to_f(b));
+    let dynamics = Box::new(match m.step {
+        Step::Euler => linear,
+        Step::Exact => linear.with_exact_step(f(&m.dt)),
+    });
     let (gamma, w) = discount(m);
     let gamma = if m.cost.kind == CostKind::Reach {
         1.0
@@ -144,6 +148,7 @@ pub fn build_operator<const D: usize>(m: &ProblemModel) -> Operator<D> {
             alpha: f(&m.cost.alpha),
             radius: f(&m.cost.radius),
             coords: m.cost.coords.clone(),
+            sign_gate: m.sign_gate == SignGate::Reach,
         },
     )
 }

@@ -24,6 +24,8 @@ pub struct Operator<const D: usize> {
     pub cost: Vec<f64>,
     kind: CostKind,
     mode: Mode,
+    /// the reach-cost sign gate: l(x_i) per node of the companion recursion, or `None`
+    pub gate: Option<Vec<f64>>,
     /// node-major, action-minor; empty when not cached
     cache: Vec<Stencil<D>>,
 }
@@ -39,23 +41,29 @@ pub struct OperatorParams {
     pub alpha: f64,
     pub radius: f64,
     pub coords: Vec<usize>,
+    /// Gate the travel continuation by the sign of the reach-cost companion.
+    pub sign_gate: bool,
 }
 
 impl<const D: usize> Operator<D> {
     /// Builds the operator; precomputes costs and (memory permitting) foot-point stencils.
     pub fn new(grid: Grid, dynamics: Box<dyn Dynamics>, p: OperatorParams) -> Self {
-        let cost = (0..grid.len)
-            .into_par_iter()
-            .map(|i| {
-                let mut x = [0.0; D];
-                grid.node(i, &mut x);
-                let norm = p.coords.iter().map(|&k| x[k] * x[k]).sum::<f64>().sqrt();
-                match p.kind {
-                    CostKind::Travel => p.w * p.alpha * (norm - p.radius).min(0.0),
-                    CostKind::Reach => norm - p.radius,
-                }
-            })
-            .collect();
+        let cost_of = |kind: CostKind| -> Vec<f64> {
+            (0..grid.len)
+                .into_par_iter()
+                .map(|i| {
+                    let mut x = [0.0; D];
+                    grid.node(i, &mut x);
+                    let norm = p.coords.iter().map(|&k| x[k] * x[k]).sum::<f64>().sqrt();
+                    match kind {
+                        CostKind::Travel => p.w * p.alpha * (norm - p.radius).min(0.0),
+                        CostKind::Reach => norm - p.radius,
+                    }
+                })
+                .collect()
+        };
+        let cost = cost_of(p.kind);
+        let gate = (p.sign_gate && p.kind == CostKind::Travel).then(|| cost_of(CostKind::Reach));
         let mut op = Operator {
             grid,
             dynamics,
@@ -65,6 +73,7 @@ impl<const D: usize> Operator<D> {
             cost,
             kind: p.kind,
             mode: p.mode,
+            gate,
             cache: Vec::new(),
         };
         let n = op.grid.len * op.actions.len();
@@ -87,11 +96,8 @@ impl<const D: usize> Operator<D> {
         let mut x = [0.0; D];
         let mut f = [0.0; D];
         self.grid.node(i, &mut x);
-        self.dynamics.f(&x, &self.actions[a], &mut f);
-        for k in 0..D {
-            x[k] += self.dt * f[k];
-        }
-        self.grid.locate::<D>(&x)
+        self.dynamics.step(&x, &self.actions[a], self.dt, &mut f);
+        self.grid.locate::<D>(&f)
     }
 
     #[inline]
@@ -190,6 +196,62 @@ impl<const D: usize> Operator<D> {
             .reduce(|| 0.0, f64::max)
     }
 
+    /// One step of the gated travel recursion and its reach companion (both from step
+    /// k - 1): out_v = w h + gamma opt_u [I[r](y_u) < 0] I[v](y_u), out_r = min(l, opt_u
+    /// I[r](y_u)); writes the greedy policy of the travel part; returns max |out_v - v|.
+    /// Without a gate it is [`Operator::apply`] and leaves `out_r` alone.
+    pub fn apply_gated(
+        &self,
+        v: &[f64],
+        r: &[f64],
+        out_v: &mut [f64],
+        out_r: &mut [f64],
+        policy: &mut [u16],
+    ) -> f64 {
+        let Some(l) = &self.gate else {
+            return self.apply(v, out_v, policy);
+        };
+        const CHUNK: usize = 1024;
+        let better = |c: f64, best: f64| match self.mode {
+            Mode::Reach => c < best,
+            Mode::Avoid => c > best,
+        };
+        out_v
+            .par_chunks_mut(CHUNK)
+            .zip(out_r.par_chunks_mut(CHUNK))
+            .zip(policy.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, ((ov, or), p))| {
+                let mut change: f64 = 0.0;
+                for j in 0..ov.len() {
+                    let i = c * CHUNK + j;
+                    let (mut best_v, mut best_r, mut arg) = (0.0, 0.0, 0u16);
+                    for a in 0..self.actions.len() {
+                        let s = self.stencil(i, a);
+                        let ir = self.grid.interp(r, &s);
+                        let iv = if ir < 0.0 {
+                            self.gamma * self.grid.interp(v, &s)
+                        } else {
+                            0.0
+                        };
+                        if a == 0 || better(iv, best_v) {
+                            best_v = iv;
+                            arg = a as u16;
+                        }
+                        if a == 0 || better(ir, best_r) {
+                            best_r = ir;
+                        }
+                    }
+                    ov[j] = self.cost[i] + best_v;
+                    or[j] = l[i].min(best_r);
+                    p[j] = arg;
+                    change = change.max((ov[j] - v[i]).abs());
+                }
+                change
+            })
+            .reduce(|| 0.0, f64::max)
+    }
+
     /// max_i |(T v)_i - v_i| and the node where it is attained.
     pub fn residual(&self, v: &[f64]) -> (f64, usize) {
         (0..self.grid.len)
@@ -234,6 +296,7 @@ mod tests {
                 alpha: 1.0,
                 radius: 0.5,
                 coords: vec![0, 1],
+                sign_gate: false,
             },
         )
     }

@@ -103,8 +103,9 @@ impl Flow {
         })
     }
 
-    /// (Phi, Gamma) of a step of exact length `tau`, enclosed entrywise.
-    pub fn step(&self, tau: &BigRational) -> (IMatrix, IMatrix) {
+    /// (Phi, Gamma) of a step of exact length `tau`, exactly: the step maps x to
+    /// Phi x + Gamma u under the constant control u.
+    pub fn step_exact(&self, tau: &BigRational) -> (QMatrix, QMatrix) {
         let zero_n: QMatrix = vec![vec![BigRational::zero(); self.n]; self.n];
         let mut phi = zero_n.clone();
         let mut integral = zero_n;
@@ -116,10 +117,14 @@ impl Flow {
             integral = add(&integral, &scale(term, &coeff));
             tau_pow = &tau_pow * tau;
         }
-        (
-            enclose_matrix(&phi),
-            enclose_matrix(&matmul(&integral, &self.b)),
-        )
+        let gamma = matmul(&integral, &self.b);
+        (phi, gamma)
+    }
+
+    /// (Phi, Gamma) of a step of exact length `tau`, enclosed entrywise.
+    pub fn step(&self, tau: &BigRational) -> (IMatrix, IMatrix) {
+        let (phi, gamma) = self.step_exact(tau);
+        (enclose_matrix(&phi), enclose_matrix(&gamma))
     }
 
     /// The coefficients c_j (j < n) of e^{A^T t} d = sum_j c_j t^j, for an interval vector d.

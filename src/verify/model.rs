@@ -9,13 +9,16 @@
 //! (semantics.md, "Foot points"),
 //!
 //! ```text
-//! y_k = x_k + dt ( sum_j A_kj x_j + (B u)_k ),      x_j = lo_j + i_j h_j,
+//! y_k = sum_j M_kj x_j + (N u)_k,      x_j = lo_j + i_j h_j,
 //! s_k = (y_k - lo_k) / h_k
 //!     = c_k + sum_j G_kj i_j + b_k(u)   with
-//!   c_k    = (dt / h_k) sum_j A_kj lo_j,
-//!   G_kj   = delta_kj + dt A_kj h_j / h_k,
-//!   b_k(u) = (dt / h_k) (B u)_k,
+//!   c_k    = (sum_j M_kj lo_j - lo_k) / h_k,
+//!   G_kj   = M_kj h_j / h_k,
+//!   b_k(u) = (N u)_k / h_k,
 //! ```
+//!
+//! where the step map is M = I + dt A, N = dt B for Euler foot points (the paper's) and
+//! M = e^{A dt}, N = (int_0^dt e^{A s} ds) B for the exact flow (`flow.rs`, A nilpotent).
 //!
 //! all exact rationals. Clamping y_k to [lo_k, hi_k] is clamping s_k to [0, n_k - 1]
 //! (s is an increasing affine image of y, since h_k > 0). The interpolant needs only s.
@@ -30,10 +33,11 @@
 //!   for the nonzero G_kj (tables over one axis) and of b_k(u) are added per node.
 
 use super::exact::{self, affine_table, enclose};
+use super::flow::Flow;
 use super::interp::{self, ExactEntry, PieceError};
 use super::ival::{self, Ival};
-use crate::format::model::{HorizonModel, ProblemModel};
-use crate::format::problem_v1::{CostKind, Mode};
+use crate::format::model::{HorizonModel, ProblemModel, QMatrix};
+use crate::format::problem_v1::{CostKind, Mode, SignGate, Step};
 use num_bigint::BigInt;
 use num_rational::BigRational;
 use num_traits::Zero;
@@ -91,6 +95,10 @@ pub struct IntervalModel {
     pub mode: Mode,
     pub cost: CostKind,
     pub horizon: Horizon,
+    /// Foot points by Euler or by the exact flow (semantics.md, "Discretizations").
+    pub step: Step,
+    /// The reach-cost sign gate of the travel continuation.
+    pub sign_gate: SignGate,
     /// True when lambda = 0 exactly (then gamma = 1 and w = dt exactly).
     pub lambda_zero: bool,
     /// Enclosures of the scalar parameters.
@@ -121,7 +129,7 @@ pub struct IntervalModel {
     pub x_sq: Vec<Vec<Ival>>,
     /// The index-space foot map (see the module docs).
     pub rows: Vec<FootRow>,
-    /// `shift[u][k]` encloses b_k(u) = dt (B u)_k / h_k; `None` when it is exactly 0.
+    /// `shift[u][k]` encloses b_k(u) = (N u)_k / h_k; `None` when it is exactly 0.
     pub shift: Vec<Vec<Option<Ival>>>,
     /// n_k - 1 as a point interval (the clamp's upper end in index space).
     pub top: Vec<Ival>,
@@ -130,6 +138,39 @@ pub struct IntervalModel {
     /// Exact lo_k and h_k (for printing node coordinates).
     pub lo_exact: Vec<BigRational>,
     pub h_exact: Vec<BigRational>,
+}
+
+/// The exact step map (M, N) of the foot points y = M x + N u (module docs): Euler
+/// (M = I + dt A, N = dt B) or the exact flow over dt (A nilpotent, validated by
+/// `format::model`; if it were not, the Euler map would be returned, and `contraction`'s
+/// structural checks still hold, but the problem could not have been validated).
+pub fn step_map(p: &ProblemModel) -> (QMatrix, QMatrix) {
+    let (a, b) = p.linear();
+    if p.step == Step::Exact {
+        if let Some(flow) = Flow::new(a, b) {
+            return flow.step_exact(&p.dt);
+        }
+    }
+    let n = a.len();
+    let m = (0..n)
+        .map(|i| {
+            (0..n)
+                .map(|j| {
+                    let d = if i == j {
+                        BigRational::from_integer(BigInt::from(1))
+                    } else {
+                        BigRational::zero()
+                    };
+                    d + &p.dt * &a[i][j]
+                })
+                .collect()
+        })
+        .collect();
+    let nb = b
+        .iter()
+        .map(|row| row.iter().map(|v| &p.dt * v).collect())
+        .collect();
+    (m, nb)
 }
 
 fn int(n: usize) -> BigRational {
@@ -162,24 +203,20 @@ impl IntervalModel {
             (g, (ival::ONE - g) / lambda)
         };
 
+        // the exact step map y = M x + N u (module docs)
+        let (m_q, n_q) = step_map(p);
         let mut rows = Vec::with_capacity(dim);
         let mut exact_rows: Vec<(BigRational, Vec<BigRational>)> = Vec::with_capacity(dim);
         for k in 0..dim {
-            let dt_over_h = &p.dt / &h_exact[k];
-            let mut c = BigRational::zero();
+            let mut c = -&lo_exact[k];
             for j in 0..dim {
-                c += &a_q[k][j] * &lo_exact[j];
+                c += &m_q[k][j] * &lo_exact[j];
             }
-            let c = &dt_over_h * c;
+            let c = c / &h_exact[k];
             let mut terms = Vec::new();
             let mut g_row = Vec::with_capacity(dim);
             for j in 0..dim {
-                let g = &dt_over_h * &a_q[k][j] * &h_exact[j]
-                    + if j == k {
-                        BigRational::from_integer(BigInt::from(1))
-                    } else {
-                        BigRational::zero()
-                    };
+                let g = &m_q[k][j] * &h_exact[j] / &h_exact[k];
                 g_row.push(g.clone());
                 if g.is_zero() {
                     continue;
@@ -199,18 +236,18 @@ impl IntervalModel {
             exact_rows.push((c, g_row));
         }
 
-        // b_k(u) = dt (B u)_k / h_k, exact
+        // b_k(u) = (N u)_k / h_k, exact
         let shift_exact: Vec<Vec<BigRational>> = p
             .actions
             .iter()
             .map(|u| {
                 (0..dim)
                     .map(|k| {
-                        let mut bu = BigRational::zero();
-                        for (bkl, ul) in b_q[k].iter().zip(u) {
-                            bu += bkl * ul;
+                        let mut nu = BigRational::zero();
+                        for (nkl, ul) in n_q[k].iter().zip(u) {
+                            nu += nkl * ul;
                         }
-                        &p.dt * bu / &h_exact[k]
+                        nu / &h_exact[k]
                     })
                     .collect()
             })
@@ -248,6 +285,8 @@ impl IntervalModel {
             mode: p.mode,
             cost: p.cost.kind,
             horizon,
+            step: p.step,
+            sign_gate: p.sign_gate,
             lambda_zero,
             lambda,
             dt,
@@ -399,6 +438,27 @@ mod tests {
             "grid":{{"axes":[{{"lo":"-2.5","hi":"2.5","nodes":{n}}},{{"lo":"-2.5","hi":"2.5","nodes":{n}}}],"boundary":"clamp"}}}}"#
         );
         serde_json::from_str(&text).unwrap()
+    }
+
+    #[test]
+    fn exact_step_map_of_the_double_integrator() {
+        let mut prob = di_problem(5);
+        prob.discretization = Some(crate::format::problem_v1::Discretization {
+            step: Step::Exact,
+            sign_gate: SignGate::None,
+        });
+        let p =
+            ProblemModel::from_format(&prob, &crate::format::limits::Limits::default()).unwrap();
+        let (m, n) = step_map(&p);
+        let q = |a: i64, b: i64| BigRational::new(BigInt::from(a), BigInt::from(b));
+        // M = [[1, dt], [0, 1]], N = [dt^2/2, dt] with dt = 1/20
+        assert_eq!(m, vec![vec![q(1, 1), q(1, 20)], vec![q(0, 1), q(1, 1)]]);
+        assert_eq!(n, vec![vec![q(1, 800)], vec![q(1, 20)]]);
+        let mut euler = prob.clone();
+        euler.discretization = None;
+        let p =
+            ProblemModel::from_format(&euler, &crate::format::limits::Limits::default()).unwrap();
+        assert_eq!(step_map(&p).1, vec![vec![q(0, 1)], vec![q(1, 20)]]);
     }
 
     #[test]

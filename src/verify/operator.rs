@@ -90,19 +90,17 @@ pub fn node_cost(m: &IntervalModel, idx: &[usize]) -> Ival {
     }
 }
 
-/// The enclosure of I[V] at the foot of node `idx` under action `u`; `global` is the hull of
-/// all values (the fallback for a wide box). Structural failures are recorded in `st`.
-#[allow(clippy::too_many_arguments)]
-fn foot_value(
+/// The interpolation pieces of the foot of node `idx` under action `u` on every axis, in
+/// `axes`; `false` when the foot box is wide or failed a structural property (recorded in
+/// `st`), and the caller must fall back to the hull of all values.
+fn foot_pieces(
     m: &IntervalModel,
-    values: &[Ival],
-    global: Ival,
     idx: &[usize],
     u: usize,
     flat: usize,
     axes: &mut [AxisPieces; MAX_DIM],
     st: &mut Structure,
-) -> Ival {
+) -> bool {
     for k in 0..m.dim {
         // The pieces of the clamped foot on axis k (in index units): exact (RowPlan::Exact)
         // or from an interval box that contains it (RowPlan::PerNode).
@@ -131,17 +129,50 @@ fn foot_value(
             Ok(()) => {}
             Err(PieceError::Wide) => {
                 st.wide += 1;
-                return global;
+                return false;
             }
             Err(PieceError::Structure(why)) => {
                 st.note_bad(flat, u, why);
-                return global;
+                return false;
             }
         }
     }
+    true
+}
+
+/// The enclosure of the interpolant of `values` on the pieces in `axes`.
+fn eval_pieces(m: &IntervalModel, values: &[Ival], axes: &[AxisPieces; MAX_DIM]) -> Ival {
     let axes = &axes[..m.dim];
     interp::eval_simple(values, &m.strides, axes)
         .unwrap_or_else(|| interp::eval(values, &m.strides, axes, 0, 0))
+}
+
+/// The enclosure of I[V] at the foot of node `idx` under action `u`; `global` is the hull of
+/// all values (the fallback for a wide box). Structural failures are recorded in `st`.
+#[allow(clippy::too_many_arguments)]
+fn foot_value(
+    m: &IntervalModel,
+    values: &[Ival],
+    global: Ival,
+    idx: &[usize],
+    u: usize,
+    flat: usize,
+    axes: &mut [AxisPieces; MAX_DIM],
+    st: &mut Structure,
+) -> Ival {
+    if foot_pieces(m, idx, u, flat, axes, st) {
+        eval_pieces(m, values, axes)
+    } else {
+        global
+    }
+}
+
+/// The optimum over actions (min for `reach`, max for `avoid`) of two enclosures.
+fn opt(m: &IntervalModel, best: Ival, v: Ival) -> Ival {
+    match m.mode {
+        Mode::Reach => ival::min(best, v),
+        Mode::Avoid => ival::max(best, v),
+    }
 }
 
 /// The enclosure of `opt_u I[V](y_i(u))` at node `flat` with multi-index `idx`.
@@ -159,16 +190,94 @@ pub fn continuation(
     for u in 0..m.shift.len() {
         let v = foot_value(m, values, global, idx, u, flat, axes, st);
         st.feet += 1;
-        best = if u == 0 {
-            v
-        } else {
-            match m.mode {
-                Mode::Reach => ival::min(best, v),
-                Mode::Avoid => ival::max(best, v),
-            }
-        };
+        best = if u == 0 { v } else { opt(m, best, v) };
     }
     best
+}
+
+/// A grid and the hull of its values.
+#[derive(Clone, Copy)]
+pub struct Field<'a> {
+    pub values: &'a [Ival],
+    pub global: Ival,
+}
+
+impl<'a> Field<'a> {
+    /// The field of `values` (computes the hull).
+    pub fn new(values: &'a [Ival]) -> Field<'a> {
+        Field {
+            values,
+            global: global_hull(values),
+        }
+    }
+}
+
+/// The gated continuation `opt_u g_u` with g_u = I[V](y_u) where I[R](y_u) < 0 and 0 where
+/// I[R](y_u) >= 0 (semantics.md, "Discretizations"): the enclosure is the enclosure of
+/// I[V] when the one of I[R] is certainly negative, 0 when it is certainly >= 0, and their
+/// hull otherwise (the true g_u is one of the two).
+#[allow(clippy::too_many_arguments)]
+pub fn continuation_gated(
+    m: &IntervalModel,
+    v: Field<'_>,
+    r: Field<'_>,
+    idx: &[usize],
+    flat: usize,
+    axes: &mut [AxisPieces; MAX_DIM],
+    st: &mut Structure,
+) -> Ival {
+    let mut best = ival::EMPTY;
+    for u in 0..m.shift.len() {
+        let (iv, ir) = if foot_pieces(m, idx, u, flat, axes, st) {
+            (
+                eval_pieces(m, v.values, axes),
+                eval_pieces(m, r.values, axes),
+            )
+        } else {
+            (v.global, r.global)
+        };
+        st.feet += 1;
+        let g = if ival::certainly_lt(ir, ival::ZERO) {
+            iv
+        } else if ival::certainly_le(ival::ZERO, ir) {
+            ival::ZERO
+        } else {
+            ival::hull(iv, ival::ZERO)
+        };
+        best = if u == 0 { g } else { opt(m, best, g) };
+    }
+    best
+}
+
+/// One gated travel step for all nodes: `out[i]` encloses w h(x_i) + gamma opt_u g_u with
+/// the gate of [`continuation_gated`] from the companion `r`.
+pub fn sweep_gated(
+    m: &IntervalModel,
+    src: &[Ival],
+    companion: &[Ival],
+    costs: &[Ival],
+    out: &mut [Ival],
+    progress: &Progress,
+) -> Structure {
+    let (v, r) = (Field::new(src), Field::new(companion));
+    out.par_chunks_mut(CHUNK)
+        .enumerate()
+        .map(|(ci, chunk)| {
+            let start = ci * CHUNK;
+            let mut idx = m.multi_index(start);
+            let mut axes = [AxisPieces::default(); MAX_DIM];
+            let mut st = Structure::default();
+            for (o, slot) in chunk.iter_mut().enumerate() {
+                let flat = start + o;
+                let cost = costs.get(flat).copied().unwrap_or(ival::ENTIRE);
+                let cont = continuation_gated(m, v, r, &idx, flat, &mut axes, &mut st);
+                *slot = combine(m, cost, cont);
+                advance(&mut idx, &m.shape);
+            }
+            progress.inc(chunk.len());
+            st
+        })
+        .reduce(Structure::default, Structure::merge)
 }
 
 /// Combines the cost part and the continuation: w h + gamma opt_u I_u (travel; gamma > 0,

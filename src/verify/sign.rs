@@ -391,6 +391,34 @@ impl Classifier {
         false
     }
 
+    /// Classifies every grid node as a point (a box of width 0): `Inside` when some
+    /// candidate control sequence takes it into the open target before T, `Outside` when no
+    /// control reaches the target on [0, T]; the same proofs as for cells. C order.
+    pub fn classify_nodes(&self, m: &IntervalModel) -> Vec<Verdict> {
+        (0..m.node_count)
+            .into_par_iter()
+            .map(|flat| {
+                let idx = m.multi_index(flat);
+                let c: Vec<Ival> = (0..self.n)
+                    .map(|k| {
+                        let i = u64::try_from(idx[k])
+                            .ok()
+                            .and_then(ival::point_u64)
+                            .unwrap_or(ival::ENTIRE);
+                        self.h[k].mul_add(i, self.lo[k])
+                    })
+                    .collect();
+                if self.outside.is_some() && self.outside(&c, ival::ZERO) {
+                    Verdict::Outside
+                } else if self.inside(&c, ival::ZERO) {
+                    Verdict::Inside
+                } else {
+                    Verdict::Undecided
+                }
+            })
+            .collect()
+    }
+
     /// Classifies one box: level-0 cell with lowest node `idx`, piece `local` at `level`.
     fn classify(&self, idx: &[usize], level: u32, local: &[u64]) -> Verdict {
         let scale = ival::ONE / ival::point_u64(1u64 << level).unwrap_or(ival::ONE);

@@ -3,7 +3,7 @@
 //! arithmetic.
 
 use crate::format::cert_v1::Claims;
-use crate::format::problem_v1::CostKind;
+use crate::format::problem_v1::{CostKind, SignGate};
 use crate::format::report_v1::CheckReport;
 use crate::verify::exact::{le_f64_rat, print_lower, print_upper};
 use crate::verify::ival::{self, Ival};
@@ -41,10 +41,33 @@ pub fn compute(m: &IntervalModel, v: &[Ival], steps: u64, progress: &Progress) -
     };
     let mut next = vec![ival::EMPTY; m.node_count];
     let mut structure = Structure::default();
-    for _ in 0..steps {
-        let st = operator::sweep(m, &cur, Some(&costs), &mut next, progress);
-        structure = structure.merge(st);
-        std::mem::swap(&mut cur, &mut next);
+    if m.sign_gate == SignGate::Reach && m.cost == CostKind::Travel {
+        // the gated travel recursion with its reach companion R_0 = l, R_k = R R_{k-1}
+        // (semantics.md, "Discretizations"): both step from the same k - 1
+        let mut mr = m.clone();
+        mr.cost = CostKind::Reach;
+        let costs_r = operator::all_costs(&mr);
+        let mut cur_r = costs_r.clone();
+        let mut next_r = vec![ival::EMPTY; m.node_count];
+        for _ in 0..steps {
+            let st = operator::sweep_gated(m, &cur, &cur_r, &costs, &mut next, progress);
+            structure = structure.merge(st);
+            operator::sweep(
+                &mr,
+                &cur_r,
+                Some(&costs_r),
+                &mut next_r,
+                &Progress::hidden(),
+            );
+            std::mem::swap(&mut cur, &mut next);
+            std::mem::swap(&mut cur_r, &mut next_r);
+        }
+    } else {
+        for _ in 0..steps {
+            let st = operator::sweep(m, &cur, Some(&costs), &mut next, progress);
+            structure = structure.merge(st);
+            std::mem::swap(&mut cur, &mut next);
+        }
     }
     let (distance_hi, node) = operator::max_distance(v, &cur);
     let lo_at_node = match (v.get(node), cur.get(node)) {
@@ -72,6 +95,9 @@ pub fn check(m: &IntervalModel, claims: &Claims, r: &FiniteResult) -> CheckRepor
         format!("node {} x = {}", index_text(&idx), m.coordinates_text(&idx))
     };
     let what = match m.cost {
+        CostKind::Travel if m.sign_gate == SignGate::Reach => {
+            format!("(T_gated^{} 0)_i", r.steps)
+        }
         CostKind::Travel => format!("(T^{} 0)_i", r.steps),
         CostKind::Reach => format!("(R^{} l)_i", r.steps),
     };
