@@ -313,3 +313,135 @@ fn gate_and_step_are_part_of_the_checked_operator() {
         assert_eq!(status(&r, "finite_horizon"), "fail", "{disc}: {r}");
     }
 }
+
+/// `--plot` draws a 2D slice of a 4D certificate (`--slice`), and a bad slice is an input
+/// error that names `--slice`.
+#[test]
+fn plot_slices_of_a_4d_certificate() {
+    let dir = tempdir();
+    let mut p = read_json(&preset("pdi4d"));
+    for ax in p["grid"]["axes"].as_array_mut().unwrap() {
+        ax["nodes"] = json!(5);
+    }
+    p["lambda"] = json!("0");
+    p["horizon"] = json!({"finite": "0.25"});
+    p.as_object_mut().unwrap().remove("solver");
+    let path = dir.path().join("p4.json");
+    write_json(&path, &p);
+    let cert = solve(&path, dir.path(), "p4", &[]);
+    let png = dir.path().join("slice.png");
+    let o = run(hjrl_verify()
+        .arg(&cert)
+        .args(["--quiet", "--sign-depth", "0", "--plot"])
+        .arg(&png)
+        .arg("--slice")
+        .arg("x,2,y,3"));
+    assert!(code(&o) <= 1, "{}", text(&o));
+    let bytes = std::fs::read(&png).expect("the slice picture");
+    assert_eq!(&bytes[1..4], b"PNG");
+    // default slice (axes 0 and 1, middle cells) also works
+    let o = run(hjrl_verify()
+        .arg(&cert)
+        .args(["--quiet", "--sign-depth", "0", "--plot"])
+        .arg(&png));
+    assert!(code(&o) <= 1, "{}", text(&o));
+    for bad in ["x,y", "x,x,1,1", "x,y,9,1", "x,y,a,1", "1,2,3,4"] {
+        let out = dir.path().join("bad.png");
+        let o = run(hjrl_verify()
+            .arg(&cert)
+            .args(["--quiet", "--sign-depth", "0", "--plot"])
+            .arg(&out)
+            .arg("--slice")
+            .arg(bad));
+        assert_eq!(code(&o), 2, "{bad}: {}", text(&o));
+        assert!(text(&o).contains("--slice"), "{bad}: {}", text(&o));
+        assert!(!out.exists(), "{bad}: no picture is left behind");
+    }
+}
+
+/// Avoid mode: inside = every control reaches the target before T, outside = some control
+/// keeps out of it. Known answers (cells in the disc are inside, a far cell is outside) and
+/// dense sampling: from every point of a proved-inside cell, random controls with values in U
+/// enter the target at a step time before T.
+#[test]
+fn avoid_mode_classification() {
+    let dir = tempdir();
+    let mut p = di_problem(41, "4", "0", json!({"finite": "1"}));
+    p["cost"]["radius"] = json!("1");
+    p["mode"] = json!("avoid");
+    p.as_object_mut().unwrap().remove("solver");
+    let path = dir.path().join("avoid.json");
+    write_json(&path, &p);
+    let cert = solve(&path, dir.path(), "avoid", &[]);
+    let (_, report, classes) = classify(&cert, &[]);
+    assert_eq!(classes.len(), 40 * 40, "{report}");
+    let detail = sign_check(&report)["detail"].as_str().unwrap().to_string();
+    assert!(detail.contains("avoid mode"), "{detail}");
+    let (h, r, t_end, dt) = (0.2, 1.0, 1.0, 0.05);
+    let corners = |i: usize, j: usize| {
+        let (x0, y0) = (-4.0 + i as f64 * h, -4.0 + j as f64 * h);
+        [[x0, y0], [x0 + h, y0], [x0, y0 + h], [x0 + h, y0 + h]]
+    };
+    let mut inside = 0;
+    let mut seed = 7u64;
+    let mut rnd = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for i in 0..40 {
+        for j in 0..40 {
+            let class = classes[i * 40 + j];
+            let c = corners(i, j);
+            if c.iter().all(|&x| norm(x) < 0.95 * r) {
+                assert_eq!(class, 1, "cell ({i}, {j}) lies in the disc: inside");
+            }
+            if c.iter().all(|&x| x[0] > 3.0 && x[1] > 3.0) {
+                assert_eq!(class, 2, "cell ({i}, {j}) is far away: outside");
+            }
+            if class != 1 {
+                continue;
+            }
+            inside += 1;
+            for s in 0..4 {
+                let mut x = [
+                    c[0][0] + h * (0.1 + 0.8 * rnd()),
+                    c[0][1] + h * (0.1 + 0.8 * rnd()),
+                ];
+                let steps = (t_end / dt) as usize;
+                let mut entered = norm(x) < r;
+                for _ in 0..steps - 1 {
+                    let u = match s {
+                        0 => -1.0,
+                        1 => 1.0,
+                        _ => 2.0 * rnd() - 1.0,
+                    };
+                    x = flow(x, u, dt);
+                    entered |= norm(x) < r;
+                }
+                assert!(
+                    entered,
+                    "cell ({i}, {j}) proved inside, a sampled control avoids"
+                );
+            }
+        }
+    }
+    assert!(inside > 20, "{inside} inside cells");
+    // a planted mismatch: the value 0 on the inside cells fails `sign`
+    let (_, mut values) = read_npy(&dir.path().join("avoid.npy"));
+    for v in values.iter_mut() {
+        *v = 0.0;
+    }
+    let mut c = read_json(&cert);
+    let bytes = hjrl::format::npy::encode_f64(&[41, 41], &values);
+    std::fs::write(dir.path().join("zero.npy"), &bytes).unwrap();
+    c["value"]["path"] = json!("zero.npy");
+    c["value"]["sha256"] = json!(hjrl::format::sha256_hex(&bytes));
+    c.as_object_mut().unwrap().remove("hints");
+    let zero = dir.path().join("zero.cert.json");
+    write_json(&zero, &c);
+    let (code, r0, _) = classify(&zero, &[]);
+    assert_eq!(code, 1, "{r0}");
+    assert!(sign_check(&r0)["cells"]["mismatched"].as_u64().unwrap() >= inside as u64);
+}

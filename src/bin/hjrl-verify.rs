@@ -44,9 +44,14 @@ struct Args {
     /// (n_1 - 1, ..., n_d - 1): 0 undecided, 1 inside, 2 outside, 3 mixed.
     #[arg(long, value_name = "FILE.npy")]
     cells_out: Option<PathBuf>,
-    /// Draw the `sign` check's cell verdicts of a 2D certificate as a PNG.
+    /// Draw the `sign` check's cell verdicts as a PNG (a 2D slice for higher dimensions).
     #[arg(long, value_name = "FILE.png")]
     plot: Option<PathBuf>,
+    /// The slice `--plot` draws: one entry per axis, `x` and `y` for the two drawn axes and
+    /// a cell index for every other axis, e.g. `x,y,15,15` (default: axes 0 and 1, the middle
+    /// cell of every other axis).
+    #[arg(long, value_name = "SPEC")]
+    slice: Option<String>,
     /// Most grid nodes accepted.
     #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_NODES)]
     max_nodes: u64,
@@ -101,13 +106,68 @@ fn write_cells(path: &Path, r: &verify::Report) -> Result<(), InputError> {
     Ok(())
 }
 
-/// `--plot`: the cell verdicts of a 2D certificate as a PNG (drawing only, after the
-/// verdict; the picture code is untrusted and cannot change a check).
+/// A parsed `--slice`: the drawn axes and the fixed cell index of every axis.
+struct Slice {
+    x: usize,
+    y: usize,
+    fixed: Vec<usize>,
+}
+
+/// Parses `--slice` for cell shape `shape` (default: axes 0 and 1, middle cells).
+fn parse_slice(spec: Option<&str>, shape: &[usize]) -> Result<Slice, String> {
+    let d = shape.len();
+    let Some(spec) = spec else {
+        if d < 2 {
+            return Err(format!("--plot needs at least 2 dimensions, not {d}"));
+        }
+        return Ok(Slice {
+            x: 0,
+            y: 1,
+            fixed: shape.iter().map(|&n| n / 2).collect(),
+        });
+    };
+    let parts: Vec<&str> = spec.split(',').map(str::trim).collect();
+    if parts.len() != d {
+        return Err(format!(
+            "`{spec}` has {} entries, the certificate has {d} axes",
+            parts.len()
+        ));
+    }
+    let (mut x, mut y, mut fixed) = (None, None, vec![0; d]);
+    for (k, part) in parts.iter().enumerate() {
+        match *part {
+            "x" if x.is_none() => x = Some(k),
+            "y" if y.is_none() => y = Some(k),
+            "x" | "y" => return Err(format!("`{spec}`: `{part}` appears twice")),
+            _ => {
+                let i: usize = part.parse().map_err(|_| {
+                    format!("`{spec}`: entry {k} is `{part}`, not x, y or a cell index")
+                })?;
+                if i >= shape[k] {
+                    return Err(format!(
+                        "`{spec}`: cell index {i} on axis {k}, which has {} cells",
+                        shape[k]
+                    ));
+                }
+                fixed[k] = i;
+            }
+        }
+    }
+    match (x, y) {
+        (Some(x), Some(y)) => Ok(Slice { x, y, fixed }),
+        _ => Err(format!("`{spec}` must name one axis x and one axis y")),
+    }
+}
+
+/// `--plot`: the cell verdicts of a 2D certificate (or a 2D slice, `--slice`) as a PNG
+/// (drawing only, after the verdict; the picture code is untrusted and cannot change a
+/// check).
 fn plot_cells(
     path: &Path,
     cert: &Path,
     r: &verify::Report,
     limits: &Limits,
+    slice: Option<&str>,
 ) -> Result<(), InputError> {
     let fail = |msg: String| InputError::new("--plot", InputErrorKind::Invalid(msg)).in_file(path);
     let Some((shape, classes)) = &r.cells else {
@@ -115,27 +175,57 @@ fn plot_cells(
             "the certificate makes no sign claim, so no cells were classified".into(),
         ));
     };
-    if shape.len() != 2 {
-        return Err(fail(format!(
-            "--plot draws 2D certificates; this one has {} dimensions",
-            shape.len()
-        )));
-    }
+    let sl = parse_slice(slice, shape)
+        .map_err(|m| InputError::new("--slice", InputErrorKind::Invalid(m)))?;
     let (_, problem, _) = hjrl::verify::checks::integrity::read_certificate(cert, limits)?;
     let bound = |q: &num_rational::BigRational| num_traits::ToPrimitive::to_f64(q).unwrap_or(0.0);
-    let (ax, ay) = (&problem.axes[0], &problem.axes[1]);
+    let (ax, ay) = (&problem.axes[sl.x], &problem.axes[sl.y]);
     let extent = (bound(&ax.lo), bound(&ax.hi), bound(&ay.lo), bound(&ay.hi));
-    let mismatched = hjrl::experiment::plot::mismatched_cells(&r.to_wire());
-    let title = format!("hjrl-verify cell verdicts: {}", cert.display());
-    hjrl::experiment::plot::cell_map(
-        path,
-        &title,
-        (shape[0], shape[1]),
-        classes,
-        extent,
-        &mismatched,
-    )
-    .map_err(|e| fail(e.to_string()))
+    // C-order strides of the cell array
+    let mut strides = vec![1usize; shape.len()];
+    for k in (0..shape.len().saturating_sub(1)).rev() {
+        strides[k] = strides[k + 1] * shape[k + 1];
+    }
+    let base: usize = (0..shape.len())
+        .filter(|&k| k != sl.x && k != sl.y)
+        .map(|k| sl.fixed[k] * strides[k])
+        .sum();
+    let (nx, ny) = (shape[sl.x], shape[sl.y]);
+    let mut plane = Vec::with_capacity(nx * ny);
+    for i in 0..nx {
+        for j in 0..ny {
+            let flat = base + i * strides[sl.x] + j * strides[sl.y];
+            plane.push(classes.get(flat).copied().unwrap_or(0));
+        }
+    }
+    let on_slice = |cell: &[usize]| {
+        (0..shape.len()).all(|k| k == sl.x || k == sl.y || cell.get(k) == Some(&sl.fixed[k]))
+    };
+    let mut mismatched: Vec<(usize, usize)> = r
+        .to_wire()
+        .checks
+        .iter()
+        .filter_map(|c| c.mismatches.as_ref())
+        .flatten()
+        .filter(|m| on_slice(&m.cell))
+        .filter_map(|m| Some((*m.cell.get(sl.x)?, *m.cell.get(sl.y)?)))
+        .collect();
+    mismatched.dedup();
+    let what = if shape.len() == 2 {
+        String::new()
+    } else {
+        let spec: Vec<String> = (0..shape.len())
+            .map(|k| match k {
+                k if k == sl.x => "x".to_string(),
+                k if k == sl.y => "y".to_string(),
+                k => sl.fixed[k].to_string(),
+            })
+            .collect();
+        format!(" (slice {})", spec.join(","))
+    };
+    let title = format!("hjrl-verify cell verdicts: {}{what}", cert.display());
+    hjrl::experiment::plot::cell_map(path, &title, (nx, ny), &plane, extent, &mismatched)
+        .map_err(|e| fail(e.to_string()))
 }
 
 fn main() -> ExitCode {
@@ -181,7 +271,7 @@ fn main() -> ExitCode {
         json_error = write_cells(path, r).err();
     }
     if let (Some(path), Ok(r), None) = (&args.plot, &result, &json_error) {
-        json_error = plot_cells(path, &args.cert, r, &limits).err();
+        json_error = plot_cells(path, &args.cert, r, &limits, args.slice.as_deref()).err();
     }
     if let Some(path) = &args.json {
         let wire = match &result {

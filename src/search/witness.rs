@@ -19,6 +19,8 @@ pub struct Greedy {
     pub values: Vec<f64>,
     pub coords: Vec<usize>,
     pub radius: f64,
+    /// avoid mode: prefer the highest value (and the farthest point), for all the steps
+    pub maximize: bool,
 }
 
 impl Greedy {
@@ -79,14 +81,15 @@ impl Greedy {
         let mut best_next = vec![0.0; self.n];
         let mut out = Vec::new();
         for _ in 0..max_steps {
-            if self.norm_d(&x) < 0.5 * self.radius {
+            if !self.maximize && self.norm_d(&x) < 0.5 * self.radius {
                 break;
             }
             let mut best = (f64::INFINITY, 0usize);
+            let sign = if self.maximize { -1.0 } else { 1.0 };
             for a in 0..self.actions.len() {
                 self.step(&x, a, &mut next);
-                // prefer low value; break ties by distance to the target
-                let v = self.value_at(&next) + 1e-9 * self.norm_d(&next);
+                // prefer low value (avoid: high); break ties by distance to the target
+                let v = sign * (self.value_at(&next) + 1e-9 * self.norm_d(&next));
                 if v < best.0 {
                     best = (v, a);
                     best_next.copy_from_slice(&next);

@@ -29,6 +29,9 @@ pub struct Flow {
     /// A^j / j! for j = 0..n (exact); A^n = 0.
     a_terms: Vec<QMatrix>,
     b: QMatrix,
+    /// the terms and B, enclosed once
+    terms_enc: Vec<IMatrix>,
+    b_enc: IMatrix,
 }
 
 fn q_int(k: usize) -> BigRational {
@@ -98,6 +101,8 @@ impl Flow {
         Some(Flow {
             n,
             m,
+            terms_enc: terms.iter().map(enclose_matrix).collect(),
+            b_enc: enclose_matrix(b),
             a_terms: terms,
             b: b.clone(),
         })
@@ -151,9 +156,36 @@ impl Flow {
             .collect()
     }
 
+    /// (int_0^t e^{A s} ds) B for an interval t >= 0, enclosed: sum_j A^j/j! t^{j+1}/(j+1) B,
+    /// evaluated term by term in interval arithmetic (every t in the interval is covered).
+    pub fn gamma_at(&self, t: Ival) -> IMatrix {
+        let mut integral: IMatrix = vec![vec![ival::ZERO; self.n]; self.n];
+        let mut t_pow = t; // t^{j+1}
+        for (j, term) in self.terms_enc.iter().enumerate() {
+            let c = t_pow / ival::point_u64(j as u64 + 1).unwrap_or(ival::ENTIRE);
+            for (row, trow) in integral.iter_mut().zip(term) {
+                for (o, &a) in row.iter_mut().zip(trow) {
+                    *o = a.mul_add(c, *o);
+                }
+            }
+            t_pow *= t;
+        }
+        (0..self.n)
+            .map(|i| {
+                (0..self.m)
+                    .map(|k| {
+                        (0..self.n).fold(ival::ZERO, |s, l| {
+                            integral[i][l].mul_add(self.b_enc[l][k], s)
+                        })
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
     /// e^{A t} for an interval t, enclosed (Horner in t over the exact terms).
     pub fn exp_at(&self, t: Ival) -> IMatrix {
-        let terms: Vec<IMatrix> = self.a_terms.iter().map(enclose_matrix).collect();
+        let terms = &self.terms_enc;
         let mut out: IMatrix = vec![vec![ival::ZERO; self.n]; self.n];
         for term in terms.iter().rev() {
             for i in 0..self.n {
@@ -233,5 +265,22 @@ mod tests {
         assert_eq!(f.b_transpose(&v)[0], ival::point(3.0).unwrap());
         let e = f.exp_at(ival::point(2.0).unwrap());
         assert_eq!(e[0][1], ival::point(2.0).unwrap());
+    }
+
+    #[test]
+    fn gamma_at_encloses_the_exact_step_on_an_interval() {
+        let (a, b) = di();
+        let f = Flow::new(&a, &b).unwrap();
+        // Gamma(t) = [t^2/2, t]: at t = 1/2 exactly, and over [1/4, 1/2] it contains both ends
+        let g = f.gamma_at(ival::point(0.5).unwrap());
+        assert_eq!(g[0][0], ival::point(0.125).unwrap());
+        assert_eq!(g[1][0], ival::point(0.5).unwrap());
+        let g = f.gamma_at(ival::hull(
+            ival::point(0.25).unwrap(),
+            ival::point(0.5).unwrap(),
+        ));
+        for t in [0.25f64, 0.375, 0.5] {
+            assert!(g[0][0].contains(t * t / 2.0) && g[1][0].contains(t));
+        }
     }
 }

@@ -100,6 +100,18 @@ pub enum Unsupported {
     Avoid,
 }
 
+/// What avoid mode adds (finite horizon, |D| <= 2).
+struct Avoid {
+    /// upper[dir][i] >= int_0^{i delta} max(0, rho_U(B^T e^{A^T s} d)) ds
+    upper: Vec<Vec<f64>>,
+    /// per consecutive direction pair (j, j + 1 mod N): an enclosure of 1 / cos(theta_j / 2),
+    /// theta_j the angle between them (|D| = 2); `None` when the directions do not turn
+    /// strictly counterclockwise by less than pi (then containment is not attempted)
+    inv_half_cos: Option<Vec<Ival>>,
+    /// the greedy candidate maximizes the value
+    search: Greedy,
+}
+
 struct Outside {
     /// directions (n-vectors, zero off D) and their norms ||d||
     dirs: Vec<Vec<Ival>>,
@@ -133,6 +145,14 @@ pub struct Classifier {
     outside: Option<Outside>,
     search: Greedy,
     pub depth: u32,
+    /// `avoid`: the two machines with roles flipped (module docs of `checks/sign.rs`)
+    avoid: Option<Avoid>,
+    flow: Flow,
+    /// the scheme step dt and the number of steps K (avoid witnesses)
+    dt: Ival,
+    actions_enc: Vec<Vec<Ival>>,
+    radius: Ival,
+    steps: usize,
 }
 
 fn q_int(k: usize) -> BigRational {
@@ -151,7 +171,8 @@ impl Classifier {
         values: &[f64],
         depth: u32,
     ) -> Result<Classifier, Unsupported> {
-        if p.mode == Mode::Avoid {
+        if p.mode == Mode::Avoid && (p.horizon == HorizonModel::Infinite || p.cost.coords.len() > 2)
+        {
             return Err(Unsupported::Avoid);
         }
         let (a, b) = p.linear();
@@ -234,6 +255,7 @@ impl Classifier {
             values: values.to_vec(),
             coords: p.cost.coords.clone(),
             radius: ival::mid(m.radius),
+            maximize: false,
         };
         Ok(Classifier {
             n,
@@ -246,6 +268,21 @@ impl Classifier {
             half,
             lo: m.lo.clone(),
             h: m.h.clone(),
+            avoid: if p.mode == Mode::Avoid {
+                outside
+                    .as_ref()
+                    .map(|o| build_avoid(&flow, p, m, o, &search))
+            } else {
+                None
+            },
+            dt: enclose(&p.dt),
+            actions_enc: m.actions.clone(),
+            radius: m.radius,
+            steps: match p.horizon {
+                HorizonModel::Finite { steps, .. } => usize::try_from(steps).unwrap_or(0),
+                HorizonModel::Infinite => 0,
+            },
+            flow,
             outside,
             search,
             depth: effective_depth(n, depth),
@@ -408,7 +445,9 @@ impl Classifier {
                         self.h[k].mul_add(i, self.lo[k])
                     })
                     .collect();
-                if self.outside.is_some() && self.outside(&c, ival::ZERO) {
+                if let Some(av) = &self.avoid {
+                    self.classify_avoid(av, &c, ival::ZERO)
+                } else if self.outside.is_some() && self.outside(&c, ival::ZERO) {
                     Verdict::Outside
                 } else if self.inside(&c, ival::ZERO) {
                     Verdict::Inside
@@ -417,6 +456,177 @@ impl Classifier {
                 }
             })
             .collect()
+    }
+
+    /// Avoid mode: `Inside` = every control reaches the open target at a time < T (V < 0
+    /// required), `Outside` = some control keeps out of it on [0, T] (V = 0 required).
+    fn classify_avoid(&self, av: &Avoid, c: &[Ival], scale: Ival) -> Verdict {
+        // no control reaches the target at all: in particular one avoids it
+        if self.outside(c, scale) {
+            Verdict::Outside
+        } else if self.every_control_reaches(av, c, scale) {
+            Verdict::Inside
+        } else if self.some_control_avoids(av, c, scale) {
+            Verdict::Outside
+        } else {
+            Verdict::Undecided
+        }
+    }
+
+    /// Whether at some step time k dt < T the set reachable from the box under all controls
+    /// in U lies in the open target: for every direction d, d.x(t) <= sup over the box of
+    /// (e^{A^T t} d).x0 + int_0^t rho_U(B^T e^{A^T s} d) ds, and these half-planes bound a
+    /// polygon inside the disc (consecutive directions d_j, d_{j+1} at angle theta_j: a unit
+    /// vector e between them is a d_j + b d_{j+1} with a, b >= 0, a + b <= 1/cos(theta_j/2),
+    /// so e.x <= max(c_j, c_{j+1}) / cos(theta_j / 2) for c_j the normalized bounds).
+    fn every_control_reaches(&self, av: &Avoid, c: &[Ival], scale: Ival) -> bool {
+        let Some(o) = &self.outside else { return false };
+        let hw: Vec<Ival> = self.half.iter().map(|&h| h * scale).collect();
+        // screen: the center under the first action must be in the target at that step
+        let mut z = c.to_vec();
+        let Some(g0) = self.gamma_u.first() else {
+            return false;
+        };
+        for k in 0..self.steps {
+            if k > 0 {
+                z = affine(&self.phi, &z, g0);
+            }
+            if !ival::certainly_lt(norm_sq_d(&self.coords, &z), self.r_sq) {
+                continue;
+            }
+            let i = k * TABLE_PER_STEP;
+            let Some(t) = u64::try_from(i).ok().and_then(ival::point_u64) else {
+                return false;
+            };
+            let t = t * o.delta;
+            let upper: Vec<Ival> = o
+                .coeffs
+                .iter()
+                .zip(&av.upper)
+                .map(|(cf, up)| {
+                    let w = eval_poly(cf, t);
+                    let free = w
+                        .iter()
+                        .zip(c)
+                        .zip(&hw)
+                        .fold(ival::ZERO, |s, ((&wk, &ck), &hk)| {
+                            s + wk * ck + ival::abs(wk) * hk
+                        });
+                    free + up
+                        .get(i)
+                        .copied()
+                        .and_then(ival::point)
+                        .unwrap_or(ival::ENTIRE)
+                })
+                .collect();
+            let inside = match (&av.inv_half_cos, o.dirs.len()) {
+                // |D| = 1: the directions are +e and -e, the target (-r, r)
+                (_, 2) if self.coords.len() == 1 => upper
+                    .iter()
+                    .zip(&o.r_norm)
+                    .all(|(&u, &rn)| ival::certainly_lt(u, rn)),
+                (Some(hc), nd) => (0..nd).all(|j| {
+                    let j1 = (j + 1) % nd;
+                    ival::certainly_lt(upper[j] / o.r_norm[j] * hc[j], ival::ONE)
+                        && ival::certainly_lt(upper[j1] / o.r_norm[j1] * hc[j], ival::ONE)
+                }),
+                _ => false,
+            };
+            if inside {
+                return true;
+            }
+        }
+        false
+    }
+
+    /// Whether a candidate control sequence (each constant action, the value-maximizing
+    /// greedy sequence) keeps every point of the box out of the open target on [0, T]:
+    /// on every sub-interval of every step, a direction d with d.x(t) >= r ||d|| for the
+    /// whole box.
+    fn some_control_avoids(&self, av: &Avoid, c: &[Ival], scale: Ival) -> bool {
+        let hw: Vec<Ival> = self.half.iter().map(|&h| h * scale).collect();
+        let start: Vec<f64> = c.iter().map(|&x| ival::mid(x)).collect();
+        let greedy = av.search.sequence(&start, self.steps);
+        let candidates =
+            (0..self.gamma_u.len())
+                .map(|a| vec![a; self.steps])
+                .chain(std::iter::once(
+                    greedy.into_iter().map(usize::from).collect::<Vec<_>>(),
+                ));
+        for seq in candidates {
+            let mut z = c.to_vec();
+            let mut ok = seq.len() >= self.steps;
+            for (k, &a) in seq.iter().enumerate().take(self.steps) {
+                let Some(u) = self.search_action(a) else {
+                    ok = false;
+                    break;
+                };
+                let Some(t0) = u64::try_from(k).ok().and_then(ival::point_u64) else {
+                    ok = false;
+                    break;
+                };
+                if !self.clear_on(&z, &u, &hw, t0 * self.dt, ival::ZERO, self.dt, 0) {
+                    ok = false;
+                    break;
+                }
+                z = affine(&self.phi, &z, &self.gamma_u[a]);
+            }
+            if ok {
+                return true;
+            }
+        }
+        false
+    }
+
+    fn search_action(&self, a: usize) -> Option<Vec<Ival>> {
+        self.gamma_u.get(a)?;
+        self.actions_enc.get(a).cloned()
+    }
+
+    /// Whether for every tau in [tau0, tau1] the box with center trajectory
+    /// z(tau) = e^{A tau} z + Gamma(tau) u (from the step start `z` at absolute time
+    /// `t_step`) stays out of the open target; bisects tau up to 4 times.
+    #[allow(clippy::too_many_arguments)]
+    fn clear_on(
+        &self,
+        z: &[Ival],
+        u: &[Ival],
+        hw: &[Ival],
+        t_step: Ival,
+        tau0: Ival,
+        tau1: Ival,
+        depth: u32,
+    ) -> bool {
+        let tau = ival::hull(tau0, tau1);
+        let e = self.flow.exp_at(tau);
+        let g = self.flow.gamma_at(tau);
+        let gu = affine(&g, u, &vec![ival::ZERO; self.n]);
+        let zt = affine(&e, z, &gu);
+        // direction: the center's D-part (a point vector)
+        let mut d = vec![ival::ZERO; self.n];
+        for &k in &self.coords {
+            d[k] = ival::point(ival::mid(zt[k])).unwrap_or(ival::ZERO);
+        }
+        let dn = ival::sqrt(norm_sq_d(&self.coords, &d));
+        if ival::certainly_lt(ival::ZERO, dn) {
+            // e^{A^T t} d over the absolute times of the sub-interval
+            let ea = self.flow.exp_at(t_step + tau);
+            let spread = (0..self.n).fold(ival::ZERO, |s, j| {
+                let wj = (0..self.n).fold(ival::ZERO, |acc, i| ea[i][j].mul_add(d[i], acc));
+                s + ival::abs(wj) * hw[j]
+            });
+            let along = (0..self.n).fold(ival::ZERO, |s, i| d[i].mul_add(zt[i], s));
+            if ival::certainly_le(self.radius * dn, along - spread) {
+                return true;
+            }
+        }
+        if depth >= 4 {
+            return false;
+        }
+        let two = ival::point(2.0).unwrap_or(ival::ONE);
+        let mid = (tau0 + tau1) / two;
+        self.clear_on(z, u, hw, t_step, tau0, mid, depth + 1)
+            && self.clear_on(z, u, hw, t_step, mid, tau1, depth + 1)
     }
 
     /// Classifies one box: level-0 cell with lowest node `idx`, piece `local` at `level`.
@@ -434,6 +644,9 @@ impl Classifier {
                 self.h[k].mul_add(i + (l + half) * scale, self.lo[k])
             })
             .collect();
+        if let Some(av) = &self.avoid {
+            return self.classify_avoid(av, &c, scale);
+        }
         // most cells of a finite-horizon grid are far from the tube: try the cheap outside
         // proof first there (the order changes only the work, not what is proved)
         if self.outside.is_some() && self.outside(&c, scale) {
@@ -443,6 +656,76 @@ impl Classifier {
         } else {
             Verdict::Undecided
         }
+    }
+}
+
+/// The avoid-mode tables: the upper support integrals per direction and the half-angle
+/// cosines of consecutive directions.
+fn build_avoid(
+    flow: &Flow,
+    p: &ProblemModel,
+    m: &IntervalModel,
+    o: &Outside,
+    search: &Greedy,
+) -> Avoid {
+    let ulo: Vec<Ival> = p.u_lo.iter().map(enclose).collect();
+    let uhi: Vec<Ival> = p.u_hi.iter().map(enclose).collect();
+    let per = o.points - 1;
+    let sub = o.delta / ival::point_u64(TABLE_SUB as u64).unwrap_or(ival::ONE);
+    let upper = o
+        .coeffs
+        .iter()
+        .map(|cf| {
+            let mut acc = ival::ZERO;
+            let mut out = Vec::with_capacity(per + 1);
+            out.push(0.0);
+            for i in 0..per {
+                for s in 0..TABLE_SUB {
+                    let k = (i * TABLE_SUB + s) as u64;
+                    let s_lo = ival::point_u64(k).unwrap_or(ival::ENTIRE) * sub;
+                    let s_hi = ival::point_u64(k + 1).unwrap_or(ival::ENTIRE) * sub;
+                    let g = flow.b_transpose(&eval_poly(cf, ival::hull(s_lo, s_hi)));
+                    // rho_U(g) = sum_j max(g_j ulo_j, g_j uhi_j)
+                    let rho = g.iter().enumerate().fold(ival::ZERO, |acc, (j, &gj)| {
+                        acc + ival::max(gj * ulo[j], gj * uhi[j])
+                    });
+                    let top = ival::point(ival::max(rho, ival::ZERO).sup()).unwrap_or(ival::ENTIRE);
+                    acc = top.mul_add(sub, acc);
+                }
+                out.push(acc.sup());
+            }
+            out
+        })
+        .collect();
+    let inv_half_cos = if p.cost.coords.len() == 2 {
+        let (k0, k1) = (p.cost.coords[0], p.cost.coords[1]);
+        let nd = o.dirs.len();
+        let two = ival::point(2.0).unwrap_or(ival::ONE);
+        let pairs: Option<Vec<Ival>> = (0..nd)
+            .map(|j| {
+                let (a, b) = (&o.dirs[j], &o.dirs[(j + 1) % nd]);
+                let cross = a[k0] * b[k1] - a[k1] * b[k0];
+                let dot = a[k0] * b[k0] + a[k1] * b[k1];
+                // 0 < theta_j < pi (counterclockwise turn) and cos(theta_j / 2)
+                ival::certainly_lt(ival::ZERO, cross).then(|| {
+                    let na = ival::sqrt(norm_sq_d(&p.cost.coords, a));
+                    let nb = ival::sqrt(norm_sq_d(&p.cost.coords, b));
+                    let cos = dot / (na * nb);
+                    ival::ONE / ival::sqrt((ival::ONE + cos) / two)
+                })
+            })
+            .collect();
+        pairs
+    } else {
+        None
+    };
+    let mut search = search.clone();
+    search.maximize = true;
+    let _ = m;
+    Avoid {
+        upper,
+        inv_half_cos,
+        search,
     }
 }
 

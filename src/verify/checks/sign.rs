@@ -102,7 +102,7 @@ pub fn check(m: &IntervalModel, claims: &Claims, r: &SignResult) -> CheckReport 
         Ok(c) => c,
         Err(why) => {
             let reason = match why {
-                Unsupported::Avoid => "avoid mode: the classification (every control reaches / some control avoids) is not implemented yet",
+                Unsupported::Avoid => "avoid mode is classified for finite horizons and targets in at most 2 coordinates only: with an infinite horizon no witness can show that a control avoids the target forever",
                 Unsupported::NotNilpotent => "the system matrix A is not nilpotent: the exact flow this check needs is not implemented",
             };
             let mut c = report::check(
@@ -212,6 +212,9 @@ pub fn check(m: &IntervalModel, claims: &Claims, r: &SignResult) -> CheckReport 
         mismatched,
         if pass { String::new() } else { format!(" > claimed {allowed}") }
     );
+    if m.mode == Mode::Avoid {
+        detail.push_str("; avoid mode: inside = every control in U reaches the open target before T (the reachable set at a step time lies in it), outside = some control keeps out of it on [0, T] (a witness, or no control reaches it at all)");
+    }
     if !r.outside_proved {
         detail.push_str("; outside cannot be proved here (infinite horizon: a state may reach the target after any finite time; or a target in more than 2 coordinates), so only inside cells are decided");
     }
