@@ -323,6 +323,95 @@ verify_case("value-tampered", 1, "node (25, 25) x = (0, 0): |V - TV| >=",
 
 # ---------------------------------------------------------------- solve cases
 
+# --- network values (a tiny 2-4-1 SIREN written here with the standard library)
+
+
+def safetensors_bytes(tensors, header_extra=0):
+    """A safetensors file: 8-byte little-endian header length, JSON header, raw data.
+    `tensors`: {name: (dtype, shape, payload bytes)}; `header_extra` > 0 makes the header
+    claim that many more bytes than it has."""
+    header, data, off = {}, b"", 0
+    for name in sorted(tensors):
+        dtype, shape, payload = tensors[name]
+        header[name] = {"dtype": dtype, "shape": shape, "data_offsets": [off, off + len(payload)]}
+        data += payload
+        off += len(payload)
+    h = json.dumps(header, separators=(",", ":")).encode()
+    h += b" " * ((8 - len(h) % 8) % 8)
+    return struct.pack("<Q", len(h) + header_extra) + h + data
+
+
+def f32s(values):
+    return struct.pack("<%df" % len(values), *values)
+
+
+NET_TENSORS = {
+    "l0.weight": ("F32", [4, 2], f32s([0.1, -0.2, 0.3, 0.05, -0.1, 0.2, 0.15, -0.05])),
+    "l0.bias": ("F32", [4], f32s([0.01, -0.02, 0.03, 0.0])),
+    "l1.weight": ("F32", [1, 4], f32s([0.5, -0.25, 0.125, 0.2])),
+    "l1.bias": ("F32", [1], f32s([-0.1])),
+}
+
+
+def network_case(name, exit, message, description, tensors=None, edit=None, blob=None):
+    """A network certificate NAME.cert.json + NAME.safetensors (the tiny SIREN, or `tensors`
+    / raw `blob`), the value description edited by `edit(cert)`."""
+    c = base_cert()
+    blob = blob if blob is not None else safetensors_bytes(tensors or NET_TENSORS)
+    c["value"] = {
+        "kind": "network", "path": name + ".safetensors", "sha256": sha(blob),
+        "input": {"scale": ["0.4", "0.4"], "offset": ["0", "0"]},
+        "layers": [
+            {"weight": "l0.weight", "bias": "l0.bias", "activation": "sine", "frequency": "30"},
+            {"weight": "l1.weight", "bias": "l1.bias", "activation": "identity"},
+        ],
+        "output": {"scale": "1", "offset": "0"},
+    }
+    c["claims"] = {"contraction_modulus": c["claims"]["contraction_modulus"]}
+    if edit is not None:
+        edit(c)
+    files = {name + ".cert.json": dumps(c), name + ".safetensors": blob}
+    # exit 1: the table names the value file (integrity row); exit 2: the file the error is about
+    about_file = exit == 1 or (not message.startswith(("value.input", "value.output")) and "frequency" not in message)
+    CASES.append((name, "verify", exit, message, name + (".safetensors" if about_file else ".cert.json"), description, files))
+
+
+def drop_tensor(name):
+    t = dict(NET_TENSORS)
+    del t[name]
+    return t
+
+
+network_case("network-header-longer-than-file", 2, "value: not a valid safetensors file",
+             "a safetensors header that claims 64 more bytes than the file has",
+             blob=safetensors_bytes(NET_TENSORS, header_extra=64))
+network_case("network-truncated", 2, "value: not a valid safetensors file",
+             "the safetensors file cut 10 bytes short", blob=safetensors_bytes(NET_TENSORS)[:-10])
+network_case("network-layers-do-not-chain", 2, "value.layers[1].weight: shape [1, 3]: its input width 3 does not chain with the previous width 4",
+             "a 4-unit hidden layer followed by a layer expecting 3 inputs",
+             tensors=dict(NET_TENSORS, **{"l1.weight": ("F32", [1, 3], f32s([0.5, -0.25, 0.125]))}))
+network_case("network-missing-tensor", 2, "value.layers[0].bias: tensor `l0.bias` is not in the safetensors file",
+             "the certificate names a bias the file does not have", tensors=drop_tensor("l0.bias"))
+network_case("network-f16-weights", 2, "value.layers[0].weight: tensor `l0.weight` has dtype F16",
+             "half-precision weights", tensors=dict(NET_TENSORS, **{"l0.weight": ("F16", [4, 2], b"\x00\x3c" * 8)}))
+network_case("network-nan-weight", 2, "value.layers[1].weight: tensor `l1.weight` has a non-finite value at flat index 2",
+             "a NaN weight", tensors=dict(NET_TENSORS, **{"l1.weight": ("F32", [1, 4], f32s([0.5, -0.25, float("nan"), 0.2]))}))
+network_case("network-sine-without-frequency", 2, "value.layers[0].frequency: missing: a sine layer needs its frequency",
+             "a sine layer with no frequency", edit=lambda c: c["value"]["layers"][0].pop("frequency"))
+network_case("network-two-outputs", 2, "value.layers[1].weight: the last layer has 2 outputs",
+             "a network with 2 outputs",
+             tensors=dict(NET_TENSORS, **{"l1.weight": ("F32", [2, 4], f32s([0.1] * 8)), "l1.bias": ("F32", [2], f32s([0.0, 0.0]))}))
+network_case("network-input-map-length", 2, "value.input.scale: has 1 entries, the state has dimension 2",
+             "an input map for a 1D state", edit=lambda c: c["value"]["input"].__setitem__("scale", ["0.4"]))
+network_case("network-hash-mismatch", 2, "value.sha256: sha256 mismatch",
+             "the weights file changed after the certificate was written",
+             edit=lambda c: c["value"].__setitem__("sha256", "0" * 64))
+network_case("network-unchecked-residual", 1, "unchecked claim: bellman_residual (claims.bellman_residual: not checked for network values in this version)",
+             "a valid network certificate claiming a residual this version cannot check",
+             edit=lambda c: c["claims"].__setitem__("bellman_residual", "0.1"))
+verify_case("grid-with-layers", 2, "value.layers: only a network value has this field",
+            "a grid value carrying a layer list", edit=lambda c: c["value"].__setitem__("layers", []))
+
 solve_case("solve-truncated-json", "malformed JSON: EOF while parsing", "the problem file cut in the middle",
            text=lambda p: dumps(p)[: len(dumps(p)) // 2])
 solve_case("solve-unknown-schema", "schema: unknown schema `hjrl/problem/v2`", "schema hjrl/problem/v2",

@@ -33,3 +33,8 @@ mod properties;
 /// The bad-input catalogue (certificates/bad/) and the golden certificate through the real
 /// binaries; --max-nodes / --max-bytes; determinism across --threads and runs.
 mod golden;
+
+/// Network certificates: the PyTorch export path (`scripts/export_siren.py`, safetensors
+/// written by Python), integrity of the weights file, the claims network values cannot have
+/// checked yet.
+mod network;

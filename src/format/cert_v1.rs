@@ -48,10 +48,20 @@ pub struct FileRef {
 #[serde(deny_unknown_fields)]
 pub struct ValueRef {
     /// `grid`: a `.npy` array of node values (float64 or float32, little-endian, C order,
-    /// axis k = state coordinate k).
+    /// axis k = state coordinate k). `network`: a safetensors file of weights, described by
+    /// `input`, `layers` and `output`.
     pub kind: ValueKind,
     pub path: String,
     pub sha256: String,
+    /// `network` only: z = scale * x + offset per state coordinate, the network's input.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input: Option<InputMap>,
+    /// `network` only: the layers in order, each y = act(frequency (W z + b)).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub layers: Option<Vec<Layer>>,
+    /// `network` only: V(x) = scale * y + offset for the last layer's single output y.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub output: Option<OutputMap>,
 }
 
 /// Kinds of value functions.
@@ -59,6 +69,49 @@ pub struct ValueRef {
 #[serde(rename_all = "snake_case")]
 pub enum ValueKind {
     Grid,
+    Network,
+}
+
+/// The per-coordinate input affine map of a network (e.g. the ROI scaled to [-1, 1]).
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq, Eq)]
+#[serde(deny_unknown_fields)]
+pub struct InputMap {
+    pub scale: Vec<Dec>,
+    pub offset: Vec<Dec>,
+}
+
+/// The scalar output affine map of a network.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq, Eq)]
+#[serde(deny_unknown_fields)]
+pub struct OutputMap {
+    pub scale: Dec,
+    pub offset: Dec,
+}
+
+/// One fully connected layer, PyTorch `nn.Linear` layout: the weight tensor has shape
+/// [out, in], the bias [out].
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq, Eq)]
+#[serde(deny_unknown_fields)]
+pub struct Layer {
+    /// Name of the weight tensor in the safetensors file.
+    pub weight: String,
+    /// Name of the bias tensor (absent: no bias).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bias: Option<String>,
+    pub activation: Activation,
+    /// `sine` only: w0 in sin(w0 (W z + b)) (SIREN; DeepReach uses 30 in every layer).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frequency: Option<Dec>,
+}
+
+/// Activation functions.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Activation {
+    /// sin(frequency * t)
+    Sine,
+    /// t (the last layer)
+    Identity,
 }
 
 /// Untrusted hints.

@@ -9,6 +9,7 @@ pub mod decimal;
 pub mod error;
 pub mod limits;
 pub mod model;
+pub mod network;
 pub mod npy;
 pub mod problem_v1;
 pub mod report_v1;

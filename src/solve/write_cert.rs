@@ -160,6 +160,9 @@ pub fn write_certificate(
             kind: ValueKind::Grid,
             path: value_name.clone(),
             sha256: sha256_hex(&value_bytes),
+            input: None,
+            layers: None,
+            output: None,
         },
         hints: Some(Hints {
             policy: Some(FileRef {

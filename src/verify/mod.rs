@@ -91,6 +91,15 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
     if let Some(p) = &opts.expected_problem {
         out.push(checks::problem_match(&loaded.cert.problem, p));
     }
+    if loaded.network.is_some() {
+        // network values: the modulus; the continuum residual and sign checks of networks
+        // are not implemented yet, so those claims are refused by name
+        out.push(checks::contraction::check_network(&m, claims));
+        out.extend(checks::network_claims_not_checked(claims));
+        out.extend(checks::unchecked_claims(claims));
+        let zero = std::time::Duration::ZERO;
+        return Ok(finish(None, out, loaded.inputs, start, zero, 0, 0, 0));
+    }
     // the shipped grid as exact point intervals (integrity checked finiteness)
     let v = operator::points(&loaded.values).map_err(|i| {
         InputError::invalid("value", format!("non-finite value at flat index {i}"))

@@ -164,11 +164,10 @@ pub fn print_table(out: &mut dyn Write, r: &Report) -> io::Result<()> {
             writeln!(out, "    {}", c.detail)?;
         }
     }
-    let per = if r.node_checks == 0 {
-        0
-    } else {
-        r.sweep_time.as_nanos() / u128::from(r.node_checks)
-    };
+    if r.node_checks == 0 {
+        return writeln!(out, "total {}", millis(r.elapsed));
+    }
+    let per = r.sweep_time.as_nanos() / u128::from(r.node_checks);
     writeln!(
         out,
         "{} node-checks in {} ({per} ns per node-check); total {}",

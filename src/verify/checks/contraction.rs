@@ -15,9 +15,7 @@ pub mod note {}
 
 /// The check. `st` is what the sweeps saw (see [`crate::verify::interp::axis_pieces`]).
 pub fn check(m: &IntervalModel, claims: &Claims, st: &Structure) -> CheckReport {
-    let gamma_lo = m.gamma.inf();
-    let gamma_hi = m.gamma.sup();
-    let proved = Some(print_upper(gamma_hi));
+    let proved = Some(print_upper(m.gamma.sup()));
     let Some(claim) = &claims.contraction_modulus else {
         return report::check(
             "contraction",
@@ -27,9 +25,50 @@ pub fn check(m: &IntervalModel, claims: &Claims, st: &Structure) -> CheckReport 
             "claims.contraction_modulus: missing; a certificate must claim a modulus",
         );
     };
-    let claimed_modulus = claim.to_rational();
+    let (modulus_ok, modulus_text) = modulus(m, claim);
     let claimed = Some(claim.to_string());
-    let (modulus_ok, modulus_text) = match m.horizon {
+    let structure_text = structure(m, st);
+    let pass = modulus_ok && st.bad == 0 && st.feet > 0;
+    report::check(
+        "contraction",
+        pass,
+        claimed,
+        proved,
+        format!("{modulus_text}; {structure_text}"),
+    )
+}
+
+/// The check for a network value: only the modulus. The operator acts on functions of the
+/// continuous state, (T W)(x) = opt_u { w h(x) + gamma W(x + dt f(x, u)) }, with no
+/// interpolation, so its modulus in the sup norm is gamma (contraction.md).
+pub fn check_network(m: &IntervalModel, claims: &Claims) -> CheckReport {
+    let proved = Some(print_upper(m.gamma.sup()));
+    let Some(claim) = &claims.contraction_modulus else {
+        return report::check(
+            "contraction",
+            false,
+            None,
+            proved,
+            "claims.contraction_modulus: missing; a certificate must claim a modulus",
+        );
+    };
+    let (ok, text) = modulus(m, claim);
+    report::check(
+        "contraction",
+        ok,
+        Some(claim.to_string()),
+        proved,
+        format!("{text}; network value: the operator on functions of the state, no interpolation"),
+    )
+}
+
+/// Whether gamma is proved <= the claimed modulus (and < 1 for an infinite horizon), with
+/// the sentence saying so.
+fn modulus(m: &IntervalModel, claim: &crate::format::decimal::Dec) -> (bool, String) {
+    let gamma_lo = m.gamma.inf();
+    let gamma_hi = m.gamma.sup();
+    let claimed_modulus = claim.to_rational();
+    match m.horizon {
         Horizon::Infinite => {
             let ok = le_f64_rat(gamma_hi, &claimed_modulus) && lt_rat_one(&claimed_modulus);
             let text = if ok {
@@ -80,8 +119,12 @@ pub fn check(m: &IntervalModel, claims: &Claims, st: &Structure) -> CheckReport 
             };
             (ok, text)
         }
-    };
-    let structure_text = match st.first_bad {
+    }
+}
+
+/// The sentence on the foot boxes' structure.
+fn structure(m: &IntervalModel, st: &Structure) -> String {
+    match st.first_bad {
         None if st.bad == 0 => format!(
             "structure: {} foot boxes, each clamped inside the grid box, interpolation weights in [0, 1] summing to 1{}",
             st.feet,
@@ -98,15 +141,7 @@ pub fn check(m: &IntervalModel, claims: &Claims, st: &Structure) -> CheckReport 
             index_text(&m.multi_index(node)),
             m.coordinates_text(&m.multi_index(node))
         ),
-    };
-    let pass = modulus_ok && st.bad == 0 && st.feet > 0;
-    report::check(
-        "contraction",
-        pass,
-        claimed,
-        proved,
-        format!("{modulus_text}; {structure_text}"),
-    )
+    }
 }
 
 #[cfg(test)]

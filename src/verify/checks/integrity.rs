@@ -3,10 +3,11 @@
 //! Every failure here is an [`InputError`] (exit 2): the input cannot be checked. When
 //! loading succeeds, the check is reported as passed with what was established.
 
-use crate::format::cert_v1::{Certificate, CERT_SCHEMA};
+use crate::format::cert_v1::{Certificate, ValueKind, CERT_SCHEMA};
 use crate::format::error::{InputError, InputErrorKind};
 use crate::format::limits::Limits;
 use crate::format::model::ProblemModel;
+use crate::format::network::{self, NetworkModel};
 use crate::format::npy::{self, Dtype};
 use crate::format::report_v1::{CheckReport, InputFile, Inputs};
 use crate::format::{self as fmt, canonical_problem_json, sha256_hex};
@@ -25,6 +26,8 @@ pub struct Loaded {
     /// The value grid, C order, every entry finite (exact f64; `<f4` widened exactly).
     pub values: Vec<f64>,
     pub dtype: Dtype,
+    /// A network value (then `values` is empty).
+    pub network: Option<NetworkModel>,
     pub inputs: Inputs,
     pub check: CheckReport,
 }
@@ -131,6 +134,12 @@ fn read_verified(
 pub fn load(cert_path: &Path, limits: &Limits) -> Result<Loaded, InputError> {
     let (cert, problem, mut inputs) = read_certificate(cert_path, limits)?;
 
+    // --- a network's description, before its file is read
+    let spec = if cert.value.kind == ValueKind::Network {
+        Some(network::validate_spec(&cert.value, problem.dim).map_err(|e| e.in_file(cert_path))?)
+    } else {
+        None
+    };
     // --- the value grid
     let (shown, bytes, sha) = read_verified(
         cert_path,
@@ -139,6 +148,49 @@ pub fn load(cert_path: &Path, limits: &Limits) -> Result<Loaded, InputError> {
         "value",
         limits,
     )?;
+    if let Some(spec) = spec {
+        let net = network::build(&cert.value, spec, &bytes, problem.dim)
+            .map_err(|e| e.in_file(&shown))?;
+        inputs.files.push(InputFile {
+            role: "value".into(),
+            path: cert.value.path.clone(),
+            sha256: sha,
+        });
+        let widths: Vec<String> = net.widths().iter().map(usize::to_string).collect();
+        let check = report::check(
+            "integrity",
+            true,
+            None,
+            None,
+            format!(
+                "schema {CERT_SCHEMA}; problem valid; value {}: sha256 matches, a safetensors network {} ({} parameters, every one finite; layer shapes chain); referenced paths stay inside the certificate's folder",
+                cert.value.path,
+                widths.join("-"),
+                net.parameters()
+            ),
+        );
+        return Ok(Loaded {
+            cert,
+            problem,
+            values: Vec::new(),
+            dtype: Dtype::F64,
+            network: Some(net),
+            inputs,
+            check,
+        });
+    }
+    for (field, present) in [
+        ("value.input", cert.value.input.is_some()),
+        ("value.layers", cert.value.layers.is_some()),
+        ("value.output", cert.value.output.is_some()),
+    ] {
+        if present {
+            return Err(
+                InputError::invalid(field, "only a network value has this field")
+                    .in_file(cert_path),
+            );
+        }
+    }
     let max_elements = u64::try_from(problem.node_count).unwrap_or(u64::MAX);
     let arr = npy::parse(&bytes, max_elements)
         .map_err(|e| InputError::new("value", InputErrorKind::Npy(e)).in_file(&shown))?;
@@ -217,6 +269,7 @@ pub fn load(cert_path: &Path, limits: &Limits) -> Result<Loaded, InputError> {
         problem,
         values,
         dtype,
+        network: None,
         inputs,
         check,
     })

@@ -37,6 +37,32 @@ pub fn unchecked_claims(claims: &Claims) -> Vec<CheckReport> {
         .collect()
 }
 
+/// The claims of a network certificate this version cannot check yet (`bellman_residual`
+/// over the continuum, the sign claims): each is a failed `unchecked_claim` row, so such a
+/// certificate is never verified on them.
+pub fn network_claims_not_checked(claims: &Claims) -> Vec<CheckReport> {
+    let named = [
+        ("bellman_residual", claims.bellman_residual.is_some()),
+        ("zero_tolerance", claims.zero_tolerance.is_some()),
+        ("max_sign_mismatches", claims.max_sign_mismatches.is_some()),
+    ];
+    named
+        .iter()
+        .filter(|(_, present)| *present)
+        .map(|(name, _)| {
+            report::check(
+                "unchecked_claim",
+                false,
+                None,
+                None,
+                format!(
+                    "unchecked claim: {name} (claims.{name}: not checked for network values in this version)"
+                ),
+            )
+        })
+        .collect()
+}
+
 /// `problem_match`: the canonical JSON of the embedded problem equals that of `expected`.
 pub fn problem_match(embedded: &Problem, expected: &Problem) -> CheckReport {
     let a = canonical_problem_json(embedded);
