@@ -7,6 +7,8 @@
 //! - [`verify`] (TRUSTED): the checker behind `hjrl-verify`; outward-rounded interval
 //!   arithmetic (inari) from exact rationals (num-rational).
 //! - [`solve`] (untrusted): the f64 semi-Lagrangian solver behind `hjrl solve`.
+//! - [`learn`] (untrusted): the TD trainer of value networks (candle) behind `hjrl train`,
+//!   and their f64 evaluation.
 //! - [`search`] (untrusted): heuristics the checker uses to *find* candidate proofs
 //!   (witness controls); their results are re-checked, never trusted.
 //!
@@ -25,6 +27,7 @@
 
 pub mod experiment;
 pub mod format;
+pub mod learn;
 pub mod search;
 pub mod solve;
 pub mod verify;

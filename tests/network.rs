@@ -91,3 +91,117 @@ fn a_changed_weights_file_is_an_input_error() {
     );
     assert!(text(&o).contains("net.safetensors"), "{}", text(&o));
 }
+
+/// A tiny training configuration (seconds in CI).
+fn tiny_config(dir: &Path) -> std::path::PathBuf {
+    let p = dir.join("tiny.json");
+    std::fs::write(
+        &p,
+        r#"{"hidden": [16, 16], "batch": 256, "iterations": 24, "checkpoint_every": 8, "seed": 5}"#,
+    )
+    .unwrap();
+    p
+}
+
+fn train(dir: &Path, name: &str, extra: &[&str]) -> std::path::PathBuf {
+    let cert = dir.join(format!("{name}.cert.json"));
+    let o = run(hjrl()
+        .arg("train")
+        .arg(preset("di2d-stage2"))
+        .arg("-o")
+        .arg(&cert)
+        .arg("--config")
+        .arg(tiny_config(dir))
+        .arg("--quiet")
+        .args(extra));
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    cert
+}
+
+/// `hjrl train` writes a certificate the checker reads (integrity and the modulus pass; the
+/// residual claim is refused by name), a loss log with both losses for every iteration, and
+/// the same network twice for the same seed; a run stopped at a checkpoint and resumed ends
+/// with the same weights as an uninterrupted one.
+#[test]
+fn training_is_deterministic_resumable_and_certified() {
+    let dir = tempdir();
+    let a = dir.path().join("a");
+    let b = dir.path().join("b");
+    let c = dir.path().join("c");
+    for d in [&a, &b, &c] {
+        std::fs::create_dir_all(d).unwrap();
+    }
+    let cert = train(&a, "net", &[]);
+    train(&b, "net", &[]);
+    train(&c, "net", &["--iterations", "16"]);
+    train(&c, "net", &["--resume"]);
+    let bytes = |d: &Path| std::fs::read(d.join("net.safetensors")).unwrap();
+    assert_eq!(bytes(&a), bytes(&b), "same seed, same network");
+    assert_eq!(bytes(&a), bytes(&c), "resumed run = uninterrupted run");
+    let log = std::fs::read_to_string(a.join("net.train.csv")).unwrap();
+    let rows: Vec<&str> = log.lines().collect();
+    assert_eq!(rows[0], "iteration,td_loss,hjb_loss,lr,seconds");
+    assert_eq!(rows.len(), 25);
+    let resumed = std::fs::read_to_string(c.join("net.train.csv")).unwrap();
+    assert_eq!(
+        resumed.lines().count(),
+        25,
+        "the resumed log has every iteration once"
+    );
+    for r in &rows[1..] {
+        let v: Vec<f64> = r.split(',').map(|x| x.parse().unwrap()).collect();
+        assert!(
+            v[1].is_finite() && v[1] >= 0.0 && v[2].is_finite() && v[2] >= 0.0,
+            "{r}"
+        );
+    }
+    let o = run(hjrl_verify().arg(&cert));
+    let t = text(&o);
+    assert_eq!(code(&o), 1, "{t}");
+    assert!(t.contains("integrity              pass"), "{t}");
+    assert!(t.contains("contraction            pass"), "{t}");
+    assert!(t.contains("a safetensors network 2-16-16-1"), "{t}");
+    // another seed gives another network
+    let d = dir.path().join("d");
+    std::fs::create_dir_all(&d).unwrap();
+    train(&d, "net", &["--seed", "6"]);
+    assert_ne!(bytes(&a), bytes(&d));
+}
+
+/// `hjrl compare` against a grid (max/mean |W - V|, JSON, three heatmaps) and
+/// `hjrl plot-losses`.
+#[test]
+fn compare_and_plot_losses() {
+    let dir = tempdir();
+    let net = train(dir.path(), "net", &[]);
+    let grid = solve(&preset("di2d-51"), dir.path(), "grid", &[]);
+    let json = dir.path().join("cmp.json");
+    let plots = dir.path().join("plots");
+    let o = run(hjrl()
+        .arg("compare")
+        .arg(&net)
+        .arg(&grid)
+        .arg("--json")
+        .arg(&json)
+        .arg("--plots")
+        .arg(&plots));
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    let v = read_json(&json);
+    assert_eq!(v["nodes"], 51 * 51);
+    let (max, mean) = (
+        v["max_abs_err"].as_f64().unwrap(),
+        v["mean_abs_err"].as_f64().unwrap(),
+    );
+    assert!(max.is_finite() && mean <= max && mean > 0.0, "{v}");
+    for f in ["pde_value.png", "learned_value.png", "error.png"] {
+        assert!(plots.join(f).exists(), "{f}");
+    }
+    let png = dir.path().join("losses.png");
+    let o = run(hjrl()
+        .arg("plot-losses")
+        .arg(dir.path().join("net.train.csv"))
+        .arg("-o")
+        .arg(&png));
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");
+}

@@ -38,6 +38,28 @@ enum Cmd {
         #[command(subcommand)]
         which: ExperimentCmd,
     },
+    /// Train a SIREN value network by TD learning (the paper's Algorithm 1) and write a
+    /// network certificate: STEM.cert.json, STEM.safetensors (the weights), STEM.train.csv
+    /// (TD and HJB loss per iteration), STEM.ckpt.safetensors (the checkpoint).
+    Train(TrainArgs),
+    /// Compare a network certificate with a grid certificate: max and mean |W - V| over the
+    /// grid's nodes; with --plots DIR, the PDE value, the learned value and the error as PNG.
+    Compare {
+        net: PathBuf,
+        grid: PathBuf,
+        /// Write {"max_abs_err", "mean_abs_err", "nodes"} here.
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
+        /// Folder for pde_value.png, learned_value.png, error.png (2D grids).
+        #[arg(long, value_name = "DIR")]
+        plots: Option<PathBuf>,
+    },
+    /// Draw the TD and HJB loss curves of a training log (STEM.train.csv) as a PNG.
+    PlotLosses {
+        log: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// Print the JSON Schema of a format.
     Schema {
         /// Which format.
@@ -133,6 +155,77 @@ struct SolveArgs {
     /// No progress bar and no summary.
     #[arg(short, long)]
     quiet: bool,
+}
+
+#[derive(clap::Args)]
+struct TrainArgs {
+    /// The problem file (hjrl/problem/v1; travel cost, infinite horizon).
+    problem: PathBuf,
+    /// Where to write the certificate (e.g. out/net.cert.json).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Training settings (JSON; every field optional: hidden, w0, batch, lr, lr_decay,
+    /// lr_decay_every, iterations, tau, hard_update_every, seed, checkpoint_every, adam).
+    #[arg(long, value_name = "TRAIN.json")]
+    config: Option<PathBuf>,
+    /// Override the config's iteration count.
+    #[arg(long)]
+    iterations: Option<u64>,
+    /// Override the config's seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Continue from STEM.ckpt.safetensors if it exists (same settings required).
+    #[arg(long)]
+    resume: bool,
+    /// Also claim this zero tolerance (a decimal) for the sign check.
+    #[arg(long)]
+    zero_tolerance: Option<String>,
+    /// Also claim at most this many sign mismatches.
+    #[arg(long)]
+    max_sign_mismatches: Option<u64>,
+    /// No progress bar and no summary.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+fn run_train(a: TrainArgs) -> Result<(), Failure> {
+    let limits = Limits::default();
+    let problem = read_problem(&a.problem, limits.max_bytes).map_err(Failure::Input)?;
+    let model = ProblemModel::from_format(&problem, &limits)
+        .map_err(|e| Failure::Input(e.in_file(&a.problem)))?;
+    let mut config = match &a.config {
+        Some(p) => {
+            let bytes = hjrl::format::read_file(p, limits.max_bytes).map_err(Failure::Input)?;
+            hjrl::format::parse_json::<hjrl::learn::config::TrainConfig>(&bytes)
+                .map_err(|e| Failure::Input(e.in_file(p)))?
+        }
+        None => hjrl::learn::config::TrainConfig::default(),
+    };
+    if let Some(k) = a.iterations {
+        config.iterations = k;
+    }
+    if let Some(s) = a.seed {
+        config.seed = s;
+    }
+    let zero_tolerance = a
+        .zero_tolerance
+        .as_deref()
+        .map(Dec::parse)
+        .transpose()
+        .map_err(|e| cli_error("--zero-tolerance", e.to_string()))?;
+    let o = hjrl::learn::commands::TrainOptions {
+        output: a.output,
+        config,
+        resume: a.resume,
+        quiet: a.quiet,
+        zero_tolerance,
+        max_sign_mismatches: a.max_sign_mismatches,
+    };
+    let line = hjrl::learn::commands::run_train(&problem, &model, &o)?;
+    if !a.quiet {
+        println!("{line}");
+    }
+    Ok(())
 }
 
 /// An error with the exit code it maps to: 2 for bad input, 1 otherwise.
@@ -293,6 +386,18 @@ fn main() -> ExitCode {
                 .map(|md| println!("wrote {}", md.display()))
                 .map_err(Failure::Other)
         }
+        Cmd::Train(a) => run_train(a),
+        Cmd::Compare {
+            net,
+            grid,
+            json,
+            plots,
+        } => hjrl::learn::commands::run_compare(&net, &grid, json.as_deref(), plots.as_deref())
+            .map(|l| println!("{l}"))
+            .map_err(Failure::Other),
+        Cmd::PlotLosses { log, output } => hjrl::learn::commands::run_plot_losses(&log, &output)
+            .map(|l| println!("{l}"))
+            .map_err(Failure::Other),
         Cmd::Schema { format } => {
             let schema = match format {
                 SchemaKind::Problem => schemars::schema_for!(hjrl::format::problem_v1::Problem),

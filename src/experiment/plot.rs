@@ -281,3 +281,65 @@ pub fn cell_map(
     root.present()?;
     Ok(())
 }
+
+/// Curves y(x) on a log10 y axis (training losses), one colour per series, with a legend.
+pub fn loss_curves(
+    path: &Path,
+    title: &str,
+    series: &[(&str, Vec<(f64, f64)>)],
+) -> anyhow::Result<()> {
+    init_font()?;
+    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let pts = series
+        .iter()
+        .flat_map(|(_, s)| s.iter())
+        .filter(|p| p.1 > 0.0 && p.1.is_finite());
+    let (mut x1, mut ylo, mut yhi) = (1.0f64, f64::INFINITY, f64::NEG_INFINITY);
+    for &(x, y) in pts {
+        x1 = x1.max(x);
+        ylo = ylo.min(y.log10());
+        yhi = yhi.max(y.log10());
+    }
+    if !ylo.is_finite() {
+        (ylo, yhi) = (-1.0, 0.0);
+    }
+    let (ylo, yhi) = (ylo.floor(), yhi.ceil().max(ylo.floor() + 1.0));
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 18))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..x1, ylo..yhi)?;
+    chart
+        .configure_mesh()
+        .x_desc("iteration")
+        .y_desc("log10 loss")
+        .draw()?;
+    let colours = [
+        RGBColor(200, 60, 40),
+        RGBColor(40, 90, 200),
+        RGBColor(40, 150, 60),
+        RGBColor(150, 60, 170),
+        RGBColor(220, 140, 20),
+    ];
+    for (k, (name, s)) in series.iter().enumerate() {
+        let c = colours[k % colours.len()];
+        chart
+            .draw_series(LineSeries::new(
+                s.iter()
+                    .filter(|p| p.1 > 0.0 && p.1.is_finite())
+                    .map(|&(x, y)| (x, y.log10())),
+                c,
+            ))?
+            .label(*name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}

@@ -1,0 +1,244 @@
+//! `hjrl train`, `hjrl compare` and `hjrl plot-losses` (the binary parses arguments only).
+
+use super::config::TrainConfig;
+use super::eval::Net;
+use super::train::{self, NetClaims, RunPaths, Task};
+use crate::experiment::plot;
+use crate::format::limits::Limits;
+use crate::format::model::ProblemModel;
+use crate::format::problem_v1::Problem;
+use crate::solve::write_cert::{dec_above, write_atomic};
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+
+/// Options of `hjrl train`.
+pub struct TrainOptions {
+    pub output: PathBuf,
+    pub config: TrainConfig,
+    pub resume: bool,
+    pub quiet: bool,
+    pub zero_tolerance: Option<crate::format::decimal::Dec>,
+    pub max_sign_mismatches: Option<u64>,
+}
+
+/// States sampled for the trainer's residual estimate.
+const RESIDUAL_SAMPLES: usize = 20_000;
+
+/// Trains a network for `problem` and writes its certificate. Returns a one-line summary.
+pub fn run_train(
+    problem: &Problem,
+    model: &ProblemModel,
+    o: &TrainOptions,
+) -> anyhow::Result<String> {
+    let task = Task::new(model)?;
+    let paths = RunPaths::new(&o.output);
+    if let Some(dir) = o.output.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    let bar = if o.quiet || !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::new(o.config.iterations);
+        b.set_style(
+            ProgressStyle::with_template(
+                "{spinner} train [{bar:30}] {pos}/{len} it  {msg}  {elapsed}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b
+    };
+    let progress = |r: &train::LogRow| {
+        bar.set_position(r.iteration);
+        bar.set_message(format!("TD {:.3e}  HJB {:.3e}", r.td_loss, r.hjb_loss));
+    };
+    let summary = train::train(&task, &o.config, &paths, o.resume, &progress)?;
+    bar.finish_and_clear();
+    // the trained network through the same description the certificate gives it
+    let claims_stub = NetClaims {
+        modulus: modulus(task.gamma),
+        residual: dec_above(0.0),
+        sampled_residual: 0.0,
+        zero_tolerance: o.zero_tolerance.clone(),
+        max_sign_mismatches: o.max_sign_mismatches,
+    };
+    let stats = |claims: &NetClaims| {
+        serde_json::json!({
+            "method": "td_siren", "config": o.config, "iterations": summary.iterations,
+            "train_seconds": summary.seconds,
+            "final_td_loss": summary.last.as_ref().map(|r| r.td_loss),
+            "final_hjb_loss": summary.last.as_ref().map(|r| r.hjb_loss),
+            "sampled_residual": claims.sampled_residual, "residual_samples": RESIDUAL_SAMPLES,
+        })
+    };
+    train::write_certificate(
+        problem,
+        &task,
+        &o.config,
+        &summary.params,
+        &paths,
+        &claims_stub,
+        stats(&claims_stub),
+    )?;
+    let net = load_net(&paths.cert)?;
+    let states = train::uniform_states(&task, RESIDUAL_SAMPLES, o.config.seed ^ 0x5eed);
+    let sampled = train::sampled_residual(&task, &net, &states);
+    let claims = NetClaims {
+        residual: dec_above(1.5 * sampled),
+        sampled_residual: sampled,
+        ..claims_stub
+    };
+    train::write_certificate(
+        problem,
+        &task,
+        &o.config,
+        &summary.params,
+        &paths,
+        &claims,
+        stats(&claims),
+    )?;
+    Ok(format!(
+        "trained {} iterations in {:.1} s (TD loss {:.3e}, HJB loss {:.3e}); sampled residual {:.3e}; wrote {} ({}, {})",
+        summary.iterations,
+        summary.seconds,
+        summary.last.as_ref().map_or(f64::NAN, |r| r.td_loss),
+        summary.last.as_ref().map_or(f64::NAN, |r| r.hjb_loss),
+        sampled,
+        paths.cert.display(),
+        paths.weights.display(),
+        paths.log.display()
+    ))
+}
+
+fn modulus(gamma: f64) -> crate::format::decimal::Dec {
+    if gamma >= 1.0 {
+        crate::format::decimal::Dec::literal("1")
+    } else {
+        dec_above(gamma.next_up())
+    }
+}
+
+/// Reads a network certificate through the checker's integrity path (hash, shapes).
+pub fn load_net(cert: &Path) -> anyhow::Result<Net> {
+    let loaded = crate::verify::checks::integrity::load(cert, &Limits::default())
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let net = loaded
+        .network
+        .as_ref()
+        .with_context(|| format!("{}: not a network certificate", cert.display()))?;
+    Ok(Net::new(net))
+}
+
+/// `hjrl compare`: max and mean |W - V| over the grid's nodes, and the three heatmaps.
+pub fn run_compare(
+    net_cert: &Path,
+    grid_cert: &Path,
+    json: Option<&Path>,
+    plots: Option<&Path>,
+) -> anyhow::Result<String> {
+    let net = load_net(net_cert)?;
+    let grid = crate::verify::checks::integrity::load(grid_cert, &Limits::default())
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    if grid.network.is_some() {
+        anyhow::bail!(
+            "{}: the second certificate must hold a grid",
+            grid_cert.display()
+        );
+    }
+    let shape = grid.problem.shape();
+    let f = |q: &num_rational::BigRational| num_traits::ToPrimitive::to_f64(q).unwrap_or(f64::NAN);
+    let lo: Vec<f64> = grid.problem.axes.iter().map(|a| f(&a.lo)).collect();
+    let h: Vec<f64> = grid.problem.axes.iter().map(|a| f(&a.spacing())).collect();
+    let n = grid.values.len();
+    let mut learned = Vec::with_capacity(n);
+    let mut x = vec![0.0; shape.len()];
+    for flat in 0..n {
+        let mut r = flat;
+        for k in (0..shape.len()).rev() {
+            x[k] = lo[k] + (r % shape[k]) as f64 * h[k];
+            r /= shape[k];
+        }
+        learned.push(net.value(&x));
+    }
+    let err: Vec<f64> = learned
+        .iter()
+        .zip(&grid.values)
+        .map(|(w, v)| (w - v).abs())
+        .collect();
+    let max = err.iter().fold(0.0f64, |a, &b| a.max(b));
+    let mean = err.iter().sum::<f64>() / n.max(1) as f64;
+    if let Some(p) = json {
+        let v = serde_json::json!({"max_abs_err": max, "mean_abs_err": mean, "nodes": n});
+        write_atomic(p, (serde_json::to_string_pretty(&v)? + "\n").as_bytes())
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    if let (Some(dir), 2) = (plots, shape.len()) {
+        std::fs::create_dir_all(dir)?;
+        let ext = (
+            lo[0],
+            lo[0] + h[0] * (shape[0] - 1) as f64,
+            lo[1],
+            lo[1] + h[1] * (shape[1] - 1) as f64,
+        );
+        let labels = ("x1", "x2");
+        plot::heatmap(
+            &dir.join("pde_value.png"),
+            "PDE value V (grid)",
+            (shape[0], shape[1]),
+            &grid.values,
+            ext,
+            labels,
+            &[],
+        )?;
+        plot::heatmap(
+            &dir.join("learned_value.png"),
+            "learned value W (network)",
+            (shape[0], shape[1]),
+            &learned,
+            ext,
+            labels,
+            &[],
+        )?;
+        plot::heatmap(
+            &dir.join("error.png"),
+            &format!("|W - V| (max {max:.4}, mean {mean:.4})"),
+            (shape[0], shape[1]),
+            &err,
+            ext,
+            labels,
+            &[],
+        )?;
+    }
+    Ok(format!(
+        "max |W - V| = {max:.4}, mean |W - V| = {mean:.4} over {n} nodes"
+    ))
+}
+
+/// `hjrl plot-losses`: the TD and HJB loss curves of a training log as a PNG.
+pub fn run_plot_losses(log: &Path, out: &Path) -> anyhow::Result<String> {
+    let text =
+        std::fs::read_to_string(log).with_context(|| format!("cannot read {}", log.display()))?;
+    let mut td = Vec::new();
+    let mut hjb = Vec::new();
+    for (i, line) in text.lines().enumerate().skip(1) {
+        let cols: Vec<&str> = line.split(',').collect();
+        let num = |k: usize| cols.get(k).and_then(|c| c.parse::<f64>().ok());
+        match (num(0), num(1), num(2)) {
+            (Some(it), Some(a), Some(b)) => {
+                td.push((it, a));
+                hjb.push((it, b));
+            }
+            _ => anyhow::bail!(
+                "{}: line {}: expected iteration,td_loss,hjb_loss,...",
+                log.display(),
+                i + 1
+            ),
+        }
+    }
+    plot::loss_curves(
+        out,
+        &format!("training losses: {}", log.display()),
+        &[("TD loss", td), ("HJB loss", hjb)],
+    )?;
+    Ok(format!("wrote {}", out.display()))
+}
