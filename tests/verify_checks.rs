@@ -784,3 +784,46 @@ fn limits_are_enforced() {
     assert_eq!(o.code, 2);
     assert!(o.stdout.contains("--max-bytes"), "{}", o.stdout);
 }
+
+/// CI-gate flags: a threshold from the command line replaces the certificate's claim (a
+/// tighter residual than the truth fails, the certificate's own passes), and `--junit`
+/// writes one test case per check, failures marked.
+#[test]
+fn gate_thresholds_and_junit() {
+    let dir = tempfile::tempdir().unwrap();
+    let cert = crate::util::root().join("certificates/good/di2d-51.cert.json");
+    let junit = dir.path().join("checks.xml");
+    let o = crate::util::run(
+        crate::util::hjrl_verify()
+            .arg(&cert)
+            .args(["--quiet", "--max-residual", "1e-15", "--junit"])
+            .arg(&junit),
+    );
+    assert_eq!(crate::util::code(&o), 1, "{}", crate::util::text(&o));
+    let xml = std::fs::read_to_string(&junit).unwrap();
+    assert!(xml.starts_with("<?xml"), "{xml}");
+    assert!(xml.contains(r#"name="bellman_residual"><failure"#), "{xml}");
+    assert!(xml.contains(r#"name="thresholds""#), "{xml}");
+    assert!(xml.contains(r#"name="integrity"><system-out>"#), "{xml}");
+    let o = crate::util::run(
+        crate::util::hjrl_verify()
+            .arg(&cert)
+            .args(["--quiet", "--junit"])
+            .arg(&junit),
+    );
+    assert_eq!(crate::util::code(&o), 0, "{}", crate::util::text(&o));
+    assert!(std::fs::read_to_string(&junit)
+        .unwrap()
+        .contains(r#"failures="0""#));
+    // an input error is one <error> test case
+    let o = crate::util::run(
+        crate::util::hjrl_verify()
+            .arg(dir.path().join("missing.cert.json"))
+            .args(["--quiet", "--junit"])
+            .arg(&junit),
+    );
+    assert_eq!(crate::util::code(&o), 2);
+    assert!(std::fs::read_to_string(&junit)
+        .unwrap()
+        .contains(r#"name="input"><error"#));
+}

@@ -204,6 +204,7 @@ fn options() -> Options {
         expected_problem: None,
         progress: false,
         sign_depth: verify::DEFAULT_SIGN_DEPTH,
+        thresholds: Default::default(),
     }
 }
 

@@ -52,6 +52,18 @@ struct Args {
     /// cell of every other axis).
     #[arg(long, value_name = "SPEC")]
     slice: Option<String>,
+    /// CI gate: check this residual bound instead of the certificate's `bellman_residual`.
+    #[arg(long, value_name = "DECIMAL")]
+    max_residual: Option<String>,
+    /// CI gate: check this zero tolerance instead of the certificate's.
+    #[arg(long, value_name = "DECIMAL")]
+    zero_tolerance: Option<String>,
+    /// CI gate: allow this many sign mismatches instead of the certificate's claim.
+    #[arg(long, value_name = "N")]
+    max_sign_mismatches: Option<u64>,
+    /// Also write the checks as JUnit XML (one test case per check), for CI systems.
+    #[arg(long, value_name = "FILE.xml")]
+    junit: Option<PathBuf>,
     /// Most grid nodes accepted.
     #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_NODES)]
     max_nodes: u64,
@@ -83,6 +95,62 @@ fn write_json(path: &Path, r: &report_v1::Report) -> Result<(), InputError> {
     };
     let text = serde_json::to_string_pretty(r).map_err(|e| fail(e.to_string()))? + "\n";
     write_atomic(path, &text).map_err(|e| fail(e.to_string()))
+}
+
+fn xml_escape(s: &str) -> String {
+    s.chars()
+        .map(|c| match c {
+            '&' => "&amp;".to_string(),
+            '<' => "&lt;".to_string(),
+            '>' => "&gt;".to_string(),
+            '"' => "&quot;".to_string(),
+            '\'' => "&apos;".to_string(),
+            c if (c as u32) < 0x20 && c != '\n' && c != '\t' => " ".to_string(),
+            c => c.to_string(),
+        })
+        .collect()
+}
+
+/// `--junit`: the report as JUnit XML, one test case per check (a failed check is a
+/// `<failure>`, an input error one `<error>` test case), written atomically.
+fn write_junit(path: &Path, cert: &Path, r: &report_v1::Report) -> Result<(), InputError> {
+    let class = xml_escape(&format!("hjrl-verify.{}", cert.display()));
+    let mut cases = String::new();
+    let mut failures = 0;
+    for c in &r.checks {
+        let detail = xml_escape(&c.detail);
+        cases.push_str(&format!(
+            "  <testcase classname=\"{class}\" name=\"{}\">",
+            xml_escape(&c.name)
+        ));
+        if c.status == report_v1::Status::Fail {
+            failures += 1;
+            cases.push_str(&format!("<failure message=\"{detail}\">{detail}</failure>"));
+        } else {
+            cases.push_str(&format!("<system-out>{detail}</system-out>"));
+        }
+        cases.push_str("</testcase>\n");
+    }
+    let mut errors = 0;
+    if let Some(e) = &r.error {
+        errors = 1;
+        let e = xml_escape(e);
+        cases.push_str(&format!(
+            "  <testcase classname=\"{class}\" name=\"input\"><error message=\"{e}\">{e}</error></testcase>\n"
+        ));
+    }
+    let tests = r.checks.len() + errors;
+    let text = format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuite name=\"hjrl-verify\" tests=\"{tests}\" failures=\"{failures}\" errors=\"{errors}\" time=\"{:.3}\">\n{cases}</testsuite>\n",
+        r.elapsed_s
+    );
+    write_atomic(path, &text).map_err(|e| {
+        InputError::new(
+            "--junit",
+            InputErrorKind::Invalid(format!("cannot write the report: {e}")),
+        )
+        .in_file(path)
+    })
 }
 
 /// `--cells-out`: the cell classes as an int8 `.npy` (atomically).
@@ -255,12 +323,27 @@ fn main() -> ExitCode {
             Some(p) => Some(verify::load_expected_problem(p, &limits)?),
             None => None,
         };
+        let dec = |flag: &str,
+                   v: &Option<String>|
+         -> Result<Option<hjrl::format::decimal::Dec>, InputError> {
+            v.as_deref()
+                .map(|t| {
+                    hjrl::format::decimal::Dec::parse(t)
+                        .map_err(|e| InputError::new(flag, InputErrorKind::Invalid(e.to_string())))
+                })
+                .transpose()
+        };
         let opts = Options {
             limits,
             threads: args.threads.and_then(|n| usize::try_from(n).ok()),
             expected_problem,
             progress: !args.quiet,
             sign_depth: args.sign_depth,
+            thresholds: verify::Thresholds {
+                bellman_residual: dec("--max-residual", &args.max_residual)?,
+                zero_tolerance: dec("--zero-tolerance", &args.zero_tolerance)?,
+                max_sign_mismatches: args.max_sign_mismatches,
+            },
         };
         verify::run(&args.cert, &opts)
     })();
@@ -283,6 +366,17 @@ fn main() -> ExitCode {
             ),
         };
         json_error = write_json(path, &wire).err();
+    }
+    if let (Some(path), None) = (&args.junit, &json_error) {
+        let wire = match &result {
+            Ok(r) => r.to_wire(),
+            Err(e) => report::error_wire(
+                verify::error_inputs(&args.cert, &limits),
+                e,
+                start.elapsed(),
+            ),
+        };
+        json_error = write_junit(path, &args.cert, &wire).err();
     }
     let outcome = match (&result, &json_error) {
         (Err(e), _) | (Ok(_), Some(e)) => report::Outcome::Error(e),

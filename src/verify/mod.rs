@@ -61,6 +61,52 @@ pub struct Options {
     pub progress: bool,
     /// `--sign-depth`: bisection depth of undecided cells in the `sign` check.
     pub sign_depth: u32,
+    /// CI-gate thresholds from flags: each replaces (or supplies) the certificate's claim.
+    pub thresholds: Thresholds,
+}
+
+/// Thresholds given on the command line (`--max-residual`, `--zero-tolerance`,
+/// `--max-sign-mismatches`); a set one is checked in place of the certificate's claim.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Thresholds {
+    pub bellman_residual: Option<crate::format::decimal::Dec>,
+    pub zero_tolerance: Option<crate::format::decimal::Dec>,
+    pub max_sign_mismatches: Option<u64>,
+}
+
+impl Thresholds {
+    /// Applies the thresholds to `claims`; returns the report row saying what was replaced,
+    /// if anything was.
+    fn apply(
+        &self,
+        claims: &mut crate::format::cert_v1::Claims,
+    ) -> Option<crate::format::report_v1::CheckReport> {
+        let mut said = Vec::new();
+        if let Some(r) = &self.bellman_residual {
+            said.push(format!("bellman_residual {r} (--max-residual)"));
+            claims.bellman_residual = Some(r.clone());
+        }
+        if let Some(z) = &self.zero_tolerance {
+            said.push(format!("zero_tolerance {z} (--zero-tolerance)"));
+            claims.zero_tolerance = Some(z.clone());
+        }
+        if let Some(k) = self.max_sign_mismatches {
+            said.push(format!("max_sign_mismatches {k} (--max-sign-mismatches)"));
+            claims.max_sign_mismatches = Some(k);
+        }
+        (!said.is_empty()).then(|| {
+            report::check(
+                "thresholds",
+                true,
+                None,
+                None,
+                format!(
+                    "checked against the command line instead of the certificate: {}",
+                    said.join(", ")
+                ),
+            )
+        })
+    }
 }
 
 /// Default bisection depth of the `sign` check.
@@ -84,10 +130,13 @@ pub fn run(cert_path: &Path, opts: &Options) -> Result<Report, InputError> {
 }
 
 fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report, InputError> {
-    let loaded = checks::integrity::load(cert_path, &opts.limits)?;
+    let mut loaded = checks::integrity::load(cert_path, &opts.limits)?;
+    let gate = opts.thresholds.apply(&mut loaded.cert.claims);
+    let loaded = loaded;
     let m = IntervalModel::new(&loaded.problem);
     let claims = &loaded.cert.claims;
     let mut out = vec![loaded.check.clone()];
+    out.extend(gate);
     if let Some(p) = &opts.expected_problem {
         out.push(checks::problem_match(&loaded.cert.problem, p));
     }
