@@ -205,3 +205,32 @@ fn compare_and_plot_losses() {
     assert_eq!(code(&o), 0, "{}", text(&o));
     assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");
 }
+
+/// `hjrl experiment stage2` end to end with a tiny training budget: both certificates, both
+/// reports, the comparison and the pictures.
+#[test]
+fn stage2_experiment_writes_everything() {
+    let dir = tempdir();
+    let out = dir.path().join("s2");
+    let o = run(hjrl()
+        .args(["experiment", "stage2", "--out"])
+        .arg(&out)
+        .arg("--config")
+        .arg(tiny_config(dir.path())));
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    let s = read_json(&out.join("stage2.json"));
+    assert_eq!(s["iterations"], 24);
+    assert_eq!(s["nodes"], 201 * 201);
+    assert!(s["max_abs_err"].as_f64().unwrap() >= s["mean_abs_err"].as_f64().unwrap());
+    assert_eq!(s["verdicts"]["grid"], "Verified");
+    for f in [
+        "grid.report.json",
+        "net.report.json",
+        "pde_value.png",
+        "learned_value.png",
+        "error.png",
+        "losses.png",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+}

@@ -83,6 +83,20 @@ enum ExperimentCmd {
         #[arg(long, default_value_t = hjrl::verify::DEFAULT_SIGN_DEPTH)]
         sign_depth: u32,
     },
+    /// Stage II: the 201x201 grid and a TD-trained SIREN (the paper's budget by default),
+    /// both certified and verified, compared (max/mean |W - V|), drawn (the three heatmaps,
+    /// the loss curves); DIR/stage2.json. Resumes an interrupted training in DIR.
+    Stage2 {
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Training settings (JSON, as `hjrl train --config`).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Override the iteration count.
+        #[arg(long)]
+        iterations: Option<u64>,
+    },
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -188,19 +202,26 @@ struct TrainArgs {
     quiet: bool,
 }
 
+/// The training settings of `--config` (every field optional), or the defaults.
+fn read_config(
+    path: Option<&std::path::Path>,
+) -> Result<hjrl::learn::config::TrainConfig, Failure> {
+    match path {
+        Some(p) => {
+            let bytes = hjrl::format::read_file(p, DEFAULT_MAX_BYTES).map_err(Failure::Input)?;
+            hjrl::format::parse_json::<hjrl::learn::config::TrainConfig>(&bytes)
+                .map_err(|e| Failure::Input(e.in_file(p)))
+        }
+        None => Ok(hjrl::learn::config::TrainConfig::default()),
+    }
+}
+
 fn run_train(a: TrainArgs) -> Result<(), Failure> {
     let limits = Limits::default();
     let problem = read_problem(&a.problem, limits.max_bytes).map_err(Failure::Input)?;
     let model = ProblemModel::from_format(&problem, &limits)
         .map_err(|e| Failure::Input(e.in_file(&a.problem)))?;
-    let mut config = match &a.config {
-        Some(p) => {
-            let bytes = hjrl::format::read_file(p, limits.max_bytes).map_err(Failure::Input)?;
-            hjrl::format::parse_json::<hjrl::learn::config::TrainConfig>(&bytes)
-                .map_err(|e| Failure::Input(e.in_file(p)))?
-        }
-        None => hjrl::learn::config::TrainConfig::default(),
-    };
+    let mut config = read_config(a.config.as_deref())?;
     if let Some(k) = a.iterations {
         config.iterations = k;
     }
@@ -386,6 +407,23 @@ fn main() -> ExitCode {
                 .map(|md| println!("wrote {}", md.display()))
                 .map_err(Failure::Other)
         }
+        Cmd::Experiment {
+            which:
+                ExperimentCmd::Stage2 {
+                    out,
+                    config,
+                    iterations,
+                },
+        } => (|| {
+            let mut cfg = read_config(config.as_deref())?;
+            if let Some(k) = iterations {
+                cfg.iterations = k;
+            }
+            let o = hjrl::experiment::stage2::Options { out, config: cfg };
+            hjrl::experiment::stage2::run(&o)
+                .map(|p| println!("wrote {}", p.display()))
+                .map_err(Failure::Other)
+        })(),
         Cmd::Train(a) => run_train(a),
         Cmd::Compare {
             net,

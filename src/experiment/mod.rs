@@ -2,3 +2,4 @@
 
 pub mod plot;
 pub mod stage1;
+pub mod stage2;

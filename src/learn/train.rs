@@ -438,12 +438,11 @@ pub fn train(
             task.map_in(&x[i * d..(i + 1) * d], &mut z);
         }
         let zt = Tensor::from_vec(z, (n, d), &dev)?;
-        // 2-3. for every action: x+ = clamp(x + dt f(x, u)), W_target(x+)
-        let mut targets = vec![0.0f64; n];
-        let mut next = Vec::with_capacity(n * d);
-        for (a, u) in task.actions.iter().enumerate() {
-            next.clear();
-            let mut y = vec![0.0; d];
+        // 2-3. for every action: x+ = clamp(x + dt f(x, u)); W_target at all of them in one
+        //      batch (actions stacked)
+        let mut next = Vec::with_capacity(na * n * d);
+        let mut y = vec![0.0; d];
+        for u in &task.actions {
             for i in 0..n {
                 let xi = &x[i * d..(i + 1) * d];
                 task.field(xi, u, &mut fx);
@@ -452,10 +451,14 @@ pub fn train(
                 }
                 task.map_in(&y, &mut next);
             }
-            let nt = Tensor::from_vec(next.clone(), (n, d), &dev)?;
-            let wt = siren::to_vec(&siren::forward(&s.target, cfg.w0, &nt)?)?;
+        }
+        let nt = Tensor::from_vec(next, (na * n, d), &dev)?;
+        let wt = siren::to_vec(&siren::forward(&s.target, cfg.w0, &nt)?)?;
+        let mut targets = vec![0.0f64; n];
+        for a in 0..na {
             for i in 0..n {
-                let c = task.w * task.h(&x[i * d..(i + 1) * d]) + task.gamma * f64::from(wt[i]);
+                let c = task.w * task.h(&x[i * d..(i + 1) * d])
+                    + task.gamma * f64::from(wt[a * n + i]);
                 if a == 0 || task.better(c, targets[i]) {
                     targets[i] = c;
                 }
@@ -514,7 +517,6 @@ pub fn train(
             crate::solve::write_cert::write_atomic(&paths.log, text.as_bytes())
                 .with_context(|| format!("cannot write {}", paths.log.display()))?;
         }
-        let _ = na;
     }
     Ok(Summary {
         iterations: s.iteration,
