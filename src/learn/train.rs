@@ -457,8 +457,8 @@ pub fn train(
         let mut targets = vec![0.0f64; n];
         for a in 0..na {
             for i in 0..n {
-                let c = task.w * task.h(&x[i * d..(i + 1) * d])
-                    + task.gamma * f64::from(wt[a * n + i]);
+                let c =
+                    task.w * task.h(&x[i * d..(i + 1) * d]) + task.gamma * f64::from(wt[a * n + i]);
                 if a == 0 || task.better(c, targets[i]) {
                     targets[i] = c;
                 }
