@@ -234,3 +234,24 @@ fn stage2_experiment_writes_everything() {
         assert!(out.join(f).exists(), "{f}");
     }
 }
+
+/// `hjrl experiment lambda-sweep` with a tiny budget: one run per lambda, the overlaid
+/// curves, and lambda_sweep.json with all 5 runs.
+#[test]
+fn lambda_sweep_experiment() {
+    let dir = tempdir();
+    let out = dir.path().join("ls");
+    let o = run(hjrl()
+        .args(["experiment", "lambda-sweep", "--out"])
+        .arg(&out)
+        .arg("--config")
+        .arg(tiny_config(dir.path()))
+        .args(["--iterations", "6"]));
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    let s = read_json(&out.join("lambda_sweep.json"));
+    let runs = s["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 5);
+    assert_eq!(runs[4]["lambda"], "3");
+    assert!(runs.iter().all(|r| r["iterations"] == 6));
+    assert!(out.join("lambda_td_loss.png").exists() && out.join("lambda_hjb_loss.png").exists());
+}

@@ -97,6 +97,28 @@ enum ExperimentCmd {
         #[arg(long)]
         iterations: Option<u64>,
     },
+    /// The lambda sweep of Stage II (lambda in {1, 1.5, 2, 2.5, 3}): one training each, the
+    /// TD-loss curves overlaid (lambda_td_loss.png), lambda_sweep.json.
+    LambdaSweep {
+        #[arg(long)]
+        out: PathBuf,
+        /// Training settings [default: certificates/training/stage2.json].
+        #[arg(long)]
+        config: Option<PathBuf>,
+        #[arg(long)]
+        iterations: Option<u64>,
+    },
+    /// The 4D and 6D integrators: TD and HJB loss curves, highdim.json. Default budget:
+    /// 100 iterations each (the paper's 10000 / 30000 take hours here: --paper-budget).
+    Highdim {
+        #[arg(long)]
+        out: PathBuf,
+        /// The appendix tables' iterations.
+        #[arg(long)]
+        paper_budget: bool,
+        #[arg(long)]
+        iterations: Option<u64>,
+    },
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -424,6 +446,32 @@ fn main() -> ExitCode {
                 .map(|p| println!("wrote {}", p.display()))
                 .map_err(Failure::Other)
         })(),
+        Cmd::Experiment {
+            which:
+                ExperimentCmd::LambdaSweep {
+                    out,
+                    config,
+                    iterations,
+                },
+        } => (|| {
+            let cfg = match &config {
+                Some(p) => Some(read_config(Some(p))?),
+                None => None,
+            };
+            hjrl::experiment::sweeps::lambda_sweep(&out, cfg, iterations)
+                .map(|p| println!("wrote {}", p.display()))
+                .map_err(Failure::Other)
+        })(),
+        Cmd::Experiment {
+            which:
+                ExperimentCmd::Highdim {
+                    out,
+                    paper_budget,
+                    iterations,
+                },
+        } => hjrl::experiment::sweeps::highdim(&out, paper_budget, iterations)
+            .map(|p| println!("wrote {}", p.display()))
+            .map_err(Failure::Other),
         Cmd::Train(a) => run_train(a),
         Cmd::Compare {
             net,

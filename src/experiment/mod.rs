@@ -3,3 +3,4 @@
 pub mod plot;
 pub mod stage1;
 pub mod stage2;
+pub mod sweeps;

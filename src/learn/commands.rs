@@ -22,8 +22,10 @@ pub struct TrainOptions {
     pub max_sign_mismatches: Option<u64>,
 }
 
-/// States sampled for the trainer's residual estimate.
+/// States sampled for the trainer's residual estimate (2D; 4,000 above 2D, where each
+/// evaluation is far costlier).
 const RESIDUAL_SAMPLES: usize = 20_000;
+const RESIDUAL_SAMPLES_HIGHDIM: usize = 4_000;
 
 /// Trains a network for `problem` and writes its certificate. Returns a one-line summary.
 pub fn run_train(
@@ -68,7 +70,8 @@ pub fn run_train(
             "train_seconds": summary.seconds,
             "final_td_loss": summary.last.as_ref().map(|r| r.td_loss),
             "final_hjb_loss": summary.last.as_ref().map(|r| r.hjb_loss),
-            "sampled_residual": claims.sampled_residual, "residual_samples": RESIDUAL_SAMPLES,
+            "sampled_residual": claims.sampled_residual,
+            "residual_samples": if task.dim <= 2 { RESIDUAL_SAMPLES } else { RESIDUAL_SAMPLES_HIGHDIM },
         })
     };
     train::write_certificate(
@@ -81,7 +84,12 @@ pub fn run_train(
         stats(&claims_stub),
     )?;
     let net = load_net(&paths.cert)?;
-    let states = train::uniform_states(&task, RESIDUAL_SAMPLES, o.config.seed ^ 0x5eed);
+    let samples = if task.dim <= 2 {
+        RESIDUAL_SAMPLES
+    } else {
+        RESIDUAL_SAMPLES_HIGHDIM
+    };
+    let states = train::uniform_states(&task, samples, o.config.seed ^ 0x5eed);
     let sampled = train::sampled_residual(&task, &net, &states);
     let claims = NetClaims {
         residual: dec_above(1.5 * sampled),
