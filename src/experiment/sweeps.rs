@@ -9,6 +9,7 @@ use crate::format::parse_json;
 use crate::format::problem_v1::Problem;
 use crate::learn::commands::{self, TrainOptions};
 use crate::learn::config::TrainConfig;
+use crate::learn::train::read_curves;
 use crate::solve::write_cert;
 use anyhow::Context;
 use serde_json::json;
@@ -36,21 +37,6 @@ fn preset(text: &str, what: &str) -> anyhow::Result<Problem> {
 /// A training preset of certificates/training/.
 pub fn training_preset(text: &str) -> anyhow::Result<TrainConfig> {
     parse_json(text.as_bytes()).map_err(|e| anyhow::anyhow!("training preset: {e}"))
-}
-
-/// (iteration, TD loss) and (iteration, HJB loss) of a training log.
-fn curves(log: &Path) -> anyhow::Result<(Vec<(f64, f64)>, Vec<(f64, f64)>)> {
-    let text =
-        std::fs::read_to_string(log).with_context(|| format!("cannot read {}", log.display()))?;
-    let (mut td, mut hjb) = (Vec::new(), Vec::new());
-    for line in text.lines().skip(1) {
-        let v: Vec<f64> = line.split(',').filter_map(|c| c.parse().ok()).collect();
-        if let [it, a, b, ..] = v[..] {
-            td.push((it, a));
-            hjb.push((it, b));
-        }
-    }
-    Ok((td, hjb))
 }
 
 fn train_one(
@@ -111,7 +97,7 @@ pub fn lambda_sweep(
         let mut r = train_one(&p, &cfg, &cert)?;
         r["lambda"] = json!(l);
         runs.push(r);
-        let (td, hjb) = curves(&out.join(format!("lambda-{l}.train.csv")))?;
+        let (td, hjb) = read_curves(&out.join(format!("lambda-{l}.train.csv")))?;
         td_series.push((format!("lambda = {l}"), td));
         hjb_series.push((format!("lambda = {l}"), hjb));
     }
@@ -153,7 +139,7 @@ pub fn highdim(out: &Path, paper_budget: bool, iterations: Option<u64>) -> anyho
         r["system"] = json!(name);
         r["config"] = json!(cfg);
         runs.push(r);
-        let (td, hjb) = curves(&out.join(format!("highdim-{name}.train.csv")))?;
+        let (td, hjb) = read_curves(&out.join(format!("highdim-{name}.train.csv")))?;
         plot::loss_curves(
             &out.join(format!("highdim_{name}.png")),
             &format!("{name} integrator: TD and HJB loss"),

@@ -224,25 +224,7 @@ pub fn run_compare(
 
 /// `hjrl plot-losses`: the TD and HJB loss curves of a training log as a PNG.
 pub fn run_plot_losses(log: &Path, out: &Path) -> anyhow::Result<String> {
-    let text =
-        std::fs::read_to_string(log).with_context(|| format!("cannot read {}", log.display()))?;
-    let mut td = Vec::new();
-    let mut hjb = Vec::new();
-    for (i, line) in text.lines().enumerate().skip(1) {
-        let cols: Vec<&str> = line.split(',').collect();
-        let num = |k: usize| cols.get(k).and_then(|c| c.parse::<f64>().ok());
-        match (num(0), num(1), num(2)) {
-            (Some(it), Some(a), Some(b)) => {
-                td.push((it, a));
-                hjb.push((it, b));
-            }
-            _ => anyhow::bail!(
-                "{}: line {}: expected iteration,td_loss,hjb_loss,...",
-                log.display(),
-                i + 1
-            ),
-        }
-    }
+    let (td, hjb) = train::read_curves(log)?;
     plot::loss_curves(
         out,
         &format!("training losses: {}", log.display()),

@@ -694,3 +694,26 @@ pub fn write_certificate(
     crate::solve::write_cert::write_atomic(&paths.cert, text.as_bytes())
         .with_context(|| format!("cannot write {}", paths.cert.display()))
 }
+
+/// Points (x, y) of a curve.
+pub type Curve = Vec<(f64, f64)>;
+
+/// (iteration, TD loss) and (iteration, HJB loss) of a training log (STEM.train.csv).
+pub fn read_curves(log: &Path) -> anyhow::Result<(Curve, Curve)> {
+    let text =
+        std::fs::read_to_string(log).with_context(|| format!("cannot read {}", log.display()))?;
+    let (mut td, mut hjb) = (Vec::new(), Vec::new());
+    for (i, line) in text.lines().enumerate().skip(1) {
+        let v: Vec<f64> = line.split(',').filter_map(|c| c.parse().ok()).collect();
+        let [it, a, b, ..] = v[..] else {
+            bail!(
+                "{}: line {}: expected iteration,td_loss,hjb_loss,...",
+                log.display(),
+                i + 1
+            );
+        };
+        td.push((it, a));
+        hjb.push((it, b));
+    }
+    Ok((td, hjb))
+}
