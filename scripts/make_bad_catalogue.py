@@ -510,6 +510,7 @@ def main():
 | `good/` | `di2d-51.cert.json` + `di2d-51.npy` + `di2d-51.policy.npy`: a 51x51 Stage II-like certificate that verifies |
 | `bad/` | the bad-input catalogue: one input per case (`NAME.cert.json` or `NAME.problem.json`, with its own `NAME.npy` where the case is about the value file) and `NAME.expect.json` |
 | `schema/` | JSON Schemas of the three formats (`hjrl schema problem\\|cert\\|report`) |
+| `training/` | training settings for `hjrl train --config` from the paper's appendix tables (`stage2`, `pdi4d`, `ci6d`) |
 
 ## Regenerating (never edit `good/` or `bad/` by hand)
 
