@@ -255,3 +255,51 @@ fn lambda_sweep_experiment() {
     assert!(runs.iter().all(|r| r["iterations"] == 6));
     assert!(out.join("lambda_td_loss.png").exists() && out.join("lambda_hjb_loss.png").exists());
 }
+
+/// Bad training inputs are input errors (exit 2) naming the file and the field, and leave
+/// no output behind.
+#[test]
+fn bad_training_inputs_are_refused() {
+    let dir = tempdir();
+    let out = dir.path().join("x.cert.json");
+    let cases: [(&str, Option<&str>, &str); 4] = [
+        ("di2d-stage2", Some(r#"{"batch": 0}"#), "batch: must be > 0"),
+        (
+            "di2d-stage2",
+            Some(r#"{"tau": 2}"#),
+            "tau: 2 must be in (0, 1]",
+        ),
+        (
+            "di2d-stage2",
+            Some(r#"{"bogus": 1}"#),
+            "unknown field `bogus`",
+        ),
+        (
+            "di2d-stage1-T2",
+            None,
+            "horizon: the TD trainer learns the stationary",
+        ),
+    ];
+    for (problem, config, message) in cases {
+        let mut cmd = hjrl();
+        cmd.arg("train")
+            .arg(preset(problem))
+            .arg("-o")
+            .arg(&out)
+            .arg("--quiet");
+        if let Some(c) = config {
+            let p = dir.path().join("bad.json");
+            std::fs::write(&p, c).unwrap();
+            cmd.arg("--config").arg(&p);
+        }
+        let o = run(&mut cmd);
+        assert_eq!(code(&o), 2, "{message}: {}", text(&o));
+        assert!(text(&o).contains(message), "{message}: {}", text(&o));
+        let left: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().starts_with('x'))
+            .collect();
+        assert!(left.is_empty(), "{message}: files left behind");
+    }
+}

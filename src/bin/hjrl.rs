@@ -228,14 +228,15 @@ struct TrainArgs {
 fn read_config(
     path: Option<&std::path::Path>,
 ) -> Result<hjrl::learn::config::TrainConfig, Failure> {
-    match path {
-        Some(p) => {
-            let bytes = hjrl::format::read_file(p, DEFAULT_MAX_BYTES).map_err(Failure::Input)?;
-            hjrl::format::parse_json::<hjrl::learn::config::TrainConfig>(&bytes)
-                .map_err(|e| Failure::Input(e.in_file(p)))
-        }
-        None => Ok(hjrl::learn::config::TrainConfig::default()),
-    }
+    let Some(p) = path else {
+        return Ok(hjrl::learn::config::TrainConfig::default());
+    };
+    let bytes = hjrl::format::read_file(p, DEFAULT_MAX_BYTES).map_err(Failure::Input)?;
+    let cfg = hjrl::format::parse_json::<hjrl::learn::config::TrainConfig>(&bytes)
+        .map_err(|e| Failure::Input(e.in_file(p)))?;
+    cfg.validate()
+        .map_err(|(field, msg)| Failure::Input(InputError::invalid(field, msg).in_file(p)))?;
+    Ok(cfg)
 }
 
 fn run_train(a: TrainArgs) -> Result<(), Failure> {
@@ -250,6 +251,11 @@ fn run_train(a: TrainArgs) -> Result<(), Failure> {
     if let Some(s) = a.seed {
         config.seed = s;
     }
+    hjrl::learn::train::Task::new(&model).map_err(|e| {
+        let text = e.to_string();
+        let (field, msg) = text.split_once(": ").unwrap_or(("", &text));
+        Failure::Input(InputError::invalid(field, msg).in_file(&a.problem))
+    })?;
     let zero_tolerance = a
         .zero_tolerance
         .as_deref()

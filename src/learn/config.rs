@@ -47,3 +47,36 @@ impl Default for TrainConfig {
         }
     }
 }
+
+impl TrainConfig {
+    /// Checks the settings; the error names the field.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        if self.hidden.is_empty() || self.hidden.contains(&0) {
+            return Err(("hidden", "needs at least one layer, every width > 0".into()));
+        }
+        if self.hidden.iter().any(|&w| w > 65_536) || self.hidden.len() > 62 {
+            return Err(("hidden", "at most 62 layers of at most 65536 units".into()));
+        }
+        if self.batch == 0 {
+            return Err(("batch", "must be > 0".into()));
+        }
+        let finite_pos = |v: f64| v.is_finite() && v > 0.0;
+        if !finite_pos(self.w0) {
+            return Err(("w0", format!("{} must be > 0", self.w0)));
+        }
+        if !finite_pos(self.lr) {
+            return Err(("lr", format!("{} must be > 0", self.lr)));
+        }
+        if !finite_pos(self.lr_decay) || self.lr_decay > 1.0 {
+            return Err(("lr_decay", format!("{} must be in (0, 1]", self.lr_decay)));
+        }
+        if !(self.tau > 0.0 && self.tau <= 1.0) {
+            return Err(("tau", format!("{} must be in (0, 1]", self.tau)));
+        }
+        let [b1, b2, eps] = self.adam;
+        if !((0.0..1.0).contains(&b1) && (0.0..1.0).contains(&b2) && finite_pos(eps)) {
+            return Err(("adam", "betas in [0, 1) and epsilon > 0".into()));
+        }
+        Ok(())
+    }
+}
