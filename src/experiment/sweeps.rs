@@ -27,7 +27,7 @@ const TRAIN_6D: &str = include_str!("../../certificates/training/ci6d.json");
 pub const LAMBDAS: [&str; 5] = ["1", "1.5", "2", "2.5", "3"];
 
 /// Iterations `highdim` runs by default (the paper's 10000 / 30000 take hours here: about
-/// 1 s (4D) and 5 s (6D) per iteration on this 2-core machine).
+/// 0.5 s (4D) and 2.4 s (6D) per iteration on this 2-core machine).
 pub const HIGHDIM_DEFAULT_ITERATIONS: u64 = 100;
 
 fn preset(text: &str, what: &str) -> anyhow::Result<Problem> {
