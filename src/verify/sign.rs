@@ -659,6 +659,42 @@ impl Classifier {
     }
 }
 
+/// The upper Riemann sums of the control's support term for one direction d, whose
+/// e^{A^T s} d has the polynomial coefficients `cf`: entry i (i = 0..=per) is an upper bound
+/// on int_0^{i delta} max(0, rho_U(+-B^T e^{A^T s} d)) ds (`negate`: the minus sign, the
+/// bound *outside* subtracts; else the plus sign, the bound avoid's containment adds), with
+/// `sub` = delta / TABLE_SUB enclosed and rho_U(g) = sum_j max(g_j lo_j, g_j hi_j).
+#[allow(clippy::too_many_arguments)]
+fn support_table(
+    flow: &Flow,
+    cf: &[Vec<Ival>],
+    ulo: &[Ival],
+    uhi: &[Ival],
+    per: usize,
+    sub: Ival,
+    negate: bool,
+) -> Vec<f64> {
+    let mut acc = ival::ZERO;
+    let mut out = Vec::with_capacity(per + 1);
+    out.push(0.0);
+    for i in 0..per {
+        for s in 0..TABLE_SUB {
+            let k = (i * TABLE_SUB + s) as u64;
+            let s_lo = ival::point_u64(k).unwrap_or(ival::ENTIRE) * sub;
+            let s_hi = ival::point_u64(k + 1).unwrap_or(ival::ENTIRE) * sub;
+            let g = flow.b_transpose(&eval_poly(cf, ival::hull(s_lo, s_hi)));
+            let rho = g.iter().enumerate().fold(ival::ZERO, |acc, (j, &gj)| {
+                let gj = if negate { ival::ZERO - gj } else { gj };
+                acc + ival::max(gj * ulo[j], gj * uhi[j])
+            });
+            let top = ival::point(ival::max(rho, ival::ZERO).sup()).unwrap_or(ival::ENTIRE);
+            acc = top.mul_add(sub, acc);
+        }
+        out.push(acc.sup());
+    }
+    out
+}
+
 /// The avoid-mode tables: the upper support integrals per direction and the half-angle
 /// cosines of consecutive directions.
 fn build_avoid(
@@ -675,27 +711,7 @@ fn build_avoid(
     let upper = o
         .coeffs
         .iter()
-        .map(|cf| {
-            let mut acc = ival::ZERO;
-            let mut out = Vec::with_capacity(per + 1);
-            out.push(0.0);
-            for i in 0..per {
-                for s in 0..TABLE_SUB {
-                    let k = (i * TABLE_SUB + s) as u64;
-                    let s_lo = ival::point_u64(k).unwrap_or(ival::ENTIRE) * sub;
-                    let s_hi = ival::point_u64(k + 1).unwrap_or(ival::ENTIRE) * sub;
-                    let g = flow.b_transpose(&eval_poly(cf, ival::hull(s_lo, s_hi)));
-                    // rho_U(g) = sum_j max(g_j ulo_j, g_j uhi_j)
-                    let rho = g.iter().enumerate().fold(ival::ZERO, |acc, (j, &gj)| {
-                        acc + ival::max(gj * ulo[j], gj * uhi[j])
-                    });
-                    let top = ival::point(ival::max(rho, ival::ZERO).sup()).unwrap_or(ival::ENTIRE);
-                    acc = top.mul_add(sub, acc);
-                }
-                out.push(acc.sup());
-            }
-            out
-        })
+        .map(|cf| support_table(flow, cf, &ulo, &uhi, per, sub, false))
         .collect();
     let inv_half_cos = if p.cost.coords.len() == 2 {
         let (k0, k1) = (p.cost.coords[0], p.cost.coords[1]);
@@ -775,28 +791,7 @@ fn build_outside(
     let uhi: Vec<Ival> = p.u_hi.iter().map(enclose).collect();
     let table = coeffs
         .iter()
-        .map(|cf| {
-            let mut acc = ival::ZERO;
-            let mut out = Vec::with_capacity(per + 1);
-            out.push(0.0);
-            for i in 0..per {
-                for s in 0..TABLE_SUB {
-                    let k = (i * TABLE_SUB + s) as u64;
-                    let s_lo = ival::point_u64(k).unwrap_or(ival::ENTIRE) * sub;
-                    let s_hi = ival::point_u64(k + 1).unwrap_or(ival::ENTIRE) * sub;
-                    let sigma = ival::hull(s_lo, s_hi);
-                    let g = flow.b_transpose(&eval_poly(cf, sigma));
-                    // rho_U(-g) = sum_j max(-g_j ulo_j, -g_j uhi_j)
-                    let rho = g.iter().enumerate().fold(ival::ZERO, |acc, (j, &gj)| {
-                        acc + ival::max(ival::ZERO - gj * ulo[j], ival::ZERO - gj * uhi[j])
-                    });
-                    let top = ival::point(ival::max(rho, ival::ZERO).sup()).unwrap_or(ival::ENTIRE);
-                    acc = top.mul_add(sub, acc);
-                }
-                out.push(acc.sup());
-            }
-            out
-        })
+        .map(|cf| support_table(flow, cf, &ulo, &uhi, per, sub, true))
         .collect();
     let exp_mid = (0..per)
         .map(|i| {

@@ -17,13 +17,7 @@ pub mod note {}
 pub fn check(m: &IntervalModel, claims: &Claims, st: &Structure) -> CheckReport {
     let proved = Some(print_upper(m.gamma.sup()));
     let Some(claim) = &claims.contraction_modulus else {
-        return report::check(
-            "contraction",
-            false,
-            None,
-            proved,
-            "claims.contraction_modulus: missing; a certificate must claim a modulus",
-        );
+        return missing(proved);
     };
     let (modulus_ok, modulus_text) = modulus(m, claim);
     let claimed = Some(claim.to_string());
@@ -44,13 +38,7 @@ pub fn check(m: &IntervalModel, claims: &Claims, st: &Structure) -> CheckReport 
 pub fn check_network(m: &IntervalModel, claims: &Claims) -> CheckReport {
     let proved = Some(print_upper(m.gamma.sup()));
     let Some(claim) = &claims.contraction_modulus else {
-        return report::check(
-            "contraction",
-            false,
-            None,
-            proved,
-            "claims.contraction_modulus: missing; a certificate must claim a modulus",
-        );
+        return missing(proved);
     };
     let (ok, text) = modulus(m, claim);
     report::check(
@@ -59,6 +47,17 @@ pub fn check_network(m: &IntervalModel, claims: &Claims) -> CheckReport {
         Some(claim.to_string()),
         proved,
         format!("{text}; network value: the operator on functions of the state, no interpolation"),
+    )
+}
+
+/// The failed row of a certificate that claims no modulus.
+fn missing(proved: Option<String>) -> CheckReport {
+    report::check(
+        "contraction",
+        false,
+        None,
+        proved,
+        "claims.contraction_modulus: missing; a certificate must claim a modulus",
     )
 }
 
