@@ -260,6 +260,20 @@ pub fn sweep_gated(
     progress: &Progress,
 ) -> Structure {
     let (v, r) = (Field::new(src), Field::new(companion));
+    for_each_node(m, out, progress, |idx, flat, axes, st| {
+        let cost = costs.get(flat).copied().unwrap_or(ival::ENTIRE);
+        combine(m, cost, continuation_gated(m, v, r, idx, flat, axes, st))
+    })
+}
+
+/// Fills `out[i]` with `node(idx, i, axes, st)` for every node, in parallel chunks (each
+/// node independent; the structure counts merged order-independently).
+fn for_each_node(
+    m: &IntervalModel,
+    out: &mut [Ival],
+    progress: &Progress,
+    node: impl Fn(&[usize], usize, &mut [AxisPieces; MAX_DIM], &mut Structure) -> Ival + Sync,
+) -> Structure {
     out.par_chunks_mut(CHUNK)
         .enumerate()
         .map(|(ci, chunk)| {
@@ -268,10 +282,7 @@ pub fn sweep_gated(
             let mut axes = [AxisPieces::default(); MAX_DIM];
             let mut st = Structure::default();
             for (o, slot) in chunk.iter_mut().enumerate() {
-                let flat = start + o;
-                let cost = costs.get(flat).copied().unwrap_or(ival::ENTIRE);
-                let cont = continuation_gated(m, v, r, &idx, flat, &mut axes, &mut st);
-                *slot = combine(m, cost, cont);
+                *slot = node(&idx, start + o, &mut axes, &mut st);
                 advance(&mut idx, &m.shape);
             }
             progress.inc(chunk.len());
@@ -350,26 +361,13 @@ pub fn sweep(
     progress: &Progress,
 ) -> Structure {
     let global = global_hull(src);
-    out.par_chunks_mut(CHUNK)
-        .enumerate()
-        .map(|(ci, chunk)| {
-            let start = ci * CHUNK;
-            let mut idx = m.multi_index(start);
-            let mut axes = [AxisPieces::default(); MAX_DIM];
-            let mut st = Structure::default();
-            for (o, slot) in chunk.iter_mut().enumerate() {
-                let flat = start + o;
-                let cost = match costs {
-                    Some(c) => c.get(flat).copied().unwrap_or(ival::ENTIRE),
-                    None => node_cost(m, &idx),
-                };
-                *slot = enclose_node(m, src, global, cost, &idx, flat, &mut axes, &mut st);
-                advance(&mut idx, &m.shape);
-            }
-            progress.inc(chunk.len());
-            st
-        })
-        .reduce(Structure::default, Structure::merge)
+    for_each_node(m, out, progress, |idx, flat, axes, st| {
+        let cost = match costs {
+            Some(c) => c.get(flat).copied().unwrap_or(ival::ENTIRE),
+            None => node_cost(m, idx),
+        };
+        enclose_node(m, src, global, cost, idx, flat, axes, st)
+    })
 }
 
 /// The largest `f(i)` over `i < n` and the smallest index attaining it; NaN counts as

@@ -23,18 +23,19 @@ pub fn unchecked_claims(claims: &Claims) -> Vec<CheckReport> {
     claims
         .other
         .keys()
-        .map(|name| {
-            report::check(
-                "unchecked_claim",
-                false,
-                None,
-                None,
-                format!(
-                    "unchecked claim: {name} (claims.{name}: this checker has no check for it)"
-                ),
-            )
-        })
+        .map(|name| unchecked(name, "this checker has no check for it"))
         .collect()
+}
+
+/// A failed `unchecked_claim` row for claim `name`, saying why.
+fn unchecked(name: &str, why: &str) -> CheckReport {
+    report::check(
+        "unchecked_claim",
+        false,
+        None,
+        None,
+        format!("unchecked claim: {name} (claims.{name}: {why})"),
+    )
 }
 
 /// The claims of a network certificate this version cannot check yet (`bellman_residual`
@@ -49,17 +50,7 @@ pub fn network_claims_not_checked(claims: &Claims) -> Vec<CheckReport> {
     named
         .iter()
         .filter(|(_, present)| *present)
-        .map(|(name, _)| {
-            report::check(
-                "unchecked_claim",
-                false,
-                None,
-                None,
-                format!(
-                    "unchecked claim: {name} (claims.{name}: not checked for network values in this version)"
-                ),
-            )
-        })
+        .map(|(name, _)| unchecked(name, "not checked for network values in this version"))
         .collect()
 }
 
