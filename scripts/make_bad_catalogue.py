@@ -406,9 +406,13 @@ network_case("network-input-map-length", 2, "value.input.scale: has 1 entries, t
 network_case("network-hash-mismatch", 2, "value.sha256: sha256 mismatch",
              "the weights file changed after the certificate was written",
              edit=lambda c: c["value"].__setitem__("sha256", "0" * 64))
-network_case("network-unchecked-residual", 1, "unchecked claim: bellman_residual (claims.bellman_residual: not checked for network values in this version)",
-             "a valid network certificate claiming a residual this version cannot check",
-             edit=lambda c: c["claims"].__setitem__("bellman_residual", "0.1"))
+network_case("network-finite-horizon-claims", 1, "unchecked claim: bellman_residual (claims.bellman_residual: a network value is stationary; finite-horizon network certificates are not checked)",
+             "a network certificate whose problem has a finite horizon (a network has no time input)",
+             edit=lambda c: (c["problem"].__setitem__("horizon", {"finite": "1"}),
+                             c["claims"].__setitem__("bellman_residual", "0.1")))
+network_case("network-residual-refuted", 1, "(the claim is false)",
+             "a valid network claiming a continuum Bellman residual of 1e-9: refuted at a proved point",
+             edit=lambda c: c["claims"].__setitem__("bellman_residual", "1e-9"))
 verify_case("grid-with-layers", 2, "value.layers: only a network value has this field",
             "a grid value carrying a layer list", edit=lambda c: c["value"].__setitem__("layers", []))
 

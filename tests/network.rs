@@ -49,27 +49,34 @@ fn python_export_round_trips_and_verifies_its_modulus() {
     assert_eq!(c["value"]["layers"][2]["activation"], "identity");
     // [-2.5, 2.5] scaled to [-1, 1]: 0.4 exactly
     assert_eq!(c["value"]["input"]["scale"][0], "0.4");
+    // no residual claim: the check says so, and the proved number; a flag supplies one
     let o = run(hjrl_verify().arg(&cert));
     let t = text(&o);
-    assert_eq!(code(&o), 0, "{t}");
+    assert_eq!(code(&o), 1, "{t}");
     assert!(
         t.contains("a safetensors network 2-16-16-1 (337 parameters"),
         "{t}"
     );
-    // a claim this version cannot check for networks: refused by name, exit 1
+    assert!(t.contains("claims.bellman_residual: missing; proved sup"), "{t}");
+    let o = run(hjrl_verify().arg(&cert).args(["--max-residual", "1"]));
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    // a residual claim is checked over the continuum: a loose one holds, a tiny one is
+    // refuted at a proved point
     let cert2 = export(
         dir.path(),
         &npz,
         "net2",
-        &["--claim", "bellman_residual=0.1"],
+        &["--claim", "bellman_residual=1"],
     );
     let o = run(hjrl_verify().arg(&cert2));
-    assert_eq!(code(&o), 1, "{}", text(&o));
-    assert!(
-        text(&o).contains("not checked for network values"),
-        "{}",
-        text(&o)
-    );
+    let t = text(&o);
+    assert_eq!(code(&o), 0, "{t}");
+    assert!(t.contains("bellman_residual       pass"), "{t}");
+    assert!(t.contains("sup over the ROI of |W(x) - (TW)(x)| <="), "{t}");
+    let o = run(hjrl_verify().arg(&cert2).args(["--max-residual", "1e-6"]));
+    let t = text(&o);
+    assert_eq!(code(&o), 1, "{t}");
+    assert!(t.contains("(the claim is false)"), "{t}");
 }
 
 #[test]
@@ -90,6 +97,23 @@ fn a_changed_weights_file_is_an_input_error() {
         text(&o)
     );
     assert!(text(&o).contains("net.safetensors"), "{}", text(&o));
+}
+
+/// Adds `delta` to the first entry of tensor `name` of the certificate's weights file and
+/// writes the new sha256 into the certificate: a network that differs in one weight and
+/// passes `integrity`.
+fn change_one_weight(cert: &Path, name: &str, delta: f32) {
+    let st = cert.parent().unwrap().join("net.safetensors");
+    let mut bytes = std::fs::read(&st).unwrap();
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).unwrap();
+    let off = 8 + n + header[name]["data_offsets"][0].as_u64().unwrap() as usize;
+    let v = f32::from_le_bytes(bytes[off..off + 4].try_into().unwrap()) + delta;
+    bytes[off..off + 4].copy_from_slice(&v.to_le_bytes());
+    std::fs::write(&st, &bytes).unwrap();
+    let mut c = read_json(cert);
+    c["value"]["sha256"] = serde_json::Value::String(hjrl::format::sha256_hex(&bytes));
+    std::fs::write(cert, serde_json::to_string_pretty(&c).unwrap()).unwrap();
 }
 
 /// A tiny training configuration (seconds in CI).
@@ -118,8 +142,8 @@ fn train(dir: &Path, name: &str, extra: &[&str]) -> std::path::PathBuf {
     cert
 }
 
-/// `hjrl train` writes a certificate the checker reads (integrity and the modulus pass; the
-/// residual claim is refused by name), a loss log with both losses for every iteration, and
+/// `hjrl train` writes a certificate the checker verifies (integrity, the modulus and the
+/// continuum residual claim), which fails the gate once one weight is changed; a loss log with both losses for every iteration, and
 /// the same network twice for the same seed; a run stopped at a checkpoint and resumed ends
 /// with the same weights as an uninterrupted one.
 #[test]
@@ -157,10 +181,18 @@ fn training_is_deterministic_resumable_and_certified() {
     }
     let o = run(hjrl_verify().arg(&cert));
     let t = text(&o);
-    assert_eq!(code(&o), 1, "{t}");
+    assert_eq!(code(&o), 0, "{t}");
     assert!(t.contains("integrity              pass"), "{t}");
     assert!(t.contains("contraction            pass"), "{t}");
+    assert!(t.contains("bellman_residual       pass"), "{t}");
     assert!(t.contains("a safetensors network 2-16-16-1"), "{t}");
+    // the gate: one weight changed (and the hash updated, so integrity passes) fails it
+    change_one_weight(&cert, "layers.2.weight", 0.25);
+    let o = run(hjrl_verify().arg(&cert));
+    let t = text(&o);
+    assert_eq!(code(&o), 1, "{t}");
+    assert!(t.contains("integrity              pass"), "{t}");
+    assert!(t.contains("bellman_residual       FAIL"), "{t}");
     // another seed gives another network
     let d = dir.path().join("d");
     std::fs::create_dir_all(&d).unwrap();

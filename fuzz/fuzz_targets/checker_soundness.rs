@@ -205,6 +205,7 @@ fn options() -> Options {
         progress: false,
         sign_depth: verify::DEFAULT_SIGN_DEPTH,
         thresholds: Default::default(),
+        network: Default::default(),
     }
 }
 

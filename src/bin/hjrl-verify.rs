@@ -64,6 +64,16 @@ struct Args {
     /// Also write the checks as JUnit XML (one test case per check), for CI systems.
     #[arg(long, value_name = "FILE.xml")]
     junit: Option<PathBuf>,
+    /// Network values: cells per axis of the partition the continuum residual starts from
+    /// (default: the cells of the problem's grid).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    residual_cells: Option<u64>,
+    /// Network values: most bisections of a cell in the continuum residual search.
+    #[arg(long, value_name = "N", default_value_t = verify::NetworkSearch::default().depth, value_parser = clap::value_parser!(u32).range(0..=20))]
+    residual_depth: u32,
+    /// Network values: most boxes the continuum residual search bounds.
+    #[arg(long, value_name = "N", default_value_t = verify::NetworkSearch::default().budget as u64, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
+    residual_budget: u64,
     /// Most grid nodes accepted.
     #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_NODES)]
     max_nodes: u64,
@@ -343,6 +353,11 @@ fn main() -> ExitCode {
                 bellman_residual: dec("--max-residual", &args.max_residual)?,
                 zero_tolerance: dec("--zero-tolerance", &args.zero_tolerance)?,
                 max_sign_mismatches: args.max_sign_mismatches,
+            },
+            network: verify::NetworkSearch {
+                cells: args.residual_cells.and_then(|n| usize::try_from(n).ok()),
+                depth: args.residual_depth,
+                budget: usize::try_from(args.residual_budget).unwrap_or(usize::MAX),
             },
         };
         verify::run(&args.cert, &opts)

@@ -30,6 +30,7 @@ fn verify_to(cert: &std::path::Path, report: &std::path::Path) -> anyhow::Result
         progress: false,
         sign_depth: verify::DEFAULT_SIGN_DEPTH,
         thresholds: Default::default(),
+        network: Default::default(),
     };
     let r = verify::run(cert, &opts).map_err(|e| anyhow::anyhow!("{e}"))?;
     let wire = r.to_wire();

@@ -53,6 +53,24 @@ pub struct CheckReport {
     /// `sign` only: every mismatched piece.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mismatches: Option<Vec<Mismatch>>,
+    /// `bellman_residual` of a network: the box where the proved supremum is attained, as
+    /// [lo, hi] per coordinate (decimal strings, rounded outward).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub attained_at: Option<Vec<[String; 2]>>,
+    /// `bellman_residual` of a network: how many starting cells have their proved bound in
+    /// each range (decades).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub histogram: Option<Vec<HistogramBin>>,
+}
+
+/// Cells whose proved bound b lies in lo <= b < hi.
+#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+pub struct HistogramBin {
+    /// lower end (decimal string; "0" for the first bin)
+    pub lo: String,
+    /// upper end (decimal string; "inf" for the last bin)
+    pub hi: String,
+    pub cells: u64,
 }
 
 /// A piece of a cell whose proved classification contradicts the value's sign.

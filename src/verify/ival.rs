@@ -25,6 +25,10 @@ pub const ZERO: Ival = inari::const_interval!(0.0, 0.0);
 /// {1}.
 #[allow(clippy::float_arithmetic)]
 pub const ONE: Ival = inari::const_interval!(1.0, 1.0);
+/// An enclosure of pi (inari's constant).
+pub const PI: Ival = inari::Interval::PI;
+/// An enclosure of pi / 2 (inari's constant).
+pub const FRAC_PI_2: Ival = inari::Interval::FRAC_PI_2;
 /// [0, 1], where interpolation weights must lie.
 #[allow(clippy::float_arithmetic)]
 pub const UNIT: Ival = inari::const_interval!(0.0, 1.0);

@@ -29,6 +29,7 @@ pub mod flow;
 pub mod interp;
 pub mod ival;
 pub mod model;
+pub mod network;
 pub mod operator;
 pub mod report;
 pub mod sign;
@@ -63,7 +64,34 @@ pub struct Options {
     pub sign_depth: u32,
     /// CI-gate thresholds from flags: each replaces (or supplies) the certificate's claim.
     pub thresholds: Thresholds,
+    /// How far the continuum residual of a network value is searched.
+    pub network: NetworkSearch,
 }
+
+/// `--residual-cells`, `--residual-depth`, `--residual-budget`: the branch and bound of a
+/// network's continuum residual (proofs-notes/network_residual.md).
+#[derive(Clone, Debug, PartialEq)]
+pub struct NetworkSearch {
+    /// cells per axis of the starting partition; `None`: the problem grid's cells
+    pub cells: Option<usize>,
+    /// most bisections of a starting cell
+    pub depth: u32,
+    /// most boxes bounded in all
+    pub budget: usize,
+}
+
+impl Default for NetworkSearch {
+    fn default() -> Self {
+        NetworkSearch {
+            cells: None,
+            depth: 8,
+            budget: 2_000_000,
+        }
+    }
+}
+
+/// The search stops once its largest bound is within this factor of its proved lower bound.
+pub const RESIDUAL_TARGET_RATIO: f64 = 1.3;
 
 /// Thresholds given on the command line (`--max-residual`, `--zero-tolerance`,
 /// `--max-sign-mismatches`); a set one is checked in place of the certificate's claim.
@@ -140,14 +168,48 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
     if let Some(p) = &opts.expected_problem {
         out.push(checks::problem_match(&loaded.cert.problem, p));
     }
-    if loaded.network.is_some() {
-        // network values: the modulus; the continuum residual and sign checks of networks
-        // are not implemented yet, so those claims are refused by name
+    if let Some(net) = &loaded.network {
         out.push(checks::contraction::check_network(&m, claims));
-        out.extend(checks::network_claims_not_checked(claims));
+        let t0 = Instant::now();
+        if m.horizon == Horizon::Infinite {
+            let cells = match opts.network.cells {
+                Some(c) => vec![c.max(1); m.dim],
+                None => m.shape.iter().map(|&s| s.saturating_sub(1).max(1)).collect(),
+            };
+            let total: usize = cells.iter().product();
+            let progress = Progress::new(opts.progress, u64::try_from(total).unwrap_or(0));
+            let settings = network::residual::Settings {
+                cells,
+                max_depth: opts.network.depth,
+                budget: opts.network.budget,
+                ratio: RESIDUAL_TARGET_RATIO,
+                // steering only: the verdict compares the bound with the exact claim
+                claim: claims
+                    .bellman_residual
+                    .as_ref()
+                    .map(|c| exact::enclose(&c.to_rational()).inf()),
+            };
+            let r = checks::bellman_residual::compute_network(
+                &loaded.problem,
+                &m,
+                net,
+                settings,
+                &progress,
+            );
+            progress.finish();
+            let row = checks::bellman_residual::check_network(claims, &r);
+            let passed = row.status == crate::format::report_v1::Status::Pass;
+            out.push(row);
+            out.push(checks::fixed_point_distance::check_network(
+                &m, r.out.sup, passed,
+            ));
+            out.extend(checks::network_sign_not_checked(claims));
+        } else {
+            out.extend(checks::network_claims_not_checked(claims));
+        }
         out.extend(checks::unchecked_claims(claims));
-        let zero = std::time::Duration::ZERO;
-        return Ok(finish(None, out, loaded.inputs, start, zero, 0, 0, 0));
+        let sweep = t0.elapsed();
+        return Ok(finish(None, out, loaded.inputs, start, sweep, 0, 0, 0));
     }
     // the shipped grid as exact point intervals (integrity checked finiteness)
     let v = operator::points(&loaded.values).map_err(|i| {

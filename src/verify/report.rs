@@ -95,6 +95,8 @@ pub fn check(
         cells: None,
         area_fraction: None,
         mismatches: None,
+        attained_at: None,
+        histogram: None,
     }
 }
 

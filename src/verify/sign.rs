@@ -757,7 +757,7 @@ fn build_outside(
     let delta_q = t / q_int(per);
     let delta = enclose(&delta_q);
     let sub = enclose(&(&delta_q / q_int(TABLE_SUB)));
-    let two_pi = ival::point(2.0).unwrap_or(ival::ONE) * inari::Interval::PI;
+    let two_pi = ival::point(2.0).unwrap_or(ival::ONE) * ival::PI;
     let dcount = if p.cost.coords.len() == 1 {
         2
     } else {

@@ -84,3 +84,133 @@ pub fn check(m: &IntervalModel, claims: &Claims, r: &Residual) -> CheckReport {
         detail,
     )
 }
+
+/// The continuum residual of a network value (proofs-notes/network_residual.md).
+pub struct NetworkResidual {
+    pub out: crate::verify::network::residual::Outcome,
+    pub grid: crate::verify::network::residual::Grid,
+    pub settings: crate::verify::network::residual::Settings,
+}
+
+/// Upper ends of the histogram's decades (the last bin is [1, inf)).
+const DECADES: [(f64, &str); 10] = [
+    (1e-9, "1e-9"),
+    (1e-8, "1e-8"),
+    (1e-7, "1e-7"),
+    (1e-6, "1e-6"),
+    (1e-5, "1e-5"),
+    (1e-4, "1e-4"),
+    (1e-3, "1e-3"),
+    (1e-2, "1e-2"),
+    (1e-1, "1e-1"),
+    (1.0, "1"),
+];
+
+/// Runs the branch and bound over the ROI.
+pub fn compute_network(
+    p: &crate::format::model::ProblemModel,
+    m: &IntervalModel,
+    net: &crate::format::network::NetworkModel,
+    settings: crate::verify::network::residual::Settings,
+    progress: &Progress,
+) -> NetworkResidual {
+    use crate::verify::network::residual::{search, Grid, Operator};
+    let op = Operator::new(p, m, net);
+    let grid = Grid::new(p, &settings.cells);
+    let last = std::sync::atomic::AtomicUsize::new(0);
+    let out = search(&op, &grid, &settings, &|n| {
+        let before = last.swap(n, std::sync::atomic::Ordering::Relaxed);
+        progress.inc(n.saturating_sub(before));
+    });
+    NetworkResidual {
+        out,
+        grid,
+        settings,
+    }
+}
+
+fn piece_text(grid: &crate::verify::network::residual::Grid, piece: &crate::verify::network::residual::Piece) -> Vec<[String; 2]> {
+    grid.bounds(piece)
+        .iter()
+        .map(|b| [print_lower(b.inf()), print_upper(b.sup())])
+        .collect()
+}
+
+/// The histogram of the per-cell bounds by decade.
+pub fn histogram(per_cell: &[f64]) -> Vec<crate::format::report_v1::HistogramBin> {
+    let mut counts = [0u64; DECADES.len() + 1];
+    for &b in per_cell {
+        let slot = DECADES
+            .iter()
+            .position(|&(edge, _)| b < edge)
+            .unwrap_or(DECADES.len());
+        counts[slot] += 1;
+    }
+    counts
+        .iter()
+        .enumerate()
+        .map(|(i, &cells)| crate::format::report_v1::HistogramBin {
+            lo: if i == 0 { "0".into() } else { DECADES[i - 1].1.into() },
+            hi: DECADES.get(i).map_or("inf".into(), |d| d.1.into()),
+            cells,
+        })
+        .collect()
+}
+
+/// The check of a network's residual claim.
+pub fn check_network(claims: &Claims, r: &NetworkResidual) -> CheckReport {
+    use crate::verify::network::residual::Stop;
+    let o = &r.out;
+    let at = piece_text(&r.grid, &o.worst);
+    let at_text = at
+        .iter()
+        .map(|[a, b]| format!("[{a}, {b}]"))
+        .collect::<Vec<_>>()
+        .join(" x ");
+    let lower_at = piece_text(&r.grid, &o.lower_at)
+        .iter()
+        .map(|[a, b]| format!("[{a}, {b}]"))
+        .collect::<Vec<_>>()
+        .join(" x ");
+    let cells = r.grid.count();
+    let stop = match o.stop {
+        Stop::Tight if r.settings.claim.is_some() => "the bounds decide the claim",
+        Stop::Tight => "the bound is within the search's target factor of the lower bound",
+        Stop::Depth => "the worst box is at the depth limit (--residual-depth)",
+        Stop::Budget => "the box budget is spent (--residual-budget)",
+    };
+    let how = format!(
+        "sup over the ROI of |W(x) - (TW)(x)| <= {} (T with next states clamped to the ROI), attained on the box {at_text}; {cells} cells of {}, {} boxes bounded, {} in the final partition, depth <= {}; stopped: {stop}; |W - TW| >= {} at the center of {lower_at}",
+        print_upper(o.sup),
+        r.grid.cells.iter().map(|c| c.to_string()).collect::<Vec<_>>().join("x"),
+        o.bounded,
+        o.leaves,
+        o.deepest,
+        print_lower(o.lower),
+    );
+    let proved = Some(print_upper(o.sup));
+    let mut row = match &claims.bellman_residual {
+        None => report::check(
+            "bellman_residual",
+            false,
+            None,
+            proved,
+            format!("claims.bellman_residual: missing; proved {how}"),
+        ),
+        Some(claim) => {
+            let q = claim.to_rational();
+            let pass = le_f64_rat(o.sup, &q);
+            let detail = if pass {
+                format!("{how}; <= claimed {claim}")
+            } else if le_f64_rat(o.lower, &q) {
+                format!("{how}; exceeds the claimed {claim} (the claim cannot be proved)")
+            } else {
+                format!("{how}; > claimed {claim} (the claim is false)")
+            };
+            report::check("bellman_residual", pass, Some(claim.to_string()), proved, detail)
+        }
+    };
+    row.attained_at = Some(at);
+    row.histogram = Some(histogram(&o.per_cell));
+    row
+}

@@ -25,13 +25,31 @@ pub fn bound(m: &IntervalModel, eps_hi: f64) -> f64 {
 
 /// The check: passes when `bellman_residual` passed and the bound is finite.
 pub fn check(m: &IntervalModel, r: &Residual, residual_passed: bool) -> CheckReport {
-    let b = bound(m, r.hi);
+    check_bound(
+        m,
+        r.hi,
+        residual_passed,
+        "||V - V*||_inf <= {} where V* is the unique fixed point of the discrete operator T on the grid (Banach)",
+    )
+}
+
+/// The check of a network value: W against the fixed point of T on bounded functions of
+/// the ROI (next states clamped), from the continuum residual.
+pub fn check_network(m: &IntervalModel, eps_hi: f64, residual_passed: bool) -> CheckReport {
+    check_bound(
+        m,
+        eps_hi,
+        residual_passed,
+        "sup over the ROI of |W - V*| <= {} where V* is the unique bounded fixed point of T on functions of the ROI, next states clamped to it (Banach)",
+    )
+}
+
+fn check_bound(m: &IntervalModel, eps_hi: f64, residual_passed: bool, what: &str) -> CheckReport {
+    let b = bound(m, eps_hi);
     let text = print_upper(b);
     let finite = b.is_finite();
     let detail = if residual_passed && finite {
-        format!(
-            "||V - V*||_inf <= {text} where V* is the unique fixed point of the discrete operator T on the grid (Banach)"
-        )
+        what.replacen("{}", &text, 1)
     } else if !finite {
         "no finite bound: 1 - gamma is not certainly positive".to_string()
     } else {

@@ -38,12 +38,30 @@ fn unchecked(name: &str, why: &str) -> CheckReport {
     )
 }
 
-/// The claims of a network certificate this version cannot check yet (`bellman_residual`
-/// over the continuum, the sign claims): each is a failed `unchecked_claim` row, so such a
-/// certificate is never verified on them.
+/// The claims of a finite-horizon network certificate: a network has no time input, so it
+/// cannot be the time-dependent value of a finite horizon; each claim is a failed
+/// `unchecked_claim` row.
 pub fn network_claims_not_checked(claims: &Claims) -> Vec<CheckReport> {
     let named = [
         ("bellman_residual", claims.bellman_residual.is_some()),
+        ("zero_tolerance", claims.zero_tolerance.is_some()),
+        ("max_sign_mismatches", claims.max_sign_mismatches.is_some()),
+    ];
+    named
+        .iter()
+        .filter(|(_, present)| *present)
+        .map(|(name, _)| {
+            unchecked(
+                name,
+                "a network value is stationary; finite-horizon network certificates are not checked",
+            )
+        })
+        .collect()
+}
+
+/// The sign claims of a network certificate (placeholder until the network sign check).
+pub fn network_sign_not_checked(claims: &Claims) -> Vec<CheckReport> {
+    let named = [
         ("zero_tolerance", claims.zero_tolerance.is_some()),
         ("max_sign_mismatches", claims.max_sign_mismatches.is_some()),
     ];

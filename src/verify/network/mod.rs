@@ -1,0 +1,16 @@
+//! TRUSTED: proofs about network values (`value.kind: "network"`) over the continuum.
+//!
+//! [`taylor`] holds degree-2 Taylor models over a box (f64 coefficients with a priori
+//! rounding bounds from [`fp`] for the wide layers, interval coefficients elsewhere);
+//! [`forward`] pushes models through the network; [`residual`] bounds W - T W on boxes and
+//! searches the ROI by branch and bound. The sign check of networks evaluates the same
+//! models of W on the classified pieces (`checks::sign`).
+//!
+//! This is the one part of the checker with f64 arithmetic in its hot loop (the checker's
+//! float lint is lifted in `fp`, `taylor` and `residual` only): every f64 result is paired
+//! with a proved bound on its error (proofs-notes/network_residual.md, "Rounding").
+
+pub mod forward;
+pub mod fp;
+pub mod residual;
+pub mod taylor;
