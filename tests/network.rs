@@ -57,17 +57,15 @@ fn python_export_round_trips_and_verifies_its_modulus() {
         t.contains("a safetensors network 2-16-16-1 (337 parameters"),
         "{t}"
     );
-    assert!(t.contains("claims.bellman_residual: missing; proved sup"), "{t}");
+    assert!(
+        t.contains("claims.bellman_residual: missing; proved sup"),
+        "{t}"
+    );
     let o = run(hjrl_verify().arg(&cert).args(["--max-residual", "1"]));
     assert_eq!(code(&o), 0, "{}", text(&o));
     // a residual claim is checked over the continuum: a loose one holds, a tiny one is
     // refuted at a proved point
-    let cert2 = export(
-        dir.path(),
-        &npz,
-        "net2",
-        &["--claim", "bellman_residual=1"],
-    );
+    let cert2 = export(dir.path(), &npz, "net2", &["--claim", "bellman_residual=1"]);
     let o = run(hjrl_verify().arg(&cert2));
     let t = text(&o);
     assert_eq!(code(&o), 0, "{t}");
@@ -334,4 +332,60 @@ fn bad_training_inputs_are_refused() {
             .collect();
         assert!(left.is_empty(), "{message}: files left behind");
     }
+}
+
+/// The network checks on a coarse copy of the Stage II problem (41 x 41 nodes): the sign
+/// check counts the cells where W < 0 is not proved, the residual row carries its histogram
+/// and the box where the bound is attained, and `--junit` lists every check.
+#[test]
+fn network_sign_and_residual_report() {
+    let dir = tempdir();
+    let mut p = read_json(&preset("di2d-stage2"));
+    for k in 0..2 {
+        p["grid"]["axes"][k]["nodes"] = serde_json::json!(41);
+    }
+    let problem = dir.path().join("coarse.json");
+    std::fs::write(&problem, serde_json::to_string_pretty(&p).unwrap()).unwrap();
+    let cert = dir.path().join("net.cert.json");
+    let o = run(hjrl()
+        .arg("train")
+        .arg(&problem)
+        .arg("-o")
+        .arg(&cert)
+        .arg("--config")
+        .arg(tiny_config(dir.path()))
+        .arg("--quiet"));
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    let report = dir.path().join("r.json");
+    let junit = dir.path().join("j.xml");
+    let o = run(hjrl_verify()
+        .arg(&cert)
+        .args(["--max-sign-mismatches", "0", "--json"])
+        .arg(&report)
+        .arg("--junit")
+        .arg(&junit));
+    let t = text(&o);
+    assert_eq!(code(&o), 1, "{t}");
+    assert!(t.contains("sign                   FAIL"), "{t}");
+    let r = read_json(&report);
+    let checks = r["checks"].as_array().unwrap();
+    let row = |name: &str| checks.iter().find(|c| c["name"] == name).unwrap().clone();
+    let sign = row("sign");
+    let mismatched = sign["cells"]["mismatched"].as_u64().unwrap();
+    assert!(mismatched > 0 && mismatched <= 1600, "{sign}");
+    let res = row("bellman_residual");
+    assert_eq!(res["status"], "pass", "{res}");
+    let hist = res["histogram"].as_array().unwrap();
+    let total: u64 = hist.iter().map(|b| b["cells"].as_u64().unwrap()).sum();
+    assert_eq!(total, 1600, "one entry per starting cell: {res}");
+    assert_eq!(res["attained_at"].as_array().unwrap().len(), 2);
+    let xml = std::fs::read_to_string(&junit).unwrap();
+    for name in ["integrity", "contraction", "bellman_residual", "sign"] {
+        assert!(xml.contains(&format!("name=\"{name}\"")), "{xml}");
+    }
+    // allowing every cell to mismatch passes the gate
+    let o = run(hjrl_verify()
+        .arg(&cert)
+        .args(["--max-sign-mismatches", "1600"]));
+    assert_eq!(code(&o), 0, "{}", text(&o));
 }

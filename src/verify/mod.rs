@@ -169,17 +169,22 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
         out.push(checks::problem_match(&loaded.cert.problem, p));
     }
     if let Some(net) = &loaded.network {
+        let mut cells = None;
         out.push(checks::contraction::check_network(&m, claims));
         let t0 = Instant::now();
         if m.horizon == Horizon::Infinite {
-            let cells = match opts.network.cells {
+            let partition: Vec<usize> = match opts.network.cells {
                 Some(c) => vec![c.max(1); m.dim],
-                None => m.shape.iter().map(|&s| s.saturating_sub(1).max(1)).collect(),
+                None => m
+                    .shape
+                    .iter()
+                    .map(|&s| s.saturating_sub(1).max(1))
+                    .collect(),
             };
-            let total: usize = cells.iter().product();
+            let total: usize = partition.iter().product();
             let progress = Progress::new(opts.progress, u64::try_from(total).unwrap_or(0));
             let settings = network::residual::Settings {
-                cells,
+                cells: partition,
                 max_depth: opts.network.depth,
                 budget: opts.network.budget,
                 ratio: RESIDUAL_TARGET_RATIO,
@@ -203,13 +208,23 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
             out.push(checks::fixed_point_distance::check_network(
                 &m, r.out.sup, passed,
             ));
-            out.extend(checks::network_sign_not_checked(claims));
+            if checks::sign::claimed(claims) {
+                let r = checks::sign::compute_network(
+                    &loaded.problem,
+                    &m,
+                    net,
+                    claims,
+                    opts.sign_depth,
+                );
+                out.push(checks::sign::check(&m, claims, &r));
+                cells = Some((r.shape.clone(), r.classes()));
+            }
         } else {
             out.extend(checks::network_claims_not_checked(claims));
         }
         out.extend(checks::unchecked_claims(claims));
         let sweep = t0.elapsed();
-        return Ok(finish(None, out, loaded.inputs, start, sweep, 0, 0, 0));
+        return Ok(finish(cells, out, loaded.inputs, start, sweep, 0, 0, 0));
     }
     // the shipped grid as exact point intervals (integrity checked finiteness)
     let v = operator::points(&loaded.values).map_err(|i| {

@@ -289,6 +289,13 @@ impl Classifier {
         })
     }
 
+    /// Caps the witness length at `k` steps (a cell that needs longer stays undecided).
+    /// With at most 400 steps the two-phase bang-bang candidates are tried too.
+    pub fn limit_witness_steps(&mut self, k: usize) {
+        self.max_steps = self.max_steps.min(k);
+        self.offsets.truncate(self.max_steps + 1);
+    }
+
     /// True when outside proofs are attempted (finite horizon, |D| <= 2).
     pub fn proves_outside(&self) -> bool {
         self.outside.is_some()
@@ -310,8 +317,8 @@ impl Classifier {
         {
             return true;
         }
-        // finite horizons: the deepest two-phase bang-bang sequence of the center
-        if self.outside.is_some() && self.max_steps <= 400 {
+        // short witness budgets: the deepest two-phase bang-bang sequence of the center
+        if self.max_steps <= 400 {
             if let Some(seq) = self.search.two_phase(&start, self.max_steps) {
                 return self.witness_ok(c, scale, seq.into_iter().map(usize::from));
             }
@@ -853,6 +860,18 @@ fn piece_bounds(
     (lo, hi)
 }
 
+/// Bounds (lo, hi) of the value on a piece: (cell multi-index, its base node, level, local).
+pub type PieceBound<'a> = dyn Fn(&[usize], usize, u32, &[u64]) -> (f64, f64) + Sync + 'a;
+
+/// What one cell's walk carries.
+struct Walk<'a> {
+    cost: CostKind,
+    zeta: &'a BigRational,
+    idx: &'a [usize],
+    base: usize,
+    bound: &'a PieceBound<'a>,
+}
+
 /// The sign requirement of a decided piece: inside => V < 0 on the piece; outside =>
 /// |V| <= zeta (travel cost) or V >= -zeta (reach cost).
 fn violates(verdict: Verdict, cost: CostKind, lo: f64, hi: f64, zeta: &BigRational) -> bool {
@@ -876,6 +895,21 @@ impl Classifier {
         cost: CostKind,
         zeta: &BigRational,
     ) -> Vec<CellResult> {
+        let bound = |_: &[usize], base: usize, level: u32, local: &[u64]| {
+            piece_bounds(values, &m.strides, base, self.n, level, local)
+        };
+        self.run_with(m, cost, zeta, &bound)
+    }
+
+    /// [`Classifier::run`] for any value: `bound(cell, base node, level, local)` returns
+    /// (lo, hi) with lo <= V <= hi on the piece.
+    pub fn run_with(
+        &self,
+        m: &IntervalModel,
+        cost: CostKind,
+        zeta: &BigRational,
+        bound: &PieceBound<'_>,
+    ) -> Vec<CellResult> {
         let cell_shape: Vec<usize> = m.shape.iter().map(|&s| s - 1).collect();
         let cells: usize = cell_shape.iter().product();
         (0..cells)
@@ -894,18 +928,14 @@ impl Classifier {
                     mismatches: Vec::new(),
                 };
                 let mut seen = [false; 3];
-                self.descend(
-                    m,
-                    values,
+                let walk = Walk {
                     cost,
                     zeta,
-                    &idx,
+                    idx: &idx,
                     base,
-                    0,
-                    &vec![0; self.n],
-                    &mut res,
-                    &mut seen,
-                );
+                    bound,
+                };
+                self.descend(&walk, 0, &vec![0; self.n], &mut res, &mut seen);
                 res.class = match seen {
                     [true, false, false] => CellClass::Inside,
                     [false, true, false] => CellClass::Outside,
@@ -917,27 +947,21 @@ impl Classifier {
             .collect()
     }
 
-    #[allow(clippy::too_many_arguments)]
     fn descend(
         &self,
-        m: &IntervalModel,
-        values: &[Ival],
-        cost: CostKind,
-        zeta: &BigRational,
-        idx: &[usize],
-        base: usize,
+        w: &Walk<'_>,
         level: u32,
         local: &[u64],
         res: &mut CellResult,
         seen: &mut [bool; 3],
     ) {
-        let v = self.classify(idx, level, local);
+        let v = self.classify(w.idx, level, local);
         if v == Verdict::Undecided && level < self.depth {
             for child in 0..(1u64 << self.n) {
                 let l: Vec<u64> = (0..self.n)
                     .map(|k| 2 * local[k] + (child >> k & 1))
                     .collect();
-                self.descend(m, values, cost, zeta, idx, base, level + 1, &l, res, seen);
+                self.descend(w, level + 1, &l, res, seen);
             }
             return;
         }
@@ -950,8 +974,8 @@ impl Classifier {
         res.area[slot] += area;
         seen[slot] = true;
         if v != Verdict::Undecided {
-            let (lo, hi) = piece_bounds(values, &m.strides, base, self.n, level, local);
-            if violates(v, cost, lo, hi, zeta) {
+            let (lo, hi) = (w.bound)(w.idx, w.base, level, local);
+            if violates(v, w.cost, lo, hi, w.zeta) {
                 res.mismatches.push(PieceMismatch {
                     verdict: v,
                     level,

@@ -129,7 +129,10 @@ pub fn compute_network(
     }
 }
 
-fn piece_text(grid: &crate::verify::network::residual::Grid, piece: &crate::verify::network::residual::Piece) -> Vec<[String; 2]> {
+fn piece_text(
+    grid: &crate::verify::network::residual::Grid,
+    piece: &crate::verify::network::residual::Piece,
+) -> Vec<[String; 2]> {
     grid.bounds(piece)
         .iter()
         .map(|b| [print_lower(b.inf()), print_upper(b.sup())])
@@ -150,7 +153,11 @@ pub fn histogram(per_cell: &[f64]) -> Vec<crate::format::report_v1::HistogramBin
         .iter()
         .enumerate()
         .map(|(i, &cells)| crate::format::report_v1::HistogramBin {
-            lo: if i == 0 { "0".into() } else { DECADES[i - 1].1.into() },
+            lo: if i == 0 {
+                "0".into()
+            } else {
+                DECADES[i - 1].1.into()
+            },
             hi: DECADES.get(i).map_or("inf".into(), |d| d.1.into()),
             cells,
         })
@@ -207,7 +214,13 @@ pub fn check_network(claims: &Claims, r: &NetworkResidual) -> CheckReport {
             } else {
                 format!("{how}; > claimed {claim} (the claim is false)")
             };
-            report::check("bellman_residual", pass, Some(claim.to_string()), proved, detail)
+            report::check(
+                "bellman_residual",
+                pass,
+                Some(claim.to_string()),
+                proved,
+                detail,
+            )
         }
     };
     row.attained_at = Some(at);

@@ -59,19 +59,6 @@ pub fn network_claims_not_checked(claims: &Claims) -> Vec<CheckReport> {
         .collect()
 }
 
-/// The sign claims of a network certificate (placeholder until the network sign check).
-pub fn network_sign_not_checked(claims: &Claims) -> Vec<CheckReport> {
-    let named = [
-        ("zero_tolerance", claims.zero_tolerance.is_some()),
-        ("max_sign_mismatches", claims.max_sign_mismatches.is_some()),
-    ];
-    named
-        .iter()
-        .filter(|(_, present)| *present)
-        .map(|(name, _)| unchecked(name, "not checked for network values in this version"))
-        .collect()
-}
-
 /// `problem_match`: the canonical JSON of the embedded problem equals that of `expected`.
 pub fn problem_match(embedded: &Problem, expected: &Problem) -> CheckReport {
     let a = canonical_problem_json(embedded);

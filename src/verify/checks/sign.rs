@@ -262,3 +262,112 @@ pub fn claimed(claims: &Claims) -> bool {
 pub fn supported_mode(mode: Mode) -> bool {
     mode == Mode::Reach
 }
+
+/// Longest inside witness tried for a network value (then the cell stays undecided); at
+/// most 400 steps also enables the two-phase bang-bang candidates, which need no value.
+const NETWORK_WITNESS_STEPS: usize = 160;
+
+/// Most extra bisections of a decided piece when the network's bound on it does not settle
+/// its sign requirement (a tighter bound, never a different requirement).
+const NETWORK_PIECE_REFINE: u32 = 2;
+
+/// Classifies every cell and bounds a network value on every decided piece with its Taylor
+/// models (proofs-notes/network_residual.md, "Sign"). The witness search is guided by the
+/// network's values at the grid nodes (any guidance is sound: witnesses are verified).
+pub fn compute_network(
+    p: &ProblemModel,
+    m: &IntervalModel,
+    net: &crate::format::network::NetworkModel,
+    claims: &Claims,
+    depth: u32,
+) -> SignResult {
+    use crate::verify::network::forward::NetEval;
+    use crate::verify::network::residual::{Grid, Piece};
+    use rayon::prelude::*;
+    let zeta: BigRational = zero_tolerance(claims).to_rational();
+    let shape: Vec<usize> = m.shape.iter().map(|&s| s - 1).collect();
+    let eval = NetEval::new(net, m.dim);
+    let values: Vec<f64> = (0..m.node_count)
+        .into_par_iter()
+        .map(|flat| {
+            let idx = m.multi_index(flat);
+            let x: Vec<f64> = idx
+                .iter()
+                .enumerate()
+                .map(|(k, &i)| m.x[k].get(i).map_or(0.0, |&v| ival::mid(v)))
+                .collect();
+            ival::mid(eval.at_point(&x))
+        })
+        .collect();
+    let grid = Grid::new(p, &shape);
+    let strides: Vec<usize> = {
+        let mut s = vec![1usize; shape.len()];
+        for k in (0..shape.len().saturating_sub(1)).rev() {
+            s[k] = s[k + 1] * shape[k + 1];
+        }
+        s
+    };
+    fn range(eval: &NetEval, grid: &Grid, piece: &Piece, extra: u32, zeta: f64) -> (f64, f64) {
+        let (c, r) = grid.center_radius(piece);
+        let x: Vec<_> = (0..c.len())
+            .map(|i| {
+                let mut t = crate::verify::network::taylor::ITm::constant(
+                    eval.lay,
+                    ival::point(c[i]).unwrap_or(ival::ENTIRE),
+                );
+                t.coef[1 + i] = ival::point(r[i]).unwrap_or(ival::ENTIRE);
+                t
+            })
+            .collect();
+        let v = eval.eval(&x).range(eval.lay);
+        let (lo, hi) = (v.inf(), v.sup());
+        let settled = hi < 0.0 || (lo >= -zeta && hi <= zeta);
+        if settled || extra == 0 {
+            return (lo, hi);
+        }
+        let n = c.len();
+        let mut out = (f64::INFINITY, f64::NEG_INFINITY);
+        for child in 0..(1u64 << n) {
+            let kid = Piece {
+                cell: piece.cell,
+                level: piece.level + 1,
+                local: (0..n)
+                    .map(|k| 2 * piece.local[k] + (child >> k & 1))
+                    .collect(),
+            };
+            let (a, b) = range(eval, grid, &kid, extra - 1, zeta);
+            out = (out.0.min(a), out.1.max(b));
+        }
+        out
+    }
+    // steering only: which pieces to bisect further
+    let zeta_f = crate::verify::exact::enclose(&zeta).inf();
+    let bound = |idx: &[usize], _base: usize, level: u32, local: &[u64]| {
+        let cell: usize = idx.iter().zip(&strides).map(|(i, s)| i * s).sum();
+        let piece = Piece {
+            cell,
+            level,
+            local: local.to_vec(),
+        };
+        range(&eval, &grid, &piece, NETWORK_PIECE_REFINE, zeta_f)
+    };
+    match Classifier::new(p, m, &values, depth) {
+        Ok(mut c) => {
+            // a network's values guide the greedy witness poorly where |V| is tiny
+            c.limit_witness_steps(NETWORK_WITNESS_STEPS);
+            let outside_proved = c.proves_outside();
+            SignResult {
+                cells: Ok(c.run_with(m, m.cost, &zeta, &bound)),
+                shape,
+                depth: c.depth,
+                outside_proved,
+            }
+        }
+        Err(e) => SignResult {
+            cells: Err(e),
+            shape,
+            depth,
+            outside_proved: false,
+        },
+    }
+}

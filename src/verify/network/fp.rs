@@ -76,7 +76,11 @@ pub fn sin_cos_reduced(t: f64) -> (f64, f64) {
     // sin t = t (1/1! - s/3! + s^2/5! - ...), to the term t^23 / 23!
     let mut ps = 0.0f64;
     for k in (0..12).rev() {
-        let c = if k % 2 == 0 { f[2 * k + 1] } else { -f[2 * k + 1] };
+        let c = if k % 2 == 0 {
+            f[2 * k + 1]
+        } else {
+            -f[2 * k + 1]
+        };
         ps = ps * s + c;
     }
     let mut pc = 0.0f64;
@@ -149,7 +153,9 @@ mod tests {
 
     #[test]
     fn sin_cos_quadrants() {
-        for c in [0.0, 0.5, -0.5, 1.0, 2.0, 3.0, 3.2, 4.7, -4.7, 6.3, 100.0, -1234.5] {
+        for c in [
+            0.0, 0.5, -0.5, 1.0, 2.0, 3.0, 3.2, 4.7, -4.7, 6.3, 100.0, -1234.5,
+        ] {
             check(c);
         }
         assert_eq!(sin_cos(f64::NAN), (0.0, 0.0, 1.0));

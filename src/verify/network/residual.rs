@@ -518,3 +518,196 @@ pub fn search(op: &Operator, grid: &Grid, s: &Settings, progress: &dyn Fn(usize)
         stop,
     }
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::cast_possible_truncation)]
+mod tests {
+    use super::*;
+    use crate::format::cert_v1::Activation;
+    use crate::format::limits::Limits;
+    use crate::format::network::LayerModel;
+    use proptest::prelude::*;
+
+    fn stage2(mode: &str) -> ProblemModel {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("certificates/problems/di2d-stage2.json");
+        let mut p = crate::format::read_problem(&path, 1 << 20).unwrap();
+        if mode == "avoid" {
+            p.mode = Mode::Avoid;
+        }
+        ProblemModel::from_format(&p, &Limits::default()).unwrap()
+    }
+
+    fn q(v: f64) -> BigRational {
+        crate::verify::exact::rat(v).unwrap()
+    }
+
+    /// A SIREN 2-h-h-1 with Sitzmann-style weights from a seed (w0 = 30 in the hidden layers).
+    fn siren(seed: u64, h: usize, out_gain: f64) -> NetworkModel {
+        let mut s = seed
+            .wrapping_mul(2862933555777941757)
+            .wrapping_add(3037000493);
+        let mut rnd = move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 11) as f64) / ((1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        let sizes = [2, h, h, 1];
+        let layers = (0..3)
+            .map(|i| {
+                let (a, b) = (sizes[i], sizes[i + 1]);
+                let lim = if i == 0 {
+                    1.0 / a as f64
+                } else {
+                    (6.0 / a as f64).sqrt() / 30.0
+                };
+                let g = if i == 2 { out_gain } else { 1.0 };
+                LayerModel {
+                    rows: b,
+                    cols: a,
+                    weight: (0..a * b)
+                        .map(|_| (g * lim * rnd()) as f32 as f64)
+                        .collect(),
+                    bias: (0..b).map(|_| (lim * rnd()) as f32 as f64).collect(),
+                    activation: if i < 2 {
+                        Activation::Sine
+                    } else {
+                        Activation::Identity
+                    },
+                    frequency: if i < 2 { q(30.0) } else { q(1.0) },
+                    f32_stored: true,
+                }
+            })
+            .collect();
+        NetworkModel {
+            input_scale: vec![q(0.4), q(0.4)],
+            input_offset: vec![q(0.0), q(0.0)],
+            layers,
+            output_scale: q(1.0),
+            output_offset: q(0.0),
+        }
+    }
+
+    /// The residual at a point in plain f64 (the reference the bounds must contain).
+    fn residual_f64(net: &NetworkModel, avoid: bool, x: [f64; 2]) -> (f64, f64) {
+        let value = |y: [f64; 2]| {
+            let mut z = vec![0.4 * y[0], 0.4 * y[1]];
+            for l in &net.layers {
+                let mut o = vec![0.0; l.rows];
+                for (i, oi) in o.iter_mut().enumerate() {
+                    let mut acc = l.bias[i];
+                    for j in 0..l.cols {
+                        acc += l.weight[i * l.cols + j] * z[j];
+                    }
+                    *oi = if l.activation == Activation::Sine {
+                        (30.0 * acc).sin()
+                    } else {
+                        acc
+                    };
+                }
+                z = o;
+            }
+            z[0]
+        };
+        let (dt, gamma) = (0.05f64, (-0.05f64).exp());
+        let w = 1.0 - gamma;
+        let h = ((x[0] * x[0] + x[1] * x[1]).sqrt() - 0.5).min(0.0);
+        let mut best: Option<f64> = None;
+        for u in [-1.0, 1.0] {
+            let y = [
+                (x[0] + dt * x[1]).clamp(-2.5, 2.5),
+                (x[1] + dt * u).clamp(-2.5, 2.5),
+            ];
+            let c = w * h + gamma * value(y);
+            best = Some(match best {
+                None => c,
+                Some(b) if avoid => b.max(c),
+                Some(b) => b.min(c),
+            });
+        }
+        let wx = value(x);
+        (wx - best.unwrap_or(0.0), wx)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+        /// On random boxes (near the ROI's edges, where next states are clamped, and near the
+        /// target's rim and center, where the cost has kinks), the residual and the value at
+        /// sampled points lie within the proved bounds.
+        #[test]
+        fn box_bounds_contain_sampled_residuals(
+            seed in 0u64..1000,
+            width in 2usize..12,
+            gain in prop_oneof![Just(1.0), Just(30.0)],
+            avoid in any::<bool>(),
+            cx in prop_oneof![-2.5f64..2.5, 2.3f64..2.5, -0.6f64..0.6],
+            cy in prop_oneof![-2.5f64..2.5, -2.5f64..-2.3, -0.6f64..0.6],
+            r in prop_oneof![1e-4f64..0.01, 0.01f64..0.1],
+        ) {
+            let p = stage2(if avoid { "avoid" } else { "reach" });
+            let im = IntervalModel::new(&p);
+            let net = siren(seed, width, gain);
+            let op = Operator::new(&p, &im, &net);
+            let b = op.bound_box(&[cx, cy], &[r, r]);
+            prop_assert!(b.upper.is_finite());
+            let (rc, _) = residual_f64(&net, avoid, [cx, cy]);
+            prop_assert!(b.lower <= rc.abs() + 1e-9, "lower {} > |R(c)| {}", b.lower, rc.abs());
+            for i in 0..7 {
+                for j in 0..7 {
+                    let x = [cx + r * (f64::from(i) / 3.0 - 1.0), cy + r * (f64::from(j) / 3.0 - 1.0)];
+                    let (rx, wx) = residual_f64(&net, avoid, x);
+                    prop_assert!(rx.abs() <= b.upper + 1e-9, "|R({x:?})| = {} > {}", rx.abs(), b.upper);
+                    prop_assert!(b.value.inf() - 1e-9 <= wx && wx <= b.value.sup() + 1e-9);
+                }
+            }
+        }
+    }
+
+    /// The search over a small partition: the proved supremum covers a dense sample, the
+    /// lower bound is attained, and the result does not depend on the number of threads.
+    #[test]
+    fn search_covers_a_dense_sample_and_is_deterministic() {
+        let p = stage2("reach");
+        let im = IntervalModel::new(&p);
+        let net = siren(7, 8, 30.0);
+        let op = Operator::new(&p, &im, &net);
+        let grid = Grid::new(&p, &[20, 20]);
+        let s = Settings {
+            cells: vec![20, 20],
+            max_depth: 4,
+            budget: 4000,
+            ratio: 1.3,
+            claim: None,
+        };
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| search(&op, &grid, &s, &|_| {}))
+        };
+        let a = run(1);
+        let b = run(2);
+        assert_eq!(a.sup.to_bits(), b.sup.to_bits());
+        assert_eq!(a.worst, b.worst);
+        assert_eq!(a.bounded, b.bounded);
+        let mut sampled = 0.0f64;
+        for i in 0..=200 {
+            for j in 0..=200 {
+                let x = [-2.5 + 0.025 * f64::from(i), -2.5 + 0.025 * f64::from(j)];
+                sampled = sampled.max(residual_f64(&net, false, x).0.abs());
+            }
+        }
+        assert!(sampled <= a.sup + 1e-9, "{sampled} > {}", a.sup);
+        let (c, _) = grid.center_radius(&a.lower_at);
+        let at = residual_f64(&net, false, [c[0], c[1]]).0.abs();
+        assert!(
+            a.lower <= at + 1e-9,
+            "lower {} > |R| {at} at its point",
+            a.lower
+        );
+        assert!(a.sup >= a.lower && a.sup.is_finite());
+        assert_eq!(a.per_cell.len(), 400);
+    }
+}

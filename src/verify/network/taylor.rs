@@ -118,7 +118,15 @@ fn kernel_fixed<const S: usize, const G: usize>(
     }
 }
 
-fn kernel_dyn(w: &[f64], rows: usize, cols: usize, s: usize, groups: usize, x: &[f64], out: &mut [f64]) {
+fn kernel_dyn(
+    w: &[f64],
+    rows: usize,
+    cols: usize,
+    s: usize,
+    groups: usize,
+    x: &[f64],
+    out: &mut [f64],
+) {
     let row_lanes = s * groups;
     let mut acc = vec![0.0f64; row_lanes];
     for i in 0..rows {
@@ -187,10 +195,7 @@ pub fn scale(lay: Layout, z: &mut Tms, s: f64, eps: f64) {
         let a: f64 = c.iter().map(|v| v.abs()).sum();
         c.iter_mut().for_each(|v| *v *= s);
         // |sigma f - fl(s P)| <= (|s| + eps) e + eps A + U |s| A
-        z.err[j] = up(
-            (s.abs() + eps) * z.err[j] + (eps + U * s.abs()) * a,
-            k + 10,
-        );
+        z.err[j] = up((s.abs() + eps) * z.err[j] + (eps + U * s.abs()) * a, k + 10);
     }
 }
 
