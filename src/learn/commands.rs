@@ -27,6 +27,46 @@ pub struct TrainOptions {
 const RESIDUAL_SAMPLES: usize = 20_000;
 const RESIDUAL_SAMPLES_HIGHDIM: usize = 4_000;
 
+/// Grids with at most this many nodes are sampled node by node too (the residual of a
+/// network often peaks at the cost's kinks, e.g. the target's center, which are nodes).
+const GRID_SAMPLE_CAP: usize = 250_000;
+
+/// The problem grid's nodes as flat states (none when there are more than `cap`).
+fn grid_nodes(model: &ProblemModel, cap: usize) -> Vec<f64> {
+    use num_traits::ToPrimitive;
+    let axes: Vec<Vec<f64>> = model
+        .axes
+        .iter()
+        .map(|a| {
+            let (lo, hi) = (a.lo.to_f64().unwrap_or(0.0), a.hi.to_f64().unwrap_or(0.0));
+            let n = a.nodes.max(2);
+            (0..n)
+                .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
+                .collect()
+        })
+        .collect();
+    let count = axes
+        .iter()
+        .try_fold(1usize, |acc, a| acc.checked_mul(a.len()));
+    if count.is_none_or(|c| c > cap) {
+        return Vec::new();
+    }
+    let mut out = Vec::new();
+    let mut idx = vec![0usize; axes.len()];
+    'all: loop {
+        out.extend(idx.iter().zip(&axes).map(|(&i, a)| a[i]));
+        for k in (0..axes.len()).rev() {
+            idx[k] += 1;
+            if idx[k] < axes[k].len() {
+                continue 'all;
+            }
+            idx[k] = 0;
+        }
+        break;
+    }
+    out
+}
+
 /// Trains a network for `problem` and writes its certificate. Returns a one-line summary.
 pub fn run_train(
     problem: &Problem,
@@ -72,6 +112,7 @@ pub fn run_train(
             "final_hjb_loss": summary.last.as_ref().map(|r| r.hjb_loss),
             "sampled_residual": claims.sampled_residual,
             "residual_samples": if task.dim <= 2 { RESIDUAL_SAMPLES } else { RESIDUAL_SAMPLES_HIGHDIM },
+            "residual_samples_plus_grid_nodes": true,
         })
     };
     train::write_certificate(
@@ -89,7 +130,8 @@ pub fn run_train(
     } else {
         RESIDUAL_SAMPLES_HIGHDIM
     };
-    let states = train::uniform_states(&task, samples, o.config.seed ^ 0x5eed);
+    let mut states = train::uniform_states(&task, samples, o.config.seed ^ 0x5eed);
+    states.extend(grid_nodes(model, GRID_SAMPLE_CAP));
     let sampled = train::sampled_residual(&task, &net, &states);
     let claims = NetClaims {
         residual: dec_above(1.5 * sampled),

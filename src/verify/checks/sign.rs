@@ -307,7 +307,13 @@ pub fn compute_network(
         }
         s
     };
-    fn range(eval: &NetEval, grid: &Grid, piece: &Piece, extra: u32, zeta: f64) -> (f64, f64) {
+    fn range(
+        eval: &NetEval,
+        grid: &Grid,
+        piece: &Piece,
+        extra: u32,
+        zeta: (f64, f64),
+    ) -> (f64, f64) {
         let (c, r) = grid.center_radius(piece);
         let x: Vec<_> = (0..c.len())
             .map(|i| {
@@ -321,7 +327,7 @@ pub fn compute_network(
             .collect();
         let v = eval.eval(&x).range(eval.lay);
         let (lo, hi) = (v.inf(), v.sup());
-        let settled = hi < 0.0 || (lo >= -zeta && hi <= zeta);
+        let settled = hi < 0.0 || (lo >= zeta.0 && hi <= zeta.1);
         if settled || extra == 0 {
             return (lo, hi);
         }
@@ -341,7 +347,10 @@ pub fn compute_network(
         out
     }
     // steering only: which pieces to bisect further
-    let zeta_f = crate::verify::exact::enclose(&zeta).inf();
+    let zeta_f = (
+        crate::verify::exact::enclose(&-zeta.clone()).sup(),
+        crate::verify::exact::enclose(&zeta).inf(),
+    );
     let bound = |idx: &[usize], _base: usize, level: u32, local: &[u64]| {
         let cell: usize = idx.iter().zip(&strides).map(|(i, s)| i * s).sum();
         let piece = Piece {

@@ -82,7 +82,7 @@ impl NetEval {
             for x in inputs {
                 let xi = &x[j];
                 let mut t = ITm::lin_comb(self.in_scale[j], xi, ival::ZERO, xi);
-                t.coef[0] = t.coef[0] + self.in_offset[j];
+                t.coef[0] += self.in_offset[j];
                 z0.push(t);
             }
         }
@@ -100,7 +100,7 @@ impl NetEval {
             .map(|g| {
                 let out = ITm::from_f64(&z.coef[g * lay.k..(g + 1) * lay.k], z.err[g]);
                 let mut w = ITm::lin_comb(self.out_scale, &out, ival::ZERO, &out);
-                w.coef[0] = w.coef[0] + self.out_offset;
+                w.coef[0] += self.out_offset;
                 w
             })
             .collect()

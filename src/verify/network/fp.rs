@@ -14,7 +14,8 @@
 //! 3. a nonnegative expression with `m` roundings and no subtractions is computed with
 //!    relative error at most `(1 - U)^-m - 1`: [`up`] turns its computed value into a bound.
 
-#![allow(clippy::float_arithmetic)]
+// `!(a <= b)` is deliberate throughout: a NaN must take the safe branch.
+#![allow(clippy::float_arithmetic, clippy::neg_cmp_op_on_partial_ord)]
 
 use crate::verify::ival;
 
@@ -115,6 +116,7 @@ pub fn sin_cos(c: f64) -> (f64, f64, f64) {
     let eta = up(ival::wid(t) + POLY_ERR, 2);
     let (s, co) = sin_cos_reduced(tm);
     // sin(k pi/2 + t), cos(k pi/2 + t) by the quadrant k mod 4 (k is an integer below 2^30)
+    #[allow(clippy::cast_possible_truncation)] // k is an integer of magnitude below 2^31
     let q = (k as i64).rem_euclid(4);
     let (sc, cc) = match q {
         0 => (s, co),
@@ -126,7 +128,7 @@ pub fn sin_cos(c: f64) -> (f64, f64, f64) {
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used)]
+#[allow(clippy::unwrap_used, clippy::float_cmp)]
 mod tests {
     use super::*;
     use proptest::prelude::*;

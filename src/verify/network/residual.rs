@@ -5,7 +5,8 @@
 //! Floating-point arithmetic in this file only steers the search (which box to split next,
 //! when to stop); every bound comes from `taylor` and the interval operations.
 
-#![allow(clippy::float_arithmetic)]
+// `!(a <= b)` is deliberate throughout: a NaN must take the safe branch.
+#![allow(clippy::float_arithmetic, clippy::neg_cmp_op_on_partial_ord)]
 
 use super::forward::NetEval;
 use super::taylor::{ITm, Layout};
@@ -146,10 +147,10 @@ impl Operator {
             let c = ival::point(xc[k]).unwrap_or(ival::ENTIRE);
             let rk = ival::point(r[k]).unwrap_or(ival::ENTIRE);
             let span = (c - rk).convex_hull(c + rk);
-            c_sq = c_sq + ival::sqr(c);
-            min_sq = min_sq + ival::sqr(ival::point(ival::mig(span)).unwrap_or(ival::ZERO));
-            max_sq = max_sq + ival::sqr(span);
-            r_sq = r_sq + ival::sqr(rk);
+            c_sq += ival::sqr(c);
+            min_sq += ival::sqr(ival::point(ival::mig(span)).unwrap_or(ival::ZERO));
+            max_sq += ival::sqr(span);
+            r_sq += ival::sqr(rk);
         }
         let m = ival::sqrt(min_sq);
         let norm = if m.inf() > 0.0 {
@@ -162,13 +163,13 @@ impl Operator {
             }
             let two = ival::point(2.0).unwrap_or(ival::ENTIRE);
             let rem = r_sq / (two * ival::point(m.inf()).unwrap_or(ival::ZERO));
-            t.coef[0] = t.coef[0] + ival::hull(ival::ZERO, rem);
+            t.coef[0] += ival::hull(ival::ZERO, rem);
             t
         } else {
             ITm::constant(lay, ival::sqrt(max_sq).convex_hull(ival::ZERO))
         };
         let mut t = ITm::lin_comb(ival::ONE, &norm, ival::ZERO, &norm);
-        t.coef[0] = t.coef[0] - self.radius;
+        t.coef[0] -= self.radius;
         match self.cost {
             CostKind::Reach => t,
             CostKind::Travel => {
@@ -520,7 +521,11 @@ pub fn search(op: &Operator, grid: &Grid, s: &Settings, progress: &dyn Fn(usize)
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used, clippy::cast_possible_truncation)]
+#[allow(
+    clippy::unwrap_used,
+    clippy::cast_possible_truncation,
+    clippy::needless_range_loop
+)]
 mod tests {
     use super::*;
     use crate::format::cert_v1::Activation;

@@ -11,7 +11,8 @@
 //! Since |d_i| <= 1, a coefficient contributes at most its magnitude anywhere on the box;
 //! that is how rounding errors of coefficients become part of e.
 
-#![allow(clippy::float_arithmetic)]
+// `!(a <= b)` is deliberate throughout: a NaN must take the safe branch.
+#![allow(clippy::float_arithmetic, clippy::neg_cmp_op_on_partial_ord)]
 
 use super::fp::{self, up, U};
 use crate::verify::ival::{self, Ival};
@@ -352,7 +353,7 @@ impl ITm {
             }
         }
         let mut coef: Vec<Ival> = self.coef.iter().map(|&c| s * c).collect();
-        coef[0] = coef[0] + beta;
+        coef[0] += beta;
         ITm {
             coef,
             e: up(slope * self.e, 1),
@@ -371,7 +372,7 @@ pub fn to_tms(lay: Layout, models: &[ITm], groups: usize) -> Tms {
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used)]
+#[allow(clippy::unwrap_used, clippy::needless_range_loop)]
 mod tests {
     use super::*;
 

@@ -1,0 +1,114 @@
+//! `cargo bench --bench residual`: the continuum residual of a network value.
+//!
+//! 1. Milliseconds per box bound (W over the box and at both next states, the cost, the
+//!    residual) for a 2-256-256-1 SIREN (w0 = 30, Sitzmann initialization, seeded) on the
+//!    Stage II problem, one thread.
+//! 2. With `HJRL_BENCH_CERT=PATH` (a network certificate, e.g. the one `hjrl experiment
+//!    stage2` writes): the whole `hjrl-verify` run on it, all cores, with the proved bound.
+
+use hjrl::format::cert_v1::Activation;
+use hjrl::format::limits::Limits;
+use hjrl::format::model::ProblemModel;
+use hjrl::format::network::{LayerModel, NetworkModel};
+use hjrl::verify::model::IntervalModel;
+use hjrl::verify::network::residual::Operator;
+use num_rational::BigRational;
+
+fn q(v: f64) -> BigRational {
+    hjrl::verify::exact::rat(v).unwrap_or_default()
+}
+
+fn siren(h: usize) -> NetworkModel {
+    let mut s = 12345u64;
+    let mut rnd = move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((s >> 11) as f64) / ((1u64 << 53) as f64) * 2.0 - 1.0
+    };
+    let sizes = [2, h, h, 1];
+    let layers = (0..3)
+        .map(|i| {
+            let (a, b) = (sizes[i], sizes[i + 1]);
+            let lim = if i == 0 {
+                1.0 / a as f64
+            } else {
+                (6.0 / a as f64).sqrt() / 30.0
+            };
+            LayerModel {
+                rows: b,
+                cols: a,
+                weight: (0..a * b).map(|_| (lim * rnd()) as f32 as f64).collect(),
+                bias: (0..b).map(|_| (lim * rnd()) as f32 as f64).collect(),
+                activation: if i < 2 {
+                    Activation::Sine
+                } else {
+                    Activation::Identity
+                },
+                frequency: q(if i < 2 { 30.0 } else { 1.0 }),
+                f32_stored: true,
+            }
+        })
+        .collect();
+    NetworkModel {
+        input_scale: vec![q(0.4), q(0.4)],
+        input_offset: vec![q(0.0), q(0.0)],
+        layers,
+        output_scale: q(1.0),
+        output_offset: q(0.0),
+    }
+}
+
+fn main() -> anyhow::Result<()> {
+    let text = std::fs::read_to_string("certificates/problems/di2d-stage2.json")?;
+    let problem = hjrl::format::parse_json(text.as_bytes()).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let model = ProblemModel::from_format(&problem, &Limits::default())
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let im = IntervalModel::new(&model);
+    let op = Operator::new(&model, &im, &siren(256));
+    let boxes = 2000;
+    let t = std::time::Instant::now();
+    let mut worst = 0.0f64;
+    for i in 0..boxes {
+        let c = [
+            -2.4 + 4.8 * (i % 50) as f64 / 50.0,
+            -2.4 + 4.8 * (i / 50) as f64 / 40.0,
+        ];
+        let b = op.bound_box(&c, &[0.0125, 0.0125]);
+        worst = worst.max(b.upper);
+    }
+    let ms = t.elapsed().as_secs_f64() * 1e3 / boxes as f64;
+    println!(
+        "box bound, 2-256-256-1 SIREN (untrained), cell 0.025 x 0.025: {ms:.3} ms per box, one thread ({boxes} boxes; 40,000 cells would take {:.1} s on one thread); largest bound {worst:.3e}",
+        ms * 40.0
+    );
+    if let Ok(cert) = std::env::var("HJRL_BENCH_CERT") {
+        let opts = hjrl::verify::Options {
+            limits: Limits::default(),
+            threads: None,
+            expected_problem: None,
+            progress: false,
+            sign_depth: hjrl::verify::DEFAULT_SIGN_DEPTH,
+            thresholds: Default::default(),
+            network: Default::default(),
+        };
+        let t = std::time::Instant::now();
+        let r = hjrl::verify::run(std::path::Path::new(&cert), &opts)
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let secs = t.elapsed().as_secs_f64();
+        for c in &r.checks {
+            if c.name == "bellman_residual" {
+                println!(
+                    "{cert}: hjrl-verify {secs:.1} s wall; bellman_residual {} (proved {})",
+                    if c.status == hjrl::format::report_v1::Status::Pass {
+                        "pass"
+                    } else {
+                        "FAIL"
+                    },
+                    c.proved.as_deref().unwrap_or("-")
+                );
+            }
+        }
+    }
+    Ok(())
+}
