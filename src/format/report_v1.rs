@@ -58,7 +58,7 @@ pub struct CheckReport {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub attained_at: Option<Vec<[String; 2]>>,
     /// `bellman_residual` of a network: how many starting cells have their proved bound in
-    /// each range (decades).
+    /// each range (1-2-5 bins per decade; empty bins left out).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub histogram: Option<Vec<HistogramBin>>,
 }

@@ -92,17 +92,36 @@ pub struct NetworkResidual {
     pub settings: crate::verify::network::residual::Settings,
 }
 
-/// Upper ends of the histogram's decades (the last bin is [1, inf)).
-const DECADES: [(f64, &str); 10] = [
+/// Upper ends of the histogram's bins: 1, 2, 5 per decade from 1e-9 to 1 (the last bin is
+/// [1, inf)).
+const EDGES: [(f64, &str); 28] = [
     (1e-9, "1e-9"),
+    (2e-9, "2e-9"),
+    (5e-9, "5e-9"),
     (1e-8, "1e-8"),
+    (2e-8, "2e-8"),
+    (5e-8, "5e-8"),
     (1e-7, "1e-7"),
+    (2e-7, "2e-7"),
+    (5e-7, "5e-7"),
     (1e-6, "1e-6"),
+    (2e-6, "2e-6"),
+    (5e-6, "5e-6"),
     (1e-5, "1e-5"),
+    (2e-5, "2e-5"),
+    (5e-5, "5e-5"),
     (1e-4, "1e-4"),
+    (2e-4, "2e-4"),
+    (5e-4, "5e-4"),
     (1e-3, "1e-3"),
+    (2e-3, "2e-3"),
+    (5e-3, "5e-3"),
     (1e-2, "1e-2"),
+    (2e-2, "2e-2"),
+    (5e-2, "5e-2"),
     (1e-1, "1e-1"),
+    (2e-1, "2e-1"),
+    (5e-1, "5e-1"),
     (1.0, "1"),
 ];
 
@@ -139,26 +158,27 @@ fn piece_text(
         .collect()
 }
 
-/// The histogram of the per-cell bounds by decade.
+/// The histogram of the per-cell bounds (1-2-5 bins; empty bins left out).
 pub fn histogram(per_cell: &[f64]) -> Vec<crate::format::report_v1::HistogramBin> {
-    let mut counts = [0u64; DECADES.len() + 1];
+    let mut counts = [0u64; EDGES.len() + 1];
     for &b in per_cell {
-        let slot = DECADES
+        let slot = EDGES
             .iter()
             .position(|&(edge, _)| b < edge)
-            .unwrap_or(DECADES.len());
+            .unwrap_or(EDGES.len());
         counts[slot] += 1;
     }
     counts
         .iter()
         .enumerate()
+        .filter(|(_, &cells)| cells > 0)
         .map(|(i, &cells)| crate::format::report_v1::HistogramBin {
             lo: if i == 0 {
                 "0".into()
             } else {
-                DECADES[i - 1].1.into()
+                EDGES[i - 1].1.into()
             },
-            hi: DECADES.get(i).map_or("inf".into(), |d| d.1.into()),
+            hi: EDGES.get(i).map_or("inf".into(), |d| d.1.into()),
             cells,
         })
         .collect()
