@@ -85,7 +85,7 @@ impl Default for NetworkSearch {
         NetworkSearch {
             cells: None,
             depth: 8,
-            budget: 2_000_000,
+            budget: 500_000,
         }
     }
 }
