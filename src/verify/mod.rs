@@ -181,7 +181,22 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
                     .map(|&s| s.saturating_sub(1).max(1))
                     .collect(),
             };
-            let total: usize = partition.iter().product();
+            // checked before anything is allocated: the starting cells fit the box budget
+            let total = partition
+                .iter()
+                .try_fold(1usize, |a, &c| a.checked_mul(c))
+                .filter(|&t| t <= opts.network.budget)
+                .ok_or_else(|| {
+                    InputError::new(
+                        if opts.network.cells.is_some() { "--residual-cells" } else { "--residual-budget" },
+                        InputErrorKind::Invalid(format!(
+                            "the residual search starts from {} cells per axis in {} dimensions, more than the budget of {} boxes (--residual-budget)",
+                            partition.first().copied().unwrap_or(0),
+                            m.dim,
+                            opts.network.budget
+                        )),
+                    )
+                })?;
             let progress = Progress::new(opts.progress, u64::try_from(total).unwrap_or(0));
             let settings = network::residual::Settings {
                 cells: partition,

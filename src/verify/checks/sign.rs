@@ -61,16 +61,25 @@ pub fn compute(
 ) -> SignResult {
     let zeta: BigRational = zero_tolerance(claims).to_rational();
     let shape: Vec<usize> = m.shape.iter().map(|&s| s - 1).collect();
-    match Classifier::new(p, m, values, depth) {
-        Ok(c) => {
-            let outside_proved = c.proves_outside();
-            SignResult {
-                cells: Ok(c.run(m, v, m.cost, &zeta)),
-                shape,
-                depth: c.depth,
-                outside_proved,
-            }
-        }
+    classified(Classifier::new(p, m, values, depth), shape, depth, |c| {
+        c.run(m, v, m.cost, &zeta)
+    })
+}
+
+/// The result of running `run` with the classifier, or of its absence (with the reason).
+fn classified(
+    c: Result<Classifier, Unsupported>,
+    shape: Vec<usize>,
+    depth: u32,
+    run: impl FnOnce(&Classifier) -> Vec<CellResult>,
+) -> SignResult {
+    match c {
+        Ok(c) => SignResult {
+            cells: Ok(run(&c)),
+            shape,
+            depth: c.depth,
+            outside_proved: c.proves_outside(),
+        },
         Err(e) => SignResult {
             cells: Err(e),
             shape,
@@ -360,23 +369,10 @@ pub fn compute_network(
         };
         range(&eval, &grid, &piece, NETWORK_PIECE_REFINE, zeta_f)
     };
-    match Classifier::new(p, m, &values, depth) {
-        Ok(mut c) => {
-            // a network's values guide the greedy witness poorly where |V| is tiny
-            c.limit_witness_steps(NETWORK_WITNESS_STEPS);
-            let outside_proved = c.proves_outside();
-            SignResult {
-                cells: Ok(c.run_with(m, m.cost, &zeta, &bound)),
-                shape,
-                depth: c.depth,
-                outside_proved,
-            }
-        }
-        Err(e) => SignResult {
-            cells: Err(e),
-            shape,
-            depth,
-            outside_proved: false,
-        },
-    }
+    // a network's values guide the greedy witness poorly where |V| is tiny
+    let c = Classifier::new(p, m, &values, depth).map(|mut c| {
+        c.limit_witness_steps(NETWORK_WITNESS_STEPS);
+        c
+    });
+    classified(c, shape, depth, |c| c.run_with(m, m.cost, &zeta, &bound))
 }
