@@ -389,7 +389,9 @@ fn network_sign_and_residual_report() {
         .args(["--max-sign-mismatches", "1600"]));
     assert_eq!(code(&o), 0, "{}", text(&o));
     // a starting partition beyond the box budget is refused before allocating
-    let o = run(hjrl_verify().arg(&cert).args(["--residual-cells", "100000"]));
+    let o = run(hjrl_verify()
+        .arg(&cert)
+        .args(["--residual-cells", "100000"]));
     assert_eq!(code(&o), 2, "{}", text(&o));
     assert!(text(&o).contains("--residual-cells"), "{}", text(&o));
 }
