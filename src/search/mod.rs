@@ -6,4 +6,5 @@
 //! (proofs-notes/TRUSTED_BASE.md) and uses plain f64.
 
 pub mod direction;
+pub mod lp;
 pub mod witness;

@@ -28,6 +28,7 @@ pub mod exact;
 pub mod flow;
 pub mod interp;
 pub mod ival;
+pub mod lp;
 pub mod model;
 pub mod network;
 pub mod operator;
