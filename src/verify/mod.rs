@@ -170,74 +170,8 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
         out.push(checks::problem_match(&loaded.cert.problem, p));
     }
     if let Some(net) = &loaded.network {
-        let mut cells = None;
-        out.push(checks::contraction::check_network(&m, claims));
         let t0 = Instant::now();
-        if m.horizon == Horizon::Infinite {
-            let partition: Vec<usize> = match opts.network.cells {
-                Some(c) => vec![c.max(1); m.dim],
-                None => m
-                    .shape
-                    .iter()
-                    .map(|&s| s.saturating_sub(1).max(1))
-                    .collect(),
-            };
-            // checked before anything is allocated: the starting cells fit the box budget
-            let total = partition
-                .iter()
-                .try_fold(1usize, |a, &c| a.checked_mul(c))
-                .filter(|&t| t <= opts.network.budget)
-                .ok_or_else(|| {
-                    InputError::new(
-                        if opts.network.cells.is_some() { "--residual-cells" } else { "--residual-budget" },
-                        InputErrorKind::Invalid(format!(
-                            "the residual search starts from {} cells per axis in {} dimensions, more than the budget of {} boxes (--residual-budget)",
-                            partition.first().copied().unwrap_or(0),
-                            m.dim,
-                            opts.network.budget
-                        )),
-                    )
-                })?;
-            let progress = Progress::new(opts.progress, u64::try_from(total).unwrap_or(0));
-            let settings = network::residual::Settings {
-                cells: partition,
-                max_depth: opts.network.depth,
-                budget: opts.network.budget,
-                ratio: RESIDUAL_TARGET_RATIO,
-                // steering only: the verdict compares the bound with the exact claim
-                claim: claims
-                    .bellman_residual
-                    .as_ref()
-                    .map(|c| exact::enclose(&c.to_rational()).inf()),
-            };
-            let r = checks::bellman_residual::compute_network(
-                &loaded.problem,
-                &m,
-                net,
-                settings,
-                &progress,
-            );
-            progress.finish();
-            let row = checks::bellman_residual::check_network(claims, &r);
-            let passed = row.status == crate::format::report_v1::Status::Pass;
-            out.push(row);
-            out.push(checks::fixed_point_distance::check_network(
-                &m, r.out.sup, passed,
-            ));
-            if checks::sign::claimed(claims) {
-                let r = checks::sign::compute_network(
-                    &loaded.problem,
-                    &m,
-                    net,
-                    claims,
-                    opts.sign_depth,
-                );
-                out.push(checks::sign::check(&m, claims, &r));
-                cells = Some((r.shape.clone(), r.classes()));
-            }
-        } else {
-            out.extend(checks::network_claims_not_checked(claims));
-        }
+        let cells = network_checks(&loaded, net, &m, opts, &mut out)?;
         out.extend(checks::unchecked_claims(claims));
         let sweep = t0.elapsed();
         return Ok(finish(cells, out, loaded.inputs, start, sweep, 0, 0, 0));
@@ -298,6 +232,79 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
             ))
         }
     }
+}
+
+/// The sign check's cells: their grid shape and one class per cell (`--cells-out`).
+type CellClasses = (Vec<usize>, Vec<i8>);
+
+/// The checks of a network value: `contraction`, then for an infinite horizon the continuum
+/// `bellman_residual`, `fixed_point_distance` and (when claimed) `sign`; a finite horizon's
+/// claims are refused by name. Returns the cell classes for `--cells-out`.
+fn network_checks(
+    loaded: &checks::integrity::Loaded,
+    net: &crate::format::network::NetworkModel,
+    m: &IntervalModel,
+    opts: &Options,
+    out: &mut Vec<crate::format::report_v1::CheckReport>,
+) -> Result<Option<CellClasses>, InputError> {
+    let claims = &loaded.cert.claims;
+    let mut cells = None;
+    out.push(checks::contraction::check_network(m, claims));
+    if m.horizon == Horizon::Infinite {
+        let partition: Vec<usize> = match opts.network.cells {
+            Some(c) => vec![c.max(1); m.dim],
+            None => m
+                .shape
+                .iter()
+                .map(|&s| s.saturating_sub(1).max(1))
+                .collect(),
+        };
+        // checked before anything is allocated: the starting cells fit the box budget
+        let total = partition
+            .iter()
+            .try_fold(1usize, |a, &c| a.checked_mul(c))
+            .filter(|&t| t <= opts.network.budget)
+            .ok_or_else(|| {
+                InputError::new(
+                    if opts.network.cells.is_some() { "--residual-cells" } else { "--residual-budget" },
+                    InputErrorKind::Invalid(format!(
+                        "the residual search starts from {} cells per axis in {} dimensions, more than the budget of {} boxes (--residual-budget)",
+                        partition.first().copied().unwrap_or(0),
+                        m.dim,
+                        opts.network.budget
+                    )),
+                )
+            })?;
+        let progress = Progress::new(opts.progress, u64::try_from(total).unwrap_or(0));
+        let settings = network::residual::Settings {
+            cells: partition,
+            max_depth: opts.network.depth,
+            budget: opts.network.budget,
+            ratio: RESIDUAL_TARGET_RATIO,
+            // steering only: the verdict compares the bound with the exact claim
+            claim: claims
+                .bellman_residual
+                .as_ref()
+                .map(|c| exact::enclose(&c.to_rational()).inf()),
+        };
+        let r =
+            checks::bellman_residual::compute_network(&loaded.problem, m, net, settings, &progress);
+        progress.finish();
+        let row = checks::bellman_residual::check_network(claims, &r);
+        let passed = row.status == crate::format::report_v1::Status::Pass;
+        out.push(row);
+        out.push(checks::fixed_point_distance::check_network(
+            m, r.out.sup, passed,
+        ));
+        if checks::sign::claimed(claims) {
+            let r = checks::sign::compute_network(&loaded.problem, m, net, claims, opts.sign_depth);
+            out.push(checks::sign::check(m, claims, &r));
+            cells = Some((r.shape.clone(), r.classes()));
+        }
+    } else {
+        out.extend(checks::network_claims_not_checked(claims));
+    }
+    Ok(cells)
 }
 
 /// Runs `sign` when the certificate claims it; returns the cell classes for `--cells-out`.
