@@ -201,6 +201,8 @@ pub fn claims(modulus: &str, residual: &str) -> Claims {
         bellman_residual: dec(residual),
         zero_tolerance: None,
         max_sign_mismatches: None,
+        lipschitz: None,
+        hjb_residual: None,
         other: BTreeMap::new(),
     }
 }
@@ -434,12 +436,47 @@ fn unknown_claim_is_unchecked() {
     let r = Ref::canonical();
     let v = r.solve(5000);
     let mut c = claims("0.9512295", &above(r.residual(&v)));
-    c.other.insert("lipschitz".into(), json!("3"));
+    c.other.insert("monotonicity".into(), json!("3"));
     let case = write_case(&r.problem(json!("infinite")), &npy_f64(&r, &v), c);
     let o = verify(&[p(&case.cert)]);
     assert_eq!(o.code, 1);
     assert!(row(&o.stdout, "unchecked_claim").contains("FAIL"));
-    assert!(o.stdout.contains("unchecked claim: lipschitz"));
+    assert!(o.stdout.contains("unchecked claim: monotonicity"));
+}
+
+/// The grid's Lipschitz constant is exact: a claim 0.1% above it passes, 0.1% below it is
+/// refuted ("the claim is false", exit 1).
+#[test]
+fn grid_lipschitz_claim_is_decided_exactly() {
+    let r = Ref::canonical();
+    let v = r.solve(5000);
+    let c = claims("0.9512295", &above(r.residual(&v)));
+    let case = write_case(&r.problem(json!("infinite")), &npy_f64(&r, &v), c.clone());
+    let json_path = case.dir.path().join("r.json");
+    let o = verify(&[p(&case.cert), "--json".into(), p(&json_path)]);
+    assert_eq!(o.code, 0, "{}", o.stdout);
+    let rep: Value = serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
+    let lip = rep["checks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"] == "lipschitz")
+        .unwrap();
+    assert!(lip["detail"].as_str().unwrap().contains("exactly"), "{lip}");
+    let l: f64 = lip["proved"].as_str().unwrap().parse().unwrap();
+    assert!(l > 0.0 && l.is_finite());
+    for (factor, code, text) in [(1.001, 0, "<= claimed"), (0.999, 1, "the claim is false")] {
+        let mut c = c.clone();
+        c.lipschitz = Some(Dec::parse(&format!("{:e}", l * factor)).unwrap());
+        let case = write_case(&r.problem(json!("infinite")), &npy_f64(&r, &v), c);
+        let o = verify(&[p(&case.cert)]);
+        assert_eq!(o.code, code, "{}", o.stdout);
+        assert!(
+            row(&o.stdout, "lipschitz").contains(text) || o.stdout.contains(text),
+            "{}",
+            o.stdout
+        );
+    }
 }
 
 #[test]

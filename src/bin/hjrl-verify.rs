@@ -74,6 +74,21 @@ struct Args {
     /// Network values: most boxes the continuum residual search bounds.
     #[arg(long, value_name = "N", default_value_t = verify::NetworkSearch::default().budget as u64, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
     residual_budget: u64,
+    /// Network values: how the Lipschitz constant is bounded: `interval` (Jacobian enclosures
+    /// by Taylor models, branch and bound), `lp` (also the LipLP relaxation over the ROI and on
+    /// the first boxes the search would split), `both` (both searches, side by side).
+    #[arg(long, value_name = "METHOD", default_value = "interval", value_parser = ["interval", "lp", "both"])]
+    lipschitz_method: String,
+    /// Network values: cells per axis of the partition the Lipschitz search starts from.
+    #[arg(long, value_name = "N", default_value_t = verify::checks::lipschitz::NETWORK_CELLS as u64, value_parser = clap::value_parser!(u64).range(1..=4096))]
+    lipschitz_cells: u64,
+    /// Network values: cells per axis of the partition the HJB residual search starts from.
+    #[arg(long, value_name = "N", default_value_t = verify::checks::hjb_residual::CELLS as u64, value_parser = clap::value_parser!(u64).range(1..=4096))]
+    hjb_cells: u64,
+    /// Network values, 2D: draw the proved per-cell bound of `hjb_residual` as a PNG heat map
+    /// (log10 scale).
+    #[arg(long, value_name = "FILE.png")]
+    hjb_plot: Option<PathBuf>,
     /// Most grid nodes accepted.
     #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_NODES)]
     max_nodes: u64,
@@ -237,6 +252,47 @@ fn parse_slice(spec: Option<&str>, shape: &[usize]) -> Result<Slice, String> {
     }
 }
 
+/// `--hjb-plot`: the proved per-cell bounds of `hjb_residual` (2D networks) as a heat map of
+/// log10 (drawing only, after the verdict).
+fn plot_hjb(
+    path: &Path,
+    cert: &Path,
+    r: &verify::Report,
+    limits: &Limits,
+) -> Result<(), InputError> {
+    let fail =
+        |msg: String| InputError::new("--hjb-plot", InputErrorKind::Invalid(msg)).in_file(path);
+    let Some((shape, bounds)) = &r.hjb_cells else {
+        return Err(fail("no hjb_residual was computed (a network value with the travel cost and an infinite horizon is needed)".into()));
+    };
+    if shape.len() != 2 {
+        return Err(fail(format!(
+            "the heat map needs a 2D problem, not {}D",
+            shape.len()
+        )));
+    }
+    let (_, model, _) = verify::checks::integrity::read_certificate(cert, limits)?;
+    let ext = |k: usize| {
+        use num_traits::ToPrimitive;
+        (
+            model.axes[k].lo.to_f64().unwrap_or(0.0),
+            model.axes[k].hi.to_f64().unwrap_or(1.0),
+        )
+    };
+    let ((x0, x1), (y0, y1)) = (ext(0), ext(1));
+    let logs: Vec<f64> = bounds.iter().map(|b| b.max(1e-300).log10()).collect();
+    hjrl::experiment::plot::heatmap(
+        path,
+        "hjb_residual: proved log10 bound per cell",
+        (shape[0], shape[1]),
+        &logs,
+        (x0, x1, y0, y1),
+        ("x0", "x1"),
+        &[],
+    )
+    .map_err(|e| fail(format!("cannot draw: {e}")))
+}
+
 /// `--plot`: the cell verdicts of a 2D certificate (or a 2D slice, `--slice`) as a PNG
 /// (drawing only, after the verdict; the picture code is untrusted and cannot change a
 /// check).
@@ -358,6 +414,16 @@ fn main() -> ExitCode {
                 cells: args.residual_cells.and_then(|n| usize::try_from(n).ok()),
                 depth: args.residual_depth,
                 budget: usize::try_from(args.residual_budget).unwrap_or(usize::MAX),
+                lipschitz: verify::checks::lipschitz::NetworkOptions {
+                    method: match args.lipschitz_method.as_str() {
+                        "interval" => verify::checks::lipschitz::LipschitzMethod::Interval,
+                        "both" => verify::checks::lipschitz::LipschitzMethod::Both,
+                        _ => verify::checks::lipschitz::LipschitzMethod::Lp,
+                    },
+                    cells: usize::try_from(args.lipschitz_cells).unwrap_or(1),
+                    ..Default::default()
+                },
+                hjb_cells: usize::try_from(args.hjb_cells).unwrap_or(1),
             },
         };
         verify::run(&args.cert, &opts)
@@ -370,6 +436,9 @@ fn main() -> ExitCode {
     }
     if let (Some(path), Ok(r), None) = (&args.plot, &result, &json_error) {
         json_error = plot_cells(path, &args.cert, r, &limits, args.slice.as_deref()).err();
+    }
+    if let (Some(path), Ok(r), None) = (&args.hjb_plot, &result, &json_error) {
+        json_error = plot_hjb(path, &args.cert, r, &limits).err();
     }
     if let Some(path) = &args.json {
         let wire = match &result {

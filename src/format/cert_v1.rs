@@ -141,6 +141,14 @@ pub struct Claims {
     /// At most this many cells whose proved classification contradicts the value's sign.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_sign_mismatches: Option<u64>,
+    /// An upper bound on the value's Lipschitz constant for the inf-norm on states (grid:
+    /// of its multilinear interpolant; network: sup over the ROI of ||grad W||_1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lipschitz: Option<Dec>,
+    /// Network values: an upper bound on sup over the ROI of
+    /// |lambda W(x) - opt_u { h(x) + grad W(x) . f(x, u) }| (opt = min for reach, max for avoid).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hjb_residual: Option<Dec>,
     /// Claims this version does not know.
     #[serde(flatten)]
     pub other: BTreeMap<String, serde_json::Value>,

@@ -103,6 +103,8 @@ pub fn run_train(
         sampled_residual: 0.0,
         zero_tolerance: o.zero_tolerance.clone(),
         max_sign_mismatches: o.max_sign_mismatches,
+        lipschitz: None,
+        hjb_residual: None,
     };
     let stats = |claims: &NetClaims| {
         serde_json::json!({
@@ -133,9 +135,16 @@ pub fn run_train(
     let mut states = train::uniform_states(&task, samples, o.config.seed ^ 0x5eed);
     states.extend(grid_nodes(model, GRID_SAMPLE_CAP));
     let sampled = train::sampled_residual(&task, &net, &states);
+    // the gradient terms at the uniform samples only (a backward pass each)
+    let uniform = samples * task.dim;
+    let (lip, hjb) =
+        train::sampled_gradient_terms(&task, &net, &states[..uniform.min(states.len())]);
     let claims = NetClaims {
         residual: dec_above(1.5 * sampled),
         sampled_residual: sampled,
+        lipschitz: Some(dec_above(1.25 * lip)),
+        hjb_residual: (model.cost.kind == crate::format::problem_v1::CostKind::Travel)
+            .then(|| dec_above(2.0 * hjb)),
         ..claims_stub
     };
     train::write_certificate(

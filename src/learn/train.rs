@@ -585,6 +585,32 @@ pub struct NetClaims {
     pub sampled_residual: f64,
     pub zero_tolerance: Option<crate::format::decimal::Dec>,
     pub max_sign_mismatches: Option<u64>,
+    /// 1.25 x the largest sampled ||grad W||_1
+    pub lipschitz: Option<crate::format::decimal::Dec>,
+    /// 2 x the largest sampled HJB residual
+    pub hjb_residual: Option<crate::format::decimal::Dec>,
+}
+
+/// max over `states` of ||grad W(x)||_1 and of the HJB residual
+/// |lambda W(x) - opt_u { h(x) + grad W(x) . f(x, u) }| (f64).
+pub fn sampled_gradient_terms(task: &Task, net: &super::eval::Net, states: &[f64]) -> (f64, f64) {
+    let d = task.dim;
+    let mut fx = vec![0.0; d];
+    let (mut lip, mut hjb) = (0.0f64, 0.0f64);
+    for x in states.chunks_exact(d) {
+        let (v, g) = net.value_grad(x);
+        lip = lip.max(g.iter().map(|v| v.abs()).sum());
+        let mut best = 0.0;
+        for (a, u) in task.actions.iter().enumerate() {
+            task.field(x, u, &mut fx);
+            let c = task.h(x) + g.iter().zip(&fx).map(|(a, b)| a * b).sum::<f64>();
+            if a == 0 || task.better(c, best) {
+                best = c;
+            }
+        }
+        hjb = hjb.max((task.lambda * v - best).abs());
+    }
+    (lip, hjb)
 }
 
 /// max over `states` of |W(x) - opt_u { w h(x) + gamma W(clamp(x + dt f(x, u))) }| (f64).
@@ -684,6 +710,8 @@ pub fn write_certificate(
             bellman_residual: Some(claims.residual.clone()),
             zero_tolerance: claims.zero_tolerance.clone(),
             max_sign_mismatches: claims.max_sign_mismatches,
+            lipschitz: claims.lipschitz.clone(),
+            hjb_residual: claims.hjb_residual.clone(),
             other: Default::default(),
         },
         solver: Some(stats),

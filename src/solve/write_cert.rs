@@ -109,6 +109,8 @@ pub fn claims_for(sol: &Solution, opts: &ClaimOptions) -> Claims {
         bellman_residual: Some(dec_above(residual)),
         zero_tolerance: Some(opts.zero_tolerance.clone()),
         max_sign_mismatches: Some(opts.max_sign_mismatches),
+        lipschitz: None,
+        hjb_residual: None,
         other: Default::default(),
     }
 }

@@ -79,6 +79,10 @@ pub struct NetworkSearch {
     pub depth: u32,
     /// most boxes bounded in all
     pub budget: usize,
+    /// `--lipschitz-method`, `--lipschitz-cells`: the network's Lipschitz search
+    pub lipschitz: checks::lipschitz::NetworkOptions,
+    /// `--hjb-cells`: cells per axis the HJB residual search starts from
+    pub hjb_cells: usize,
 }
 
 impl Default for NetworkSearch {
@@ -87,6 +91,8 @@ impl Default for NetworkSearch {
             cells: None,
             depth: 8,
             budget: 500_000,
+            lipschitz: Default::default(),
+            hjb_cells: checks::hjb_residual::CELLS,
         }
     }
 }
@@ -171,10 +177,13 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
     }
     if let Some(net) = &loaded.network {
         let t0 = Instant::now();
-        let cells = network_checks(&loaded, net, &m, opts, &mut out)?;
+        let mut hjb_cells = None;
+        let cells = network_checks(&loaded, net, &m, opts, &mut out, &mut hjb_cells)?;
         out.extend(checks::unchecked_claims(claims));
         let sweep = t0.elapsed();
-        return Ok(finish(cells, out, loaded.inputs, start, sweep, 0, 0, 0));
+        let mut r = finish(cells, out, loaded.inputs, start, sweep, 0, 0, 0);
+        r.hjb_cells = hjb_cells;
+        return Ok(r);
     }
     // the shipped grid as exact point intervals (integrity checked finiteness)
     let v = operator::points(&loaded.values).map_err(|i| {
@@ -199,6 +208,13 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
             out.push(residual);
             out.push(checks::fixed_point_distance::check(&m, &r, passed));
             progress.finish();
+            out.push(checks::lipschitz::check_grid(
+                &loaded.problem,
+                &m,
+                &loaded.values,
+                &v,
+                claims,
+            ));
             let cells = sign_check(&loaded, &m, &v, opts, &mut out);
             out.extend(checks::unchecked_claims(claims));
             Ok(finish(
@@ -218,6 +234,13 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
             out.push(checks::contraction::check(&m, claims, &r.structure));
             out.push(checks::finite_horizon::check(&m, claims, &r));
             progress.finish();
+            out.push(checks::lipschitz::check_grid(
+                &loaded.problem,
+                &m,
+                &loaded.values,
+                &v,
+                claims,
+            ));
             let cells = sign_check(&loaded, &m, &v, opts, &mut out);
             out.extend(checks::unchecked_claims(claims));
             Ok(finish(
@@ -246,6 +269,7 @@ fn network_checks(
     m: &IntervalModel,
     opts: &Options,
     out: &mut Vec<crate::format::report_v1::CheckReport>,
+    hjb_cells: &mut Option<(Vec<usize>, Vec<f64>)>,
 ) -> Result<Option<CellClasses>, InputError> {
     let claims = &loaded.cert.claims;
     let mut cells = None;
@@ -286,6 +310,7 @@ fn network_checks(
                 .bellman_residual
                 .as_ref()
                 .map(|c| exact::enclose(&c.to_rational()).inf()),
+            tighten_budget: 0,
         };
         let r =
             checks::bellman_residual::compute_network(&loaded.problem, m, net, settings, &progress);
@@ -296,6 +321,39 @@ fn network_checks(
         out.push(checks::fixed_point_distance::check_network(
             m, r.out.sup, passed,
         ));
+        let claim = claims
+            .lipschitz
+            .as_ref()
+            .map(|c| exact::enclose(&c.to_rational()).inf());
+        let lip = checks::lipschitz::compute_network(
+            &loaded.problem,
+            m,
+            net,
+            &opts.network.lipschitz,
+            claim,
+            &Progress::hidden(),
+        );
+        out.push(checks::lipschitz::check_network(claims, &lip));
+        if m.cost == crate::format::problem_v1::CostKind::Travel {
+            let claim = claims
+                .hjb_residual
+                .as_ref()
+                .map(|c| exact::enclose(&c.to_rational()).inf());
+            let r = checks::hjb_residual::compute(
+                &loaded.problem,
+                m,
+                net,
+                opts.network.hjb_cells,
+                claim,
+            );
+            out.push(checks::hjb_residual::check(claims, &r));
+            *hjb_cells = Some((r.grid.cells.clone(), r.out.per_cell.clone()));
+        } else if claims.hjb_residual.is_some() {
+            out.push(checks::unchecked_claim(
+                "hjb_residual",
+                "the HJB residual is defined for the travel cost (the reach cost has no such HJB equation here)",
+            ));
+        }
         if checks::sign::claimed(claims) {
             let r = checks::sign::compute_network(&loaded.problem, m, net, claims, opts.sign_depth);
             out.push(checks::sign::check(m, claims, &r));
@@ -344,6 +402,7 @@ fn finish(
 ) -> Report {
     Report {
         cells,
+        hjb_cells: None,
         checks,
         inputs,
         elapsed: start.elapsed(),

@@ -29,6 +29,9 @@ pub struct Report {
     pub sweep_time: Duration,
     /// Node-checks done by the sweeps (nodes x actions x sweeps).
     pub node_checks: u64,
+    /// `hjb_residual` of a network: the starting cells' shape and their proved bounds
+    /// (`--hjb-plot`).
+    pub hjb_cells: Option<(Vec<usize>, Vec<f64>)>,
 }
 
 impl Report {

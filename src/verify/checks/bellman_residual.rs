@@ -148,7 +148,7 @@ pub fn compute_network(
     }
 }
 
-fn piece_text(
+pub fn piece_text(
     grid: &crate::verify::network::residual::Grid,
     piece: &crate::verify::network::residual::Piece,
 ) -> Vec<[String; 2]> {
@@ -160,12 +160,21 @@ fn piece_text(
 
 /// The histogram of the per-cell bounds (1-2-5 bins; empty bins left out).
 pub fn histogram(per_cell: &[f64]) -> Vec<crate::format::report_v1::HistogramBin> {
-    let mut counts = [0u64; EDGES.len() + 1];
+    histogram_with(per_cell, &EDGES)
+}
+
+/// The histogram of per-cell bounds over bins with the given upper ends (the last bin is
+/// [last edge, inf); empty bins left out).
+pub fn histogram_with(
+    per_cell: &[f64],
+    edges: &[(f64, &str)],
+) -> Vec<crate::format::report_v1::HistogramBin> {
+    let mut counts = vec![0u64; edges.len() + 1];
     for &b in per_cell {
-        let slot = EDGES
+        let slot = edges
             .iter()
             .position(|&(edge, _)| b < edge)
-            .unwrap_or(EDGES.len());
+            .unwrap_or(edges.len());
         counts[slot] += 1;
     }
     counts
@@ -176,9 +185,9 @@ pub fn histogram(per_cell: &[f64]) -> Vec<crate::format::report_v1::HistogramBin
             lo: if i == 0 {
                 "0".into()
             } else {
-                EDGES[i - 1].1.into()
+                edges[i - 1].1.into()
             },
-            hi: EDGES.get(i).map_or("inf".into(), |d| d.1.into()),
+            hi: edges.get(i).map_or("inf".into(), |d| d.1.into()),
             cells,
         })
         .collect()

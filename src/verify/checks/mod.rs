@@ -8,7 +8,9 @@ pub mod bellman_residual;
 pub mod contraction;
 pub mod finite_horizon;
 pub mod fixed_point_distance;
+pub mod hjb_residual;
 pub mod integrity;
+pub mod lipschitz;
 pub mod sign;
 
 use crate::format::cert_v1::Claims;
@@ -23,12 +25,12 @@ pub fn unchecked_claims(claims: &Claims) -> Vec<CheckReport> {
     claims
         .other
         .keys()
-        .map(|name| unchecked(name, "this checker has no check for it"))
+        .map(|name| unchecked_claim(name, "this checker has no check for it"))
         .collect()
 }
 
 /// A failed `unchecked_claim` row for claim `name`, saying why.
-fn unchecked(name: &str, why: &str) -> CheckReport {
+pub fn unchecked_claim(name: &str, why: &str) -> CheckReport {
     report::check(
         "unchecked_claim",
         false,
@@ -46,12 +48,14 @@ pub fn network_claims_not_checked(claims: &Claims) -> Vec<CheckReport> {
         ("bellman_residual", claims.bellman_residual.is_some()),
         ("zero_tolerance", claims.zero_tolerance.is_some()),
         ("max_sign_mismatches", claims.max_sign_mismatches.is_some()),
+        ("lipschitz", claims.lipschitz.is_some()),
+        ("hjb_residual", claims.hjb_residual.is_some()),
     ];
     named
         .iter()
         .filter(|(_, present)| *present)
         .map(|(name, _)| {
-            unchecked(
+            unchecked_claim(
                 name,
                 "a network value is stationary; finite-horizon network certificates are not checked",
             )

@@ -8,25 +8,28 @@ use crate::verify::exact::enclose;
 use crate::verify::ival::{self, Ival};
 
 /// One layer ready for the product kernel.
-struct Layer {
-    rows: usize,
-    cols: usize,
-    weight: Vec<f64>,
+pub(super) struct Layer {
+    pub(super) rows: usize,
+    pub(super) cols: usize,
+    /// row-major (rows x cols), the exact stored values
+    pub(super) weight: Vec<f64>,
     bias: Vec<f64>,
     /// the frequency as f64 and a bound on its distance to the exact rational
-    freq: (f64, f64),
+    pub(super) freq: (f64, f64),
+    /// an enclosure of the exact frequency
+    pub(super) freq_ival: Ival,
     /// true when the frequency is exactly 1 (no scaling)
     unit_freq: bool,
-    sine: bool,
+    pub(super) sine: bool,
 }
 
 /// The network of a certificate, with its affine maps enclosed.
 pub struct NetEval {
     pub lay: Layout,
-    in_scale: Vec<Ival>,
+    pub(super) in_scale: Vec<Ival>,
     in_offset: Vec<Ival>,
-    layers: Vec<Layer>,
-    out_scale: Ival,
+    pub(super) layers: Vec<Layer>,
+    pub(super) out_scale: Ival,
     out_offset: Ival,
 }
 
@@ -46,6 +49,7 @@ impl NetEval {
                     weight: l.weight.clone(),
                     bias: l.bias.clone(),
                     freq: (mid, eps),
+                    freq_ival: f,
                     unit_freq: f == ival::ONE,
                     sine: l.activation == Activation::Sine,
                 }
@@ -73,6 +77,31 @@ impl NetEval {
 
     /// [`NetEval::eval`] of several inputs at once (one pass over each weight matrix).
     pub fn eval_many(&self, inputs: &[Vec<ITm>]) -> Vec<ITm> {
+        self.forward(inputs, |_, _| {})
+    }
+
+    /// [`NetEval::eval`] that also returns, per layer, the models of every neuron's
+    /// activation argument (frequency (W z + b)) over the box.
+    ///
+    /// Guarantee: with `x` as in [`NetEval::eval`], model j of `args[l]` is a model of the
+    /// argument of neuron j of layer l.
+    pub fn eval_with_arguments(&self, x: &[ITm]) -> (ITm, Vec<taylor::Tms>) {
+        let lay = self.lay;
+        let mut args = Vec::with_capacity(self.layers.len());
+        let out = self
+            .forward(&[x.to_vec()], |_, z| args.push(z.clone()))
+            .pop()
+            .unwrap_or_else(|| ITm::constant(lay, ival::ENTIRE));
+        (out, args)
+    }
+
+    /// The forward pass; `on_argument(l, z)` sees the models of layer l's activation
+    /// arguments.
+    fn forward(
+        &self,
+        inputs: &[Vec<ITm>],
+        mut on_argument: impl FnMut(usize, &taylor::Tms),
+    ) -> Vec<ITm> {
         let lay = self.lay;
         let groups = inputs.len();
         let n = self.in_scale.len();
@@ -87,11 +116,12 @@ impl NetEval {
             }
         }
         let mut z = taylor::to_tms(lay, &z0, groups);
-        for l in &self.layers {
+        for (li, l) in self.layers.iter().enumerate() {
             z = taylor::affine(lay, &l.weight, &l.bias, l.rows, l.cols, &z);
             if !l.unit_freq {
                 taylor::scale(lay, &mut z, l.freq.0, l.freq.1);
             }
+            on_argument(li, &z);
             if l.sine {
                 taylor::sine(lay, &mut z);
             }

@@ -13,7 +13,10 @@
 #[doc = include_str!("../../../proofs-notes/network_residual.md")]
 pub mod note {}
 
+pub mod bnb;
 pub mod forward;
 pub mod fp;
+pub mod gradient;
+pub mod hjb;
 pub mod residual;
 pub mod taylor;

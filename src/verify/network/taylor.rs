@@ -249,6 +249,77 @@ pub fn sine(lay: Layout, z: &mut Tms) {
     }
 }
 
+/// Models of the n state coordinates over the box xc +- r: x_i(d) = xc_i + r_i d_i
+/// (exact, radius 0).
+pub fn box_coordinates(lay: Layout, xc: &[f64], r: &[f64]) -> Vec<ITm> {
+    (0..lay.n)
+        .map(|i| {
+            let mut t = ITm::constant(lay, ival::point(xc[i]).unwrap_or(ival::ENTIRE));
+            t.coef[1 + i] = ival::point(r[i]).unwrap_or(ival::ENTIRE);
+            t
+        })
+        .collect()
+}
+
+/// Adds a real constant c (enclosed) to every model: c_0 <- fl(c_0 + mid(c)), the rounding
+/// and the distance of c to mid(c) (at most wid(c)) added to the radius.
+pub fn shift(lay: Layout, z: &mut Tms, c: Ival) {
+    let (mid, wid) = (ival::mid(c), ival::wid(c));
+    for j in 0..z.m {
+        let c0 = &mut z.coef[j * lay.k];
+        *c0 += mid;
+        // |fl(a + b) - (a + b)| <= U |a + b| <= 2 U |fl(a + b)| in any rounding mode
+        z.err[j] = up(z.err[j] + 2.0 * U * c0.abs() + wid, 4);
+    }
+}
+
+/// The elementwise product of two vectors of models (same count, one group), truncated to
+/// degree 2.
+///
+/// Guarantee: if a_j, b_j are models of f_j, g_j on the box, the result is a model of
+/// f_j g_j. Proof: with P, Q the polynomials and |P| <= A_P, |Q| <= A_Q on the box (sums of
+/// coefficient magnitudes), f g - P Q = P eps_g + Q eps_f + eps_f eps_g; the dropped terms of
+/// P Q (degree 3 and 4) are bounded by the products of the linear and quadratic magnitude
+/// sums; each kept coefficient is a sum of products of P's and Q's coefficients, computed
+/// with error at most gamma(2k) times the sum of the magnitudes of its products (fact 2),
+/// and all of those together are at most A_P A_Q.
+pub fn mul(lay: Layout, a: &Tms, b: &Tms) -> Tms {
+    let (n, k) = (lay.n, lay.k);
+    let mut out = Tms::zeros(lay, a.m.min(b.m), 1);
+    let gk = fp::gamma(2 * k);
+    for j in 0..out.m {
+        let p = &a.coef[j * k..(j + 1) * k];
+        let q = &b.coef[j * k..(j + 1) * k];
+        let c = &mut out.coef[j * k..(j + 1) * k];
+        c[0] = p[0] * q[0];
+        for i in 0..n {
+            c[1 + i] = p[0] * q[1 + i] + p[1 + i] * q[0];
+        }
+        for i in 0..n {
+            for l in i..n {
+                let idx = lay.quad(i, l);
+                let cross = if i == l {
+                    p[1 + i] * q[1 + i]
+                } else {
+                    p[1 + i] * q[1 + l] + p[1 + l] * q[1 + i]
+                };
+                c[idx] = p[0] * q[idx] + p[idx] * q[0] + cross;
+            }
+        }
+        let lin = |v: &[f64]| v[1..=n].iter().map(|x| x.abs()).sum::<f64>();
+        let quad = |v: &[f64]| v[n + 1..].iter().map(|x| x.abs()).sum::<f64>();
+        let (lp, lq, qp, qq) = (lin(p), lin(q), quad(p), quad(q));
+        let (ap, aq) = (p[0].abs() + lp + qp, q[0].abs() + lq + qq);
+        let (ep, eq) = (a.err[j], b.err[j]);
+        let dropped = lp * qq + qp * lq + qp * qq;
+        out.err[j] = up(
+            ap * eq + aq * ep + ep * eq + dropped + gk * ap * aq,
+            4 * k + 20,
+        );
+    }
+    out
+}
+
 /// One model with interval coefficients (layout `lay`) and radius `e`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ITm {
@@ -294,6 +365,41 @@ impl ITm {
             .collect();
         let e = up(ival::mag(a) * x.e + ival::mag(b) * y.e, 4);
         ITm { coef, e }
+    }
+
+    /// The product of two models, truncated to degree 2 (interval coefficients).
+    ///
+    /// Guarantee: if self and o are models of f and g on the box, the result is a model of
+    /// f g (the proof of [`mul`], with the kept coefficients enclosed by inari instead of
+    /// bounded by gamma).
+    pub fn mul(&self, o: &ITm, lay: Layout) -> ITm {
+        let n = lay.n;
+        let (p, q) = (&self.coef, &o.coef);
+        let mut c = vec![ival::ZERO; lay.k];
+        c[0] = p[0] * q[0];
+        for i in 0..n {
+            c[1 + i] = p[0] * q[1 + i] + p[1 + i] * q[0];
+        }
+        for i in 0..n {
+            for l in i..n {
+                let idx = lay.quad(i, l);
+                let cross = if i == l {
+                    p[1 + i] * q[1 + i]
+                } else {
+                    p[1 + i] * q[1 + l] + p[1 + l] * q[1 + i]
+                };
+                c[idx] = p[0] * q[idx] + p[idx] * q[0] + cross;
+            }
+        }
+        let mags = |v: &[Ival]| v.iter().map(|&x| ival::mag(x)).sum::<f64>();
+        let (lp, lq) = (mags(&p[1..=n]), mags(&q[1..=n]));
+        let (qp, qq) = (mags(&p[n + 1..]), mags(&q[n + 1..]));
+        let (ap, aq) = (ival::mag(p[0]) + lp + qp, ival::mag(q[0]) + lq + qq);
+        let e = ap * o.e + aq * self.e + self.e * o.e + lp * qq + qp * lq + qp * qq;
+        ITm {
+            coef: c,
+            e: up(e, 4 * lay.k + 20),
+        }
     }
 
     /// The f64 model nearest to this one: midpoints, with the widths moved into the radius.

@@ -1,0 +1,533 @@
+//! `lipschitz`: the Lipschitz constant of the certificate's value for the inf-norm on states
+//! (proofs-notes/lipschitz.md), with the problem's L_f, L_h and the paper's Gamma_lambda
+//! (Lemma "Lipschitz in state") and its discrete analogue beside it.
+//!
+//! A grid's multilinear interpolant: the exact constant, max over cells and cell vertices of
+//! sum_i |edge difference_i| / h_i, bounded in intervals on every cell and computed in exact
+//! rationals on the cells that can attain the maximum. A network: branch and bound over the
+//! ROI of ||grad W||_1 ([`crate::verify::network::gradient`]), by the interval Jacobian and,
+//! with `--lipschitz-method lp|both`, the LP relaxation where it is needed.
+
+use crate::format::cert_v1::Claims;
+use crate::format::model::{HorizonModel, ProblemModel};
+use crate::format::network::NetworkModel;
+use crate::format::report_v1::CheckReport;
+use crate::verify::checks::bellman_residual::histogram_with;
+use crate::verify::exact::{enclose, le_f64_rat, print_lower, print_upper, rat};
+use crate::verify::ival::{self, Ival};
+use crate::verify::model::{step_map, IntervalModel};
+use crate::verify::network::bnb::{search, Grid, Outcome, Settings, Stop};
+use crate::verify::network::forward::NetEval;
+use crate::verify::network::gradient::{Gradient, Method};
+use crate::verify::report::{self, Progress};
+use num_rational::BigRational;
+use num_traits::{Signed, Zero};
+use rayon::prelude::*;
+use std::time::Instant;
+
+#[doc = include_str!("../../../proofs-notes/lipschitz.md")]
+pub mod note {}
+
+/// Upper ends of the per-cell histogram's bins: 1, 2, 5 per decade from 1e-3 to 1e4.
+const EDGES: [(f64, &str); 22] = [
+    (1e-3, "1e-3"),
+    (2e-3, "2e-3"),
+    (5e-3, "5e-3"),
+    (1e-2, "1e-2"),
+    (2e-2, "2e-2"),
+    (5e-2, "5e-2"),
+    (1e-1, "1e-1"),
+    (2e-1, "2e-1"),
+    (5e-1, "5e-1"),
+    (1.0, "1"),
+    (2.0, "2"),
+    (5.0, "5"),
+    (1e1, "10"),
+    (2e1, "20"),
+    (5e1, "50"),
+    (1e2, "100"),
+    (2e2, "200"),
+    (5e2, "500"),
+    (1e3, "1000"),
+    (2e3, "2000"),
+    (5e3, "5000"),
+    (1e4, "10000"),
+];
+
+/// Most cells evaluated in exact rationals (those whose interval bound can attain the max).
+const EXACT_CANDIDATES: usize = 4096;
+
+/// The problem's constants and the theoretical bounds on the value's Lipschitz constant.
+#[derive(Clone, Debug)]
+pub struct Theory {
+    /// L_f = ||A||_inf (exact): ||f(x,u) - f(y,u)||_inf <= L_f ||x - y||_inf
+    pub l_f: BigRational,
+    /// L_h >= the cost's Lipschitz constant for the inf-norm: alpha sqrt(|D|) (travel),
+    /// sqrt(|D|) (reach)
+    pub l_h: Ival,
+    /// Gamma_lambda(0) = L_h int_0^T e^{(L_f - lambda) r} dr; `None`: unbounded (infinite
+    /// horizon with L_f >= lambda)
+    pub gamma_lambda: Option<Ival>,
+    /// ||M||_inf of the step map x -> M x + N u (exact)
+    pub step_norm: BigRational,
+    /// the discrete analogue: w L_h sum_{k < K} (gamma ||M||)^k, or w L_h / (1 - gamma ||M||)
+    /// for an infinite horizon (`None` when gamma ||M|| is not certainly < 1 there)
+    pub discrete: Option<Ival>,
+}
+
+fn inf_norm(a: &[Vec<BigRational>]) -> BigRational {
+    a.iter()
+        .map(|row| row.iter().fold(BigRational::zero(), |s, v| s + v.abs()))
+        .fold(BigRational::zero(), |m, v| if v > m { v } else { m })
+}
+
+/// The problem's L_f, L_h, Gamma_lambda and the discrete bound.
+pub fn theory(p: &ProblemModel, m: &IntervalModel) -> Theory {
+    let (a, _) = p.linear();
+    let l_f = inf_norm(a);
+    let d = ival::point_u64(p.cost.coords.len() as u64).unwrap_or(ival::ENTIRE);
+    let alpha = match p.cost.kind {
+        crate::format::problem_v1::CostKind::Travel => enclose(&p.cost.alpha),
+        crate::format::problem_v1::CostKind::Reach => ival::ONE,
+    };
+    let l_h = alpha * ival::sqrt(d);
+    let lf = enclose(&l_f);
+    let rate = lf - m.lambda;
+    let gamma_lambda = match &p.horizon {
+        HorizonModel::Infinite => (l_f < p.lambda).then(|| l_h / (ival::ZERO - rate)),
+        HorizonModel::Finite { t, .. } => {
+            let t = enclose(t);
+            Some(if l_f == p.lambda {
+                l_h * t
+            } else {
+                l_h * (ival::exp(rate * t) - ival::ONE) / rate
+            })
+        }
+    };
+    let (mq, _) = step_map(p);
+    let step_norm = inf_norm(&mq);
+    let kappa = m.gamma * enclose(&step_norm);
+    let discrete = match m.horizon {
+        crate::verify::model::Horizon::Infinite => {
+            ival::certainly_lt(kappa, ival::ONE).then(|| m.w * l_h / (ival::ONE - kappa))
+        }
+        crate::verify::model::Horizon::Finite { steps } => {
+            // sum_{k < K} kappa^k, by Horner (K is at most the node limit's sweeps)
+            let mut s = ival::ZERO;
+            for _ in 0..steps.min(1_000_000) {
+                s = s * kappa + ival::ONE;
+            }
+            (steps <= 1_000_000).then(|| m.w * l_h * s)
+        }
+    };
+    Theory {
+        l_f,
+        l_h,
+        gamma_lambda,
+        step_norm,
+        discrete,
+    }
+}
+
+/// The theory's sentence for the report, and a warning when the value's constant is above
+/// the discrete bound.
+fn theory_text(t: &Theory, value_constant: f64) -> String {
+    let gl = t.gamma_lambda.map_or(
+        "unbounded (L_f >= lambda, infinite horizon)".to_string(),
+        |g| format!("<= {}", print_upper(g.sup())),
+    );
+    let disc = t
+        .discrete
+        .map_or("none (gamma ||M|| not < 1)".to_string(), |g| {
+            format!("<= {}", print_upper(g.sup()))
+        });
+    let mut s = format!(
+        "theory: L_f = ||A||_inf = {}, L_h <= {}, Gamma_lambda {gl} (paper, Lemma Lipschitz in state); discrete analogue w L_h / (1 - gamma ||M||_inf) with ||M||_inf = {}: {disc}",
+        crate::verify::exact::fmt_rational(&t.l_f),
+        print_upper(t.l_h.sup()),
+        crate::verify::exact::fmt_rational(&t.step_norm),
+    );
+    if let Some(g) = t.discrete {
+        if value_constant > g.sup() {
+            s.push_str(&format!(
+                "; WARNING: the value's constant is {:.3}x the discrete bound (the fixed point's own constant is below it)",
+                (ival::point(value_constant).unwrap_or(ival::ENTIRE) / g).inf()
+            ));
+        }
+    }
+    s
+}
+
+fn claim_row(
+    claims: &Claims,
+    pass_upper: impl Fn(&BigRational) -> bool,
+    lower: f64,
+    proved: String,
+    how: String,
+) -> CheckReport {
+    match &claims.lipschitz {
+        None => report::check(
+            "lipschitz",
+            true,
+            None,
+            Some(proved),
+            format!("{how} (no claim)"),
+        ),
+        Some(c) => {
+            let q = c.to_rational();
+            let pass = pass_upper(&q);
+            let verdict = if pass {
+                format!("<= claimed {c}")
+            } else if le_f64_rat(lower, &q) {
+                format!("exceeds the claimed {c} (the claim cannot be proved)")
+            } else {
+                format!("> claimed {c} (the claim is false)")
+            };
+            report::check(
+                "lipschitz",
+                pass,
+                Some(c.to_string()),
+                Some(proved),
+                format!("{how}; {verdict}"),
+            )
+        }
+    }
+}
+
+/// Per cell of a grid: (sup, inf) of the interval enclosure of its constant, max over its
+/// vertices v of sum_i |d_i V(v)| (d_i the edge difference along axis i at v over h_i).
+fn grid_cells(m: &IntervalModel, v: &[Ival], hinv: &[Ival]) -> Vec<(f64, f64)> {
+    let n = m.dim;
+    let cells: Vec<usize> = m.shape.iter().map(|&s| s.saturating_sub(1)).collect();
+    let count: usize = cells.iter().product();
+    (0..count)
+        .into_par_iter()
+        .map(|flat| {
+            let mut r = flat;
+            let mut base = 0usize;
+            for k in (0..n).rev() {
+                base += (r % cells[k]) * m.strides[k];
+                r /= cells[k];
+            }
+            let vert = |e: usize| {
+                let off: usize = (0..n)
+                    .filter(|k| e >> k & 1 == 1)
+                    .map(|k| m.strides[k])
+                    .sum();
+                v[base + off]
+            };
+            let (mut hi, mut lo) = (0.0f64, 0.0f64);
+            for e in 0..(1usize << n) {
+                let mut s = ival::ZERO;
+                for (i, &hv) in hinv.iter().enumerate() {
+                    let (a, b) = (vert(e & !(1 << i)), vert(e | (1 << i)));
+                    s += ival::abs(b - a) * hv;
+                }
+                hi = hi.max(s.sup());
+                lo = lo.max(s.inf());
+            }
+            (hi, lo)
+        })
+        .collect()
+}
+
+/// The multi-index of a cell's lower corner node from its flat cell number (C order).
+fn cell_index(m: &IntervalModel, flat: usize) -> Vec<usize> {
+    let mut idx = vec![0; m.dim];
+    let mut r = flat;
+    for k in (0..m.dim).rev() {
+        let c = m.shape[k].saturating_sub(1).max(1);
+        idx[k] = r % c;
+        r /= c;
+    }
+    idx
+}
+
+/// The exact constant of one cell (flat index), in rationals.
+fn exact_cell(m: &IntervalModel, values: &[f64], h: &[BigRational], flat: usize) -> BigRational {
+    let n = m.dim;
+    let cells: Vec<usize> = m.shape.iter().map(|&s| s.saturating_sub(1)).collect();
+    let mut r = flat;
+    let mut base = 0usize;
+    for k in (0..n).rev() {
+        base += (r % cells[k]) * m.strides[k];
+        r /= cells[k];
+    }
+    let vert = |e: usize| {
+        let off: usize = (0..n)
+            .filter(|k| e >> k & 1 == 1)
+            .map(|k| m.strides[k])
+            .sum();
+        rat(values[base + off]).unwrap_or_default()
+    };
+    let mut best = BigRational::zero();
+    for e in 0..(1usize << n) {
+        let mut s = BigRational::zero();
+        for (i, hi) in h.iter().enumerate() {
+            s += (vert(e | (1 << i)) - vert(e & !(1 << i))).abs() / hi;
+        }
+        if s > best {
+            best = s;
+        }
+    }
+    best
+}
+
+/// The check of a grid value.
+pub fn check_grid(
+    p: &ProblemModel,
+    m: &IntervalModel,
+    values: &[f64],
+    v: &[Ival],
+    claims: &Claims,
+) -> CheckReport {
+    let h: Vec<BigRational> = p.axes.iter().map(|a| a.spacing()).collect();
+    let hinv: Vec<Ival> = h.iter().map(|x| ival::ONE / enclose(x)).collect();
+    let per = grid_cells(m, v, &hinv);
+    let lower = per.iter().map(|c| c.1).fold(0.0f64, f64::max);
+    let upper = per.iter().map(|c| c.0).fold(0.0f64, f64::max);
+    let candidates: Vec<usize> = (0..per.len()).filter(|&i| per[i].0 >= lower).collect();
+    let exact = (candidates.len() <= EXACT_CANDIDATES).then(|| {
+        candidates
+            .par_iter()
+            .map(|&c| (exact_cell(m, values, &h, c), c))
+            .reduce(
+                || (BigRational::zero(), 0),
+                |a, b| {
+                    if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
+                        b
+                    } else {
+                        a
+                    }
+                },
+            )
+    });
+    let per_cell: Vec<f64> = per.iter().map(|c| c.0).collect();
+    let (proved, how, pass): (String, String, Box<dyn Fn(&BigRational) -> bool>) = match &exact {
+        Some((q, cell)) => {
+            let e = enclose(q);
+            let qq = q.clone();
+            (
+                print_upper(e.sup()),
+                format!(
+                    "the multilinear interpolant is L-Lipschitz for the inf-norm on states with L = max over cells and vertices of sum_i |dV_i| / h_i = {} exactly (~{}), attained on the cell with lower corner node {} ({} cells, {} candidate cells evaluated in rationals)",
+                    crate::verify::exact::fmt_rational(q),
+                    print_upper(e.sup()),
+                    crate::verify::model::index_text(&cell_index(m, *cell)),
+                    per.len(),
+                    candidates.len(),
+                ),
+                Box::new(move |c: &BigRational| qq <= *c),
+            )
+        }
+        None => (
+            print_upper(upper),
+            format!(
+                "the multilinear interpolant is L-Lipschitz for the inf-norm on states with L <= {} (interval bound over {} cells; {} cells could attain it, too many to evaluate exactly)",
+                print_upper(upper),
+                per.len(),
+                candidates.len()
+            ),
+            Box::new(move |c: &BigRational| le_f64_rat(upper, c)),
+        ),
+    };
+    let th = theory(p, m);
+    let how = format!("{how}; {}", theory_text(&th, upper));
+    let mut row = claim_row(claims, pass, lower, proved, how);
+    row.histogram = Some(histogram_with(&per_cell, &EDGES));
+    row
+}
+
+/// `--lipschitz-method`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LipschitzMethod {
+    Interval,
+    Lp,
+    Both,
+}
+
+/// How the network's constant is searched.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NetworkOptions {
+    pub method: LipschitzMethod,
+    /// cells per axis of the starting partition
+    pub cells: usize,
+    pub depth: u32,
+    pub budget: usize,
+    /// boxes tightened by the LP at most (method lp)
+    pub lp_boxes: usize,
+}
+
+impl Default for NetworkOptions {
+    fn default() -> Self {
+        NetworkOptions {
+            method: LipschitzMethod::Interval,
+            cells: NETWORK_CELLS,
+            depth: 12,
+            budget: 200_000,
+            lp_boxes: 32,
+        }
+    }
+}
+
+/// Default starting cells per axis of the network search.
+pub const NETWORK_CELLS: usize = 16;
+/// The search stops once its bound is within this factor of its proved lower bound.
+pub const TARGET_RATIO: f64 = 1.05;
+
+/// A search of one method.
+#[derive(Clone, Debug)]
+pub struct MethodRun {
+    pub method: Method,
+    pub out: Outcome,
+    pub seconds: f64,
+}
+
+/// The network's bounds.
+#[derive(Clone, Debug)]
+pub struct NetworkLipschitz {
+    pub naive: f64,
+    /// the ROI as one box: interval Jacobian, and the LP with its time
+    pub roi_interval: f64,
+    pub roi_taylor: f64,
+    pub roi_lp: Option<(f64, f64)>,
+    pub runs: Vec<MethodRun>,
+    pub grid: Grid,
+    pub theory: Theory,
+}
+
+impl NetworkLipschitz {
+    /// The best proved bound (the smaller supremum of the runs; the ROI bounds otherwise).
+    pub fn proved(&self) -> f64 {
+        let mut b = self.roi_interval.min(self.naive).min(self.roi_taylor);
+        if let Some((l, _)) = self.roi_lp {
+            b = b.min(l);
+        }
+        self.runs.iter().fold(b, |b, r| b.min(r.out.sup))
+    }
+
+    /// The best proved lower bound.
+    pub fn lower(&self) -> f64 {
+        self.runs.iter().fold(0.0, |b, r| b.max(r.out.lower))
+    }
+}
+
+/// Bounds the Lipschitz constant of a network over the ROI.
+pub fn compute_network(
+    p: &ProblemModel,
+    m: &IntervalModel,
+    net: &NetworkModel,
+    opts: &NetworkOptions,
+    claim: Option<f64>,
+    progress: &Progress,
+) -> NetworkLipschitz {
+    let n = p.dim;
+    let g = Gradient::new(NetEval::new(net, n), Method::Jacobian);
+    let naive = g.naive();
+    let whole = Grid::new(p, &vec![1; n]);
+    let (c, r) = whole.center_radius(&crate::verify::network::bnb::Piece {
+        cell: 0,
+        level: 0,
+        local: vec![0; n],
+    });
+    let roi_interval = g.norm(&g.backward(&c, &r)).sup();
+    let roi_taylor = g.model_norm(&g.models(&c, &r)).sup();
+    let with_lp = opts.method != LipschitzMethod::Interval;
+    let roi_lp = with_lp.then(|| {
+        let t = Instant::now();
+        let v = g.lp_bound(&g.lp_boxes(&c, &r));
+        (v, t.elapsed().as_secs_f64())
+    });
+    let grid = Grid::new(p, &vec![opts.cells.max(1); n]);
+    let methods: Vec<Method> = match opts.method {
+        LipschitzMethod::Interval => vec![Method::Jacobian],
+        LipschitzMethod::Lp => vec![Method::Lp],
+        LipschitzMethod::Both => vec![Method::Jacobian, Method::Lp],
+    };
+    let mut runs = Vec::new();
+    let mut g = g;
+    for method in methods {
+        g.method = method;
+        let settings = Settings {
+            cells: grid.cells.clone(),
+            max_depth: opts.depth,
+            budget: opts.budget,
+            ratio: TARGET_RATIO,
+            claim,
+            tighten_budget: if method == Method::Lp {
+                opts.lp_boxes
+            } else {
+                0
+            },
+        };
+        let t = Instant::now();
+        let out = search(&g, &grid, &settings, &|k| progress.inc(k));
+        runs.push(MethodRun {
+            method,
+            out,
+            seconds: t.elapsed().as_secs_f64(),
+        });
+    }
+    NetworkLipschitz {
+        naive,
+        roi_interval,
+        roi_taylor,
+        roi_lp,
+        runs,
+        grid,
+        theory: theory(p, m),
+    }
+}
+
+/// The check of a network value.
+pub fn check_network(claims: &Claims, r: &NetworkLipschitz) -> CheckReport {
+    let proved = r.proved();
+    let lower = r.lower();
+    let roi_lp = r
+        .roi_lp
+        .map_or(String::new(), |(v, _)| format!(", LP {}", print_upper(v)));
+    let runs: Vec<String> = r
+        .runs
+        .iter()
+        .map(|run| {
+            let stop = match run.out.stop {
+                Stop::Tight => "tight",
+                Stop::Depth => "depth limit",
+                Stop::Budget => "budget",
+            };
+            format!(
+                "{} {} ({} boxes, {} LP-tightened, depth <= {}, stopped: {stop})",
+                match run.method {
+                    Method::Jacobian => "Taylor-model Jacobian",
+                    Method::Lp => "interval + LP",
+                },
+                print_upper(run.out.sup),
+                run.out.bounded,
+                run.out.tightened,
+                run.out.deepest,
+            )
+        })
+        .collect();
+    let how = format!(
+        "sup over the ROI of ||grad W||_1 (W is L-Lipschitz for the inf-norm on states) <= {}; naive product of layer norms {}; ROI as one box: interval Jacobian {}, Taylor-model Jacobian {}{roi_lp}; branch and bound from {} cells: {}; ||grad W||_1 >= {} at a box center; {}",
+        print_upper(proved),
+        print_upper(r.naive),
+        print_upper(r.roi_interval),
+        print_upper(r.roi_taylor),
+        r.grid.cells.iter().map(|c| c.to_string()).collect::<Vec<_>>().join("x"),
+        runs.join("; "),
+        print_lower(lower),
+        theory_text(&r.theory, proved),
+    );
+    let mut row = claim_row(
+        claims,
+        |q| le_f64_rat(proved, q),
+        lower,
+        print_upper(proved),
+        how,
+    );
+    if let Some(best) = r.runs.last() {
+        row.histogram = Some(histogram_with(&best.out.per_cell, &EDGES));
+    }
+    row
+}

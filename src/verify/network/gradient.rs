@@ -1,0 +1,606 @@
+//! Bounds on the gradient of a network over a box (proofs-notes/lipschitz.md): the naive
+//! product of layer norms, the interval Jacobian (the backward pass in intervals), and the
+//! LipLP relaxation of the backward pass (Jordan & Dimakis 2020) whose maximum is bounded
+//! rigorously from a dual vector proposed by Clarabel ([`crate::verify::lp`]).
+//!
+//! Notation. The network is z_0 = s_in * x + o_in, a_l = W_l z_{l-1} + b_l,
+//! z_l = act_l(f_l a_l), W(x) = s_out z_L + o_out. With d_l = f_l act_l'(f_l a_l)
+//! (f_l cos(f_l a_l) for a sine layer, 1 for identity), the backward signals are
+//! delta_{L-1} = d_{L-1} (the one output neuron; layers counted from 0 here),
+//! t_l = W_{l+1}^T delta_{l+1}, delta_l = t_l * d_l, u = W_0^T delta_0, and
+//! grad W(x) = s_out * s_in * u (entrywise). The Lipschitz constant of W for the inf-norm on
+//! states is sup ||grad W||_1 = sup sum_i sigma_i |u_i| with sigma_i = |s_out s_in_i|.
+
+// The only f64 operations here are negations (exact); bounds are interval operations.
+#![allow(clippy::float_arithmetic)]
+
+use super::bnb::{Bounder, BoxBound};
+use super::forward::NetEval;
+use super::taylor::{self, ITm, Tms};
+use crate::verify::ival::{self, Ival};
+use crate::verify::lp::{safe_upper_bound, Lp, Row};
+
+/// How a box's gradient norm is bounded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// the Jacobian enclosed by degree-2 Taylor models of the backward pass
+    Jacobian,
+    /// the same, tightened by the LP relaxation on boxes the search would otherwise split
+    Lp,
+}
+
+/// The backward pass over one box in degree-2 Taylor models (of the box coordinates).
+#[derive(Clone, Debug)]
+pub struct Models {
+    /// per layer: models of d_l (`None` for an identity layer: d = 1)
+    pub d: Vec<Option<Tms>>,
+    pub t: Vec<Tms>,
+    pub delta: Vec<Tms>,
+    /// models of u_i
+    pub u: Tms,
+    /// the model of W over the box
+    pub w: ITm,
+    /// an enclosure of W over the box
+    pub value: Ival,
+}
+
+/// The backward pass over one box, in intervals: every enclosure holds for every point of
+/// the box.
+#[derive(Clone, Debug)]
+pub struct Backward {
+    /// per layer, per neuron: d_l
+    pub d: Vec<Vec<Ival>>,
+    /// per layer: t_l (the top layer's is [1])
+    pub t: Vec<Vec<Ival>>,
+    /// per layer: delta_l = t_l * d_l
+    pub delta: Vec<Vec<Ival>>,
+    /// u = W_0^T delta_0
+    pub u: Vec<Ival>,
+    /// an enclosure of W over the box
+    pub value: Ival,
+}
+
+/// The network's gradient, bounded over boxes.
+pub struct Gradient {
+    pub net: NetEval,
+    pub method: Method,
+    /// sigma_i = |s_out s_in_i|, enclosed
+    sigma: Vec<Ival>,
+    /// W_l^T per layer (cols x rows, row-major)
+    wt: Vec<Vec<f64>>,
+}
+
+impl Gradient {
+    pub fn new(net: NetEval, method: Method) -> Gradient {
+        let sigma = net
+            .in_scale
+            .iter()
+            .map(|&s| ival::abs(net.out_scale * s))
+            .collect();
+        let wt = net
+            .layers
+            .iter()
+            .map(|l| {
+                let mut t = vec![0.0; l.weight.len()];
+                for i in 0..l.rows {
+                    for j in 0..l.cols {
+                        t[j * l.rows + i] = l.weight[i * l.cols + j];
+                    }
+                }
+                t
+            })
+            .collect();
+        Gradient {
+            net,
+            method,
+            sigma,
+            wt,
+        }
+    }
+
+    /// The backward pass over the box xc +- r in Taylor models.
+    ///
+    /// Guarantee: each model is a model (taylor.rs) of its quantity as a function of the
+    /// box coordinates: d_l = f_l cos(arg) is sin(arg + pi/2) scaled by f_l, the transposed
+    /// products are `taylor::affine` with W_l^T, the products t d are `taylor::mul`.
+    pub fn models(&self, xc: &[f64], r: &[f64]) -> Models {
+        let lay = self.net.lay;
+        let x = taylor::box_coordinates(lay, xc, r);
+        let (out, args) = self.net.eval_with_arguments(&x);
+        let layers = &self.net.layers;
+        let d: Vec<Option<Tms>> = layers
+            .iter()
+            .zip(args)
+            .map(|(l, mut z)| {
+                l.sine.then(|| {
+                    taylor::shift(lay, &mut z, ival::FRAC_PI_2);
+                    taylor::sine(lay, &mut z);
+                    taylor::scale(lay, &mut z, l.freq.0, l.freq.1);
+                    z
+                })
+            })
+            .collect();
+        let top = layers.len().saturating_sub(1);
+        let mut t = vec![Tms::zeros(lay, 0, 1); layers.len()];
+        let mut delta = vec![Tms::zeros(lay, 0, 1); layers.len()];
+        for k in (0..layers.len()).rev() {
+            t[k] = if k == top {
+                let mut one = Tms::zeros(lay, layers[k].rows, 1);
+                for j in 0..one.m {
+                    one.coef[j * lay.k] = 1.0;
+                }
+                one
+            } else {
+                let l = &layers[k + 1];
+                taylor::affine(lay, &self.wt[k + 1], &[], l.cols, l.rows, &delta[k + 1])
+            };
+            delta[k] = match &d[k] {
+                Some(dk) => taylor::mul(lay, &t[k], dk),
+                None => t[k].clone(),
+            };
+        }
+        let u = match layers.first() {
+            Some(l) => taylor::affine(lay, &self.wt[0], &[], l.cols, l.rows, &delta[0]),
+            None => Tms::zeros(lay, 0, 1),
+        };
+        Models {
+            d,
+            t,
+            delta,
+            u,
+            value: out.range(lay),
+            w: out,
+        }
+    }
+
+    /// An enclosure of ||grad W||_1 over the box from its models.
+    pub fn model_norm(&self, m: &Models) -> Ival {
+        let lay = self.net.lay;
+        if m.u.m != self.dim() {
+            return ival::ENTIRE;
+        }
+        (0..m.u.m).fold(ival::ZERO, |s, i| {
+            s + self.sigma[i] * ival::abs(range(lay, &m.u, i))
+        })
+    }
+
+    /// The natural interval backward pass intersected with the models' ranges: the LP's
+    /// variable boxes (both enclose every point's values, so their intersection does).
+    pub fn lp_boxes(&self, xc: &[f64], r: &[f64]) -> Backward {
+        let lay = self.net.lay;
+        let m = self.models(xc, r);
+        let mut b = self.backward(xc, r);
+        let meet = |v: &mut Vec<Ival>, z: &Tms| {
+            for (j, x) in v.iter_mut().enumerate().take(z.m) {
+                *x = x.intersection(range(lay, z, j));
+            }
+        };
+        for k in 0..b.t.len() {
+            meet(&mut b.t[k], &m.t[k]);
+            if let Some(dk) = &m.d[k] {
+                meet(&mut b.d[k], dk);
+            }
+            meet(&mut b.delta[k], &m.delta[k]);
+        }
+        meet(&mut b.u, &m.u);
+        b
+    }
+
+    /// s_out s_in_i, enclosed: (grad W)_i = this times u_i.
+    pub fn scale(&self, i: usize) -> Ival {
+        self.net.out_scale * self.net.in_scale.get(i).copied().unwrap_or(ival::ENTIRE)
+    }
+
+    /// State dimension.
+    pub fn dim(&self) -> usize {
+        self.sigma.len()
+    }
+
+    /// The backward pass over the box xc +- r.
+    ///
+    /// Guarantee: for every x in the box, each d, t, delta, u of x lies in its enclosure
+    /// (the activation arguments are enclosed by the Taylor models of the forward pass,
+    /// cos by inari, and the backward products and sums in interval arithmetic).
+    pub fn backward(&self, xc: &[f64], r: &[f64]) -> Backward {
+        let lay = self.net.lay;
+        let x = taylor::box_coordinates(lay, xc, r);
+        let (out, args) = self.net.eval_with_arguments(&x);
+        let layers = &self.net.layers;
+        let d: Vec<Vec<Ival>> = layers
+            .iter()
+            .zip(&args)
+            .map(|(l, z)| {
+                (0..z.m)
+                    .map(|j| range(lay, z, j))
+                    .map(|v| {
+                        if l.sine {
+                            l.freq_ival * ival::sin_cos(v).1
+                        } else {
+                            ival::ONE
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let top = layers.len().saturating_sub(1);
+        let mut t = vec![Vec::new(); layers.len()];
+        let mut delta = vec![Vec::new(); layers.len()];
+        for k in (0..layers.len()).rev() {
+            t[k] = if k == top {
+                vec![ival::ONE; layers[k].rows]
+            } else {
+                transpose_times(
+                    &layers[k + 1].weight,
+                    layers[k + 1].rows,
+                    layers[k + 1].cols,
+                    &delta[k + 1],
+                )
+            };
+            delta[k] = t[k].iter().zip(&d[k]).map(|(&a, &b)| a * b).collect();
+        }
+        let u = match layers.first() {
+            Some(l) => transpose_times(&l.weight, l.rows, l.cols, &delta[0]),
+            None => vec![ival::ENTIRE; self.dim()],
+        };
+        Backward {
+            d,
+            t,
+            delta,
+            u,
+            value: out.range(lay),
+        }
+    }
+
+    /// An enclosure of grad W (per coordinate) from a backward pass.
+    pub fn grad(&self, b: &Backward) -> Vec<Ival> {
+        b.u.iter()
+            .zip(&self.net.in_scale)
+            .map(|(&u, &s)| self.net.out_scale * s * u)
+            .collect()
+    }
+
+    /// An enclosure of ||grad W||_1 from a backward pass (its sup bounds the box, its inf
+    /// bounds the norm below when the box is a point).
+    pub fn norm(&self, b: &Backward) -> Ival {
+        b.u.iter()
+            .zip(&self.sigma)
+            .fold(ival::ZERO, |s, (&u, &g)| s + g * ival::abs(u))
+    }
+
+    /// The naive bound: |s_out| prod_l (f_l ||W_l||_inf) max_i |s_in_i|, valid on all of
+    /// R^n (|act'| <= 1, submultiplicativity of the induced inf-norm).
+    pub fn naive(&self) -> f64 {
+        let mut p = ival::abs(self.net.out_scale);
+        for l in &self.net.layers {
+            let norm = (0..l.rows)
+                .map(|i| {
+                    l.weight[i * l.cols..(i + 1) * l.cols]
+                        .iter()
+                        .fold(ival::ZERO, |s, &w| s + ival::abs(pt(w)))
+                })
+                .fold(ival::ZERO, ival::max);
+            let f = if l.sine {
+                ival::abs(l.freq_ival)
+            } else {
+                ival::ONE
+            };
+            p = p * f * norm;
+        }
+        let s = self
+            .net
+            .in_scale
+            .iter()
+            .fold(ival::ZERO, |m, &s| ival::max(m, ival::abs(s)));
+        (p * s).sup()
+    }
+
+    /// The LP bound on sup over the box of ||grad W||_1 (+inf when the LP solver fails).
+    ///
+    /// Guarantee: every x of the box gives a feasible point of each LP built here (the
+    /// enclosures of `b` are its variable bounds, the linear backward steps its equality
+    /// rows, McCormick's envelopes of delta = t d its inequalities), and
+    /// ||grad W(x)||_1 <= max over the objectives of c^T (that point); each maximum is
+    /// bounded by `safe_upper_bound` whatever dual vector Clarabel returns.
+    pub fn lp_bound(&self, b: &Backward) -> f64 {
+        let n = self.dim();
+        let sig: Vec<f64> = self.sigma.iter().map(|s| s.sup()).collect();
+        let base = self.relaxation(b);
+        let u0 = base.c.len() - n;
+        let solve = |c: Vec<f64>| -> f64 {
+            let mut lp = base.clone();
+            lp.c = c;
+            crate::search::lp::solve_max(&lp)
+                .map_or(f64::INFINITY, |(_, y)| safe_upper_bound(&lp, &y))
+        };
+        let mut total = ival::ZERO;
+        if n <= 3 {
+            // ||sigma u||_1 = max over sign patterns s of sum s_i sigma_i u_i
+            let mut best = ival::ZERO;
+            for pattern in 0..(1usize << n) {
+                let mut c = vec![0.0; base.c.len()];
+                for i in 0..n {
+                    c[u0 + i] = if (pattern >> i) & 1 == 1 {
+                        -sig[i]
+                    } else {
+                        sig[i]
+                    };
+                }
+                best = ival::max(best, pt(solve(c)));
+            }
+            total = best;
+        } else {
+            // ||sigma u||_1 <= sum_i sigma_i max(max u_i, max -u_i)
+            for i in 0..n {
+                let mut m = ival::ZERO;
+                for sgn in [1.0, -1.0] {
+                    let mut c = vec![0.0; base.c.len()];
+                    c[u0 + i] = sgn;
+                    m = ival::max(m, pt(solve(c)));
+                }
+                total += pt(sig[i]) * m;
+            }
+        }
+        total.sup()
+    }
+
+    /// The LipLP relaxation's constraints (objective zero); variables per layer t, d, delta,
+    /// then u.
+    pub fn relaxation(&self, b: &Backward) -> Lp {
+        let layers = &self.net.layers;
+        let mut lo = Vec::new();
+        let mut hi = Vec::new();
+        let mut push = |v: &[Ival]| -> usize {
+            let at = lo.len();
+            for x in v {
+                lo.push(x.inf());
+                hi.push(x.sup());
+            }
+            at
+        };
+        let mut offs = Vec::with_capacity(layers.len());
+        for k in 0..layers.len() {
+            let t = push(&b.t[k]);
+            let d = push(&b.d[k]);
+            let e = push(&b.delta[k]);
+            offs.push((t, d, e));
+        }
+        let u0 = push(&b.u);
+        let mut rows = Vec::new();
+        for k in 0..layers.len() {
+            let (t0, d0, e0) = offs[k];
+            if k + 1 < layers.len() {
+                // t_k[j] - sum_i W_{k+1}[i][j] delta_{k+1}[i] = 0
+                let l = &layers[k + 1];
+                let e1 = offs[k + 1].2;
+                for j in 0..l.cols {
+                    let mut coef = vec![(t0 + j, 1.0)];
+                    coef.extend((0..l.rows).map(|i| (e1 + i, -l.weight[i * l.cols + j])));
+                    rows.push(Row {
+                        coef,
+                        rhs: 0.0,
+                        eq: true,
+                    });
+                }
+            }
+            for j in 0..b.delta[k].len() {
+                rows.extend(mccormick(t0 + j, d0 + j, e0 + j, b.t[k][j], b.d[k][j]));
+            }
+        }
+        if let Some(l) = layers.first() {
+            for i in 0..l.cols {
+                let mut coef = vec![(u0 + i, 1.0)];
+                coef.extend((0..l.rows).map(|j| (offs[0].2 + j, -l.weight[j * l.cols + i])));
+                rows.push(Row {
+                    coef,
+                    rhs: 0.0,
+                    eq: true,
+                });
+            }
+        }
+        Lp {
+            c: vec![0.0; lo.len()],
+            rows,
+            lo,
+            hi,
+        }
+    }
+}
+
+/// The range over the box of model j of `z`.
+fn range(lay: taylor::Layout, z: &Tms, j: usize) -> Ival {
+    ITm::from_f64(&z.coef[j * lay.k..(j + 1) * lay.k], z.err[j]).range(lay)
+}
+
+/// The f64 as a point interval (ENTIRE for a non-finite value).
+fn pt(v: f64) -> Ival {
+    ival::point(v).unwrap_or(ival::ENTIRE)
+}
+
+/// W^T v for W row-major (rows x cols), in intervals.
+fn transpose_times(w: &[f64], rows: usize, cols: usize, v: &[Ival]) -> Vec<Ival> {
+    let mut out = vec![ival::ZERO; cols];
+    for (i, &vi) in v.iter().enumerate().take(rows) {
+        for (o, &wij) in out.iter_mut().zip(&w[i * cols..(i + 1) * cols]) {
+            *o = pt(wij).mul_add(vi, *o);
+        }
+    }
+    out
+}
+
+/// McCormick's envelopes of e = t d over t in [tl, tu], d in [dl, du] as four rows
+/// `... <= rhs`, each rhs rounded up (so each row holds for every (t, d) of the box).
+fn mccormick(t: usize, d: usize, e: usize, ti: Ival, di: Ival) -> [Row; 4] {
+    let (tl, tu, dl, du) = (ti.inf(), ti.sup(), di.inf(), di.sup());
+    let up = |a: f64, b: f64| (pt(a) * pt(b)).sup();
+    let row = |se: f64, ct: f64, cd: f64, rhs: f64| Row {
+        coef: vec![(e, se), (t, ct), (d, cd)],
+        rhs,
+        eq: false,
+    };
+    [
+        // (t - tl)(d - dl) >= 0:  -e + dl t + tl d <= tl dl
+        row(-1.0, dl, tl, up(tl, dl)),
+        // (tu - t)(du - d) >= 0:  -e + du t + tu d <= tu du
+        row(-1.0, du, tu, up(tu, du)),
+        // (tu - t)(d - dl) >= 0:  e - dl t - tu d <= -tu dl
+        row(1.0, -dl, -tu, up(-tu, dl)),
+        // (t - tl)(du - d) >= 0:  e - du t - tl d <= -tl du
+        row(1.0, -du, -tl, up(-tl, du)),
+    ]
+}
+
+impl Bounder for Gradient {
+    /// q = ||grad W||_1: the Taylor-model Jacobian's bound over the box, the lower end of
+    /// its enclosure at the center.
+    fn bound_box(&self, xc: &[f64], r: &[f64]) -> BoxBound {
+        let m = self.models(xc, r);
+        let zero = vec![0.0; r.len()];
+        let c = self.models(xc, &zero);
+        BoxBound {
+            upper: self.model_norm(&m).sup(),
+            lower: ival::mig(self.model_norm(&c)),
+            value: m.value,
+        }
+    }
+
+    fn tighten(&self, xc: &[f64], r: &[f64]) -> Option<f64> {
+        (self.method == Method::Lp).then(|| self.lp_bound(&self.lp_boxes(xc, r)))
+    }
+}
+
+#[cfg(test)]
+#[allow(
+    clippy::unwrap_used,
+    clippy::float_arithmetic,
+    clippy::cast_possible_truncation
+)]
+mod tests {
+    use super::*;
+    use crate::format::cert_v1::Activation;
+    use crate::format::network::NetworkModel;
+    use crate::verify::network::residual::tests::siren;
+    use proptest::prelude::*;
+
+    /// ||grad W(x)||_1 in plain f64 (forward pass, then the chain rule), for the fixture's
+    /// SIRENs (input scale 0.4, output scale 1, frequency 30).
+    fn grad_norm_f64(net: &NetworkModel, x: [f64; 2]) -> f64 {
+        let mut z = vec![0.4 * x[0], 0.4 * x[1]];
+        let mut ds = Vec::new();
+        for l in &net.layers {
+            let mut o = vec![0.0; l.rows];
+            let mut d = vec![1.0; l.rows];
+            for i in 0..l.rows {
+                let acc: f64 = l.bias[i]
+                    + (0..l.cols)
+                        .map(|j| l.weight[i * l.cols + j] * z[j])
+                        .sum::<f64>();
+                if l.activation == Activation::Sine {
+                    o[i] = (30.0 * acc).sin();
+                    d[i] = 30.0 * (30.0 * acc).cos();
+                } else {
+                    o[i] = acc;
+                }
+            }
+            ds.push(d);
+            z = o;
+        }
+        let mut delta = ds.last().unwrap().clone();
+        for k in (0..net.layers.len()).rev() {
+            let l = &net.layers[k];
+            let mut t = vec![0.0; l.cols];
+            for i in 0..l.rows {
+                for j in 0..l.cols {
+                    t[j] += l.weight[i * l.cols + j] * delta[i];
+                }
+            }
+            if k == 0 {
+                return t.iter().map(|v| (0.4 * v).abs()).sum();
+            }
+            delta = t.iter().zip(&ds[k - 1]).map(|(a, b)| a * b).collect();
+        }
+        f64::NAN
+    }
+
+    fn gradient(net: &NetworkModel, method: Method) -> Gradient {
+        Gradient::new(NetEval::new(net, 2), method)
+    }
+
+    /// A 2-3-3-1 SIREN: on a box and on the whole ROI, the LP bound is >= the largest
+    /// gradient norm over a 201 x 201 grid of the box, and LP <= interval <= naive.
+    #[test]
+    fn tiny_network_lp_bound_dominates_exhaustive_grid() {
+        let net = siren(3, 3, 1.0);
+        let g = gradient(&net, Method::Lp);
+        for (xc, r) in [
+            ([0.3, -0.2], [0.05, 0.05]),
+            ([0.0, 0.0], [2.5, 2.5]),
+            ([-1.0, 2.0], [0.3, 0.4]),
+        ] {
+            let b = g.backward(&xc, &r);
+            let interval = g.norm(&b).sup();
+            let lp = g.lp_bound(&b);
+            let mut sampled = 0.0f64;
+            for i in 0..=200 {
+                for j in 0..=200 {
+                    let x = [
+                        xc[0] - r[0] + 2.0 * r[0] * i as f64 / 200.0,
+                        xc[1] - r[1] + 2.0 * r[1] * j as f64 / 200.0,
+                    ];
+                    sampled = sampled.max(grad_norm_f64(&net, x));
+                }
+            }
+            assert!(
+                sampled * (1.0 - 1e-12) <= lp,
+                "{xc:?}: sampled {sampled} > lp {lp}"
+            );
+            assert!(
+                lp <= interval * (1.0 + 1e-9),
+                "{xc:?}: lp {lp} > interval {interval}"
+            );
+            assert!(interval <= g.naive(), "{xc:?}: interval {interval} > naive");
+        }
+    }
+
+    /// The LP is a relaxation: on a box where the interval Jacobian is loose, it is tighter.
+    #[test]
+    fn lp_tightens_the_interval_jacobian() {
+        let net = siren(5, 8, 1.0);
+        let g = gradient(&net, Method::Lp);
+        let b = g.backward(&[0.4, 0.1], &[0.4, 0.4]);
+        let (interval, lp) = (g.norm(&b).sup(), g.lp_bound(&b));
+        assert!(lp < 0.95 * interval, "lp {lp} vs interval {interval}");
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+        /// Random small SIRENs and boxes: the interval and LP bounds are >= the gradient norm
+        /// at 49 points of the box; the enclosure at the center is below the sampled value
+        /// there.
+        #[test]
+        fn bounds_dominate_sampled_gradient_norms(
+            seed in 0u64..1000,
+            h in 2usize..7,
+            gain in prop_oneof![Just(1.0f64), Just(30.0f64)],
+            cx in -2.5f64..2.5, cy in -2.5f64..2.5,
+            rx in 0.001f64..1.0, ry in 0.001f64..1.0,
+        ) {
+            let net = siren(seed, h, gain);
+            let g = gradient(&net, Method::Lp);
+            let (xc, r) = ([cx, cy], [rx, ry]);
+            let b = g.backward(&xc, &r);
+            let interval = g.norm(&b).sup();
+            let lp = g.lp_bound(&b);
+            let bb = Bounder::bound_box(&g, &xc, &r);
+            for i in 0..7 {
+                for j in 0..7 {
+                    let x = [cx - rx + 2.0 * rx * i as f64 / 6.0, cy - ry + 2.0 * ry * j as f64 / 6.0];
+                    let s = grad_norm_f64(&net, x) * (1.0 - 1e-12);
+                    prop_assert!(s <= interval, "sampled {} > interval {}", s, interval);
+                    prop_assert!(s <= lp, "sampled {} > lp {}", s, lp);
+                }
+            }
+            let c = grad_norm_f64(&net, xc);
+            prop_assert!(bb.lower <= c * (1.0 + 1e-9) + 1e-12, "lower {} > sampled {}", bb.lower, c);
+        }
+    }
+}
