@@ -395,3 +395,115 @@ fn network_sign_and_residual_report() {
     assert_eq!(code(&o), 2, "{}", text(&o));
     assert!(text(&o).contains("--residual-cells"), "{}", text(&o));
 }
+
+/// The number after `key` in `detail` (up to the next ';', ',' or space).
+fn number_after(detail: &str, key: &str) -> f64 {
+    let at = detail
+        .find(key)
+        .unwrap_or_else(|| panic!("no `{key}` in {detail}"))
+        + key.len();
+    let rest = &detail[at..];
+    let end = rest.find([';', ',', ' ']).unwrap_or(rest.len());
+    rest[..end]
+        .parse()
+        .unwrap_or_else(|_| panic!("not a number after `{key}` in {detail}"))
+}
+
+/// `lipschitz` and `hjb_residual` of a network: loose claims pass; the bounds are ordered
+/// (lower <= proved <= the ROI's LP <= the naive product); claims below the proved lower
+/// bounds are refuted; `--lipschitz-method both` reports both searches; a bad method is
+/// exit 2.
+#[test]
+fn network_lipschitz_and_hjb_rows() {
+    let dir = tempdir();
+    let npz = siren_npz(dir.path());
+    let cert = export(
+        dir.path(),
+        &npz,
+        "net",
+        &[
+            "--claim",
+            "bellman_residual=1",
+            "--claim",
+            "hjb_residual=1000",
+        ],
+    );
+    let json = dir.path().join("r.json");
+    let o = run(hjrl_verify()
+        .arg(&cert)
+        .args([
+            "--lipschitz-method",
+            "both",
+            "--lipschitz-cells",
+            "8",
+            "--hjb-cells",
+            "16",
+            "--json",
+        ])
+        .arg(&json));
+    let t = text(&o);
+    assert_eq!(code(&o), 0, "{t}");
+    let rep = read_json(&json);
+    let find = |name: &str| {
+        rep["checks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["name"] == name)
+            .unwrap_or_else(|| panic!("no {name} in {rep}"))
+            .clone()
+    };
+    let lip = find("lipschitz");
+    let d = lip["detail"].as_str().unwrap();
+    let proved: f64 = lip["proved"].as_str().unwrap().parse().unwrap();
+    let naive = number_after(d, "naive product of layer norms ");
+    let roi_lp = number_after(d, "LP ");
+    let lower = number_after(d, "||grad W||_1 >= ");
+    assert!(d.contains("interval + LP"), "{d}");
+    assert!(d.contains("Taylor-model Jacobian"), "{d}");
+    assert!(0.0 < lower && lower <= proved, "{d}");
+    assert!(proved <= roi_lp && roi_lp <= naive, "{d}");
+    assert!(
+        proved <= 1.05 * lower * 1.0001
+            || d.contains("stopped: depth")
+            || d.contains("stopped: budget"),
+        "{d}"
+    );
+    let hjb = find("hjb_residual");
+    assert_eq!(hjb["status"], "pass", "{hjb}");
+    assert!(hjb["histogram"].as_array().is_some_and(|h| !h.is_empty()));
+    let hjb_lower = number_after(hjb["detail"].as_str().unwrap(), ">= ");
+    // claims below the proved lower bounds are false
+    let bad = export(
+        dir.path(),
+        &npz,
+        "bad",
+        &[
+            "--claim",
+            "bellman_residual=1",
+            "--claim",
+            &format!("lipschitz={:e}", 0.5 * lower),
+            "--claim",
+            &format!("hjb_residual={:e}", 0.5 * hjb_lower),
+        ],
+    );
+    let o = run(hjrl_verify()
+        .arg(&bad)
+        .args(["--lipschitz-cells", "8", "--hjb-cells", "16"]));
+    let t = text(&o);
+    assert_eq!(code(&o), 1, "{t}");
+    let lines: Vec<&str> = t.lines().collect();
+    for name in ["lipschitz", "hjb_residual"] {
+        let i = lines
+            .iter()
+            .position(|l| l.split_whitespace().next() == Some(name))
+            .unwrap_or_else(|| panic!("no {name} row in {t}"));
+        assert!(lines[i].contains("FAIL"), "{t}");
+        assert!(lines[i + 1].contains("(the claim is false)"), "{t}");
+    }
+    let o = run(hjrl_verify()
+        .arg(&cert)
+        .args(["--lipschitz-method", "simplex"]));
+    assert_eq!(code(&o), 2, "{}", text(&o));
+    assert!(text(&o).contains("--lipschitz-method"), "{}", text(&o));
+}
