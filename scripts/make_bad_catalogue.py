@@ -304,6 +304,9 @@ verify_case("path-directory", 2, "value.path: cannot read: not a regular file", 
 verify_case("claim-residual-false", 1, "the claim is false",
             "bellman_residual 1e-12, far below the true residual (refuted: bellman_residual)",
             file="base.npy", edit=lambda c: c["claims"].__setitem__("bellman_residual", "1e-12"))
+verify_case("claim-lipschitz-false", 1, "the claim is false",
+            "lipschitz 1.18, below the interpolant's exact constant 1.1858... (refuted: lipschitz)",
+            file="base.npy", edit=lambda c: c["claims"].__setitem__("lipschitz", "1.18"))
 verify_case("claim-modulus-below-gamma", 1, "claimed modulus 0.95 is below gamma = e^(-lambda dt)",
             "contraction_modulus 0.95 < e^-0.05 (refuted: contraction)",
             file="base.npy", edit=lambda c: c["claims"].__setitem__("contraction_modulus", "0.95"))

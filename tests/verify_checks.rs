@@ -453,7 +453,7 @@ fn grid_lipschitz_claim_is_decided_exactly() {
     let c = claims("0.9512295", &above(r.residual(&v)));
     let case = write_case(&r.problem(json!("infinite")), &npy_f64(&r, &v), c.clone());
     let json_path = case.dir.path().join("r.json");
-    let o = verify(&[p(&case.cert), "--json".into(), p(&json_path)]);
+    let o = verify(&[p(&case.cert), "--json", p(&json_path)]);
     assert_eq!(o.code, 0, "{}", o.stdout);
     let rep: Value = serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
     let lip = rep["checks"]

@@ -89,8 +89,41 @@ fn stem(cert: &Path) -> String {
     name.to_string()
 }
 
-/// The claims of a solution: a modulus above gamma, a residual above the f64 residual.
-pub fn claims_for(sol: &Solution, opts: &ClaimOptions) -> Claims {
+/// The Lipschitz constant for the inf-norm of the multilinear interpolant of `values`
+/// (C order, `shape`) on a grid with spacings `h`: max over cells and their vertices of
+/// sum_i |edge difference along i| / h_i, in f64 (the checker recomputes it exactly).
+pub fn interpolant_lipschitz(shape: &[usize], values: &[f64], h: &[f64]) -> f64 {
+    let n = shape.len();
+    let mut strides = vec![1usize; n];
+    for k in (0..n.saturating_sub(1)).rev() {
+        strides[k] = strides[k + 1] * shape[k + 1];
+    }
+    let cells: Vec<usize> = shape.iter().map(|&s| s.saturating_sub(1)).collect();
+    let count: usize = cells.iter().product();
+    let mut best = 0.0f64;
+    for flat in 0..count {
+        let (mut r, mut base) = (flat, 0usize);
+        for k in (0..n).rev() {
+            base += (r % cells[k]) * strides[k];
+            r /= cells[k];
+        }
+        let at = |e: usize| -> f64 {
+            values[base + (0..n).filter(|&k| (e >> k) & 1 == 1).map(|k| strides[k]).sum::<usize>()]
+        };
+        for e in 0..(1usize << n) {
+            let s: f64 = (0..n)
+                .map(|i| (at(e | (1 << i)) - at(e & !(1 << i))).abs() / h[i])
+                .sum();
+            best = best.max(s);
+        }
+    }
+    best
+}
+
+/// The claims of a solution: a modulus above gamma, a residual above the f64 residual, and
+/// (when `lipschitz` is given: the f64 constant of the stored values) a Lipschitz constant a
+/// little above it.
+pub fn claims_for(sol: &Solution, opts: &ClaimOptions, lipschitz: Option<f64>) -> Claims {
     let modulus = if sol.gamma == 1.0 {
         Dec::literal("1")
     } else {
@@ -109,7 +142,7 @@ pub fn claims_for(sol: &Solution, opts: &ClaimOptions) -> Claims {
         bellman_residual: Some(dec_above(residual)),
         zero_tolerance: Some(opts.zero_tolerance.clone()),
         max_sign_mismatches: Some(opts.max_sign_mismatches),
-        lipschitz: None,
+        lipschitz: lipschitz.map(|l| dec_above(l * (1.0 + 1e-9))),
         hjb_residual: None,
         other: Default::default(),
     }
@@ -139,7 +172,25 @@ pub fn write_certificate(
     let policy_bytes = npy::encode_u16(&sol.shape, &sol.policy);
     write_atomic(&dir.join(&value_name), &value_bytes)?;
     write_atomic(&dir.join(&policy_name), &policy_bytes)?;
-    let claims = claims_for(sol, opts);
+    let stored: Vec<f64> = if opts.f32_output {
+        sol.values.iter().map(|&x| f64::from(x as f32)).collect()
+    } else {
+        sol.values.clone()
+    };
+    let h: Vec<f64> = problem
+        .grid
+        .axes
+        .iter()
+        .map(|a| {
+            use num_traits::ToPrimitive;
+            ((a.hi.to_rational() - a.lo.to_rational())
+                / num_rational::BigRational::from_integer((a.nodes.max(2) - 1).into()))
+            .to_f64()
+            .unwrap_or(f64::NAN)
+        })
+        .collect();
+    let lip = interpolant_lipschitz(&sol.shape, &stored, &h);
+    let claims = claims_for(sol, opts, lip.is_finite().then_some(lip));
     let fixed_point_distance = sol.residual.map(|r| r / (1.0 - sol.gamma));
     let stats = serde_json::json!({
         "producer": format!("hjrl {}", env!("CARGO_PKG_VERSION")),

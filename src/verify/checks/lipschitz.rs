@@ -273,6 +273,9 @@ fn exact_cell(m: &IntervalModel, values: &[f64], h: &[BigRational], flat: usize)
     best
 }
 
+/// Whether a claimed constant is proved.
+type ClaimTest = Box<dyn Fn(&BigRational) -> bool>;
+
 /// The check of a grid value.
 pub fn check_grid(
     p: &ProblemModel,
@@ -303,7 +306,7 @@ pub fn check_grid(
             )
     });
     let per_cell: Vec<f64> = per.iter().map(|c| c.0).collect();
-    let (proved, how, pass): (String, String, Box<dyn Fn(&BigRational) -> bool>) = match &exact {
+    let (proved, how, pass): (String, String, ClaimTest) = match &exact {
         Some((q, cell)) => {
             let e = enclose(q);
             let qq = q.clone();

@@ -472,7 +472,8 @@ impl Bounder for Gradient {
 #[allow(
     clippy::unwrap_used,
     clippy::float_arithmetic,
-    clippy::cast_possible_truncation
+    clippy::cast_possible_truncation,
+    clippy::needless_range_loop
 )]
 mod tests {
     use super::*;
