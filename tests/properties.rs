@@ -684,3 +684,44 @@ proptest! {
         prop_assert!(r.to_f64().is_some());
     }
 }
+
+proptest! {
+    #![proptest_config(cfg(128))]
+
+    /// The checker's grid Lipschitz constant (`checks::lipschitz::check_grid`, exact) bounds
+    /// the slope of the solver's interpolant between random points (inf-norm), and equals the
+    /// solver's own f64 computation (`write_cert::interpolant_lipschitz`) up to rounding.
+    #[test]
+    fn grid_lipschitz_bounds_interpolant_slopes(
+        doc in problem(),
+        vals in prop::collection::vec(-1.0f64..1.0, 64),
+        pairs in prop::collection::vec(prop::collection::vec(0.0f64..1.0, 4), 24),
+    ) {
+        let m = model(&doc);
+        let d = m.dim;
+        let shape: Vec<usize> = m.axes.iter().map(|a| a.nodes).collect();
+        let n: usize = shape.iter().product();
+        let v: Vec<f64> = (0..n).map(|i| vals[i % vals.len()] * (1.0 + i as f64 / 7.0)).collect();
+        let im = hjrl::verify::model::IntervalModel::new(&m);
+        let iv: Vec<Ival> = v.iter().map(|&x| ival::point(x).unwrap()).collect();
+        let claims: hjrl::format::cert_v1::Claims = serde_json::from_value(json!({})).unwrap();
+        let row = hjrl::verify::checks::lipschitz::check_grid(&m, &im, &v, &iv, &claims);
+        let l: f64 = row.proved.as_deref().unwrap().parse().unwrap();
+        let h: Vec<f64> = m.axes.iter().map(|a| a.spacing().to_f64().unwrap()).collect();
+        let solver_l = hjrl::solve::write_cert::interpolant_lipschitz(&shape, &v, &h);
+        prop_assert!((l - solver_l).abs() <= 1e-12 * (1.0 + l), "checker {} vs solver {}", l, solver_l);
+        let g = Grid::new(vec![-1.0; d], vec![1.5; d], shape.clone());
+        for p in &pairs {
+            let x: Vec<f64> = (0..d).map(|k| -1.0 + 2.5 * p[k]).collect();
+            let y: Vec<f64> = (0..d).map(|k| -1.0 + 2.5 * p[2 + k]).collect();
+            let at = |z: &[f64]| match d {
+                1 => g.interp(&v, &g.locate::<1>(z)),
+                _ => g.interp(&v, &g.locate::<2>(z)),
+            };
+            let dist = (0..d).map(|k| (x[k] - y[k]).abs()).fold(0.0, f64::max);
+            let (a, b) = (at(&x), at(&y));
+            prop_assert!((a - b).abs() <= l * dist * (1.0 + 1e-9) + 1e-12,
+                "|V(x) - V(y)| = {} > L ||x - y|| = {} ({:?}, {:?})", (a - b).abs(), l * dist, x, y);
+        }
+    }
+}

@@ -74,6 +74,11 @@ struct Args {
     /// Network values: most boxes the continuum residual search bounds.
     #[arg(long, value_name = "N", default_value_t = verify::NetworkSearch::default().budget as u64, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
     residual_budget: u64,
+    /// Network values: most boxes of the continuum residual search on which the Lipschitz
+    /// fallback bound (local gradient bounds of W on the box and at its next states) is tried
+    /// before the box is bisected; 0 never tries it.
+    #[arg(long, value_name = "N", default_value_t = verify::NetworkSearch::default().fallback as u64)]
+    residual_fallback: u64,
     /// Network values: how the Lipschitz constant is bounded: `interval` (Jacobian enclosures
     /// by Taylor models, branch and bound), `lp` (also the LipLP relaxation over the ROI and on
     /// the first boxes the search would split), `both` (both searches, side by side).
@@ -424,6 +429,7 @@ fn main() -> ExitCode {
                     ..Default::default()
                 },
                 hjb_cells: usize::try_from(args.hjb_cells).unwrap_or(1),
+                fallback: usize::try_from(args.residual_fallback).unwrap_or(usize::MAX),
             },
         };
         verify::run(&args.cert, &opts)

@@ -157,11 +157,13 @@ pub fn run_train(
         stats(&claims),
     )?;
     Ok(format!(
-        "trained {} iterations in {:.1} s (TD loss {:.3e}, HJB loss {:.3e}); sampled residual {:.3e}; wrote {} ({}, {})",
+        "trained {} iterations in {:.1} s ({}); sampled residual {:.3e}, max ||grad W||_1 {lip:.4}, HJB residual {hjb:.3e}; wrote {} ({}, {})",
         summary.iterations,
         summary.seconds,
-        summary.last.as_ref().map_or(f64::NAN, |r| r.td_loss),
-        summary.last.as_ref().map_or(f64::NAN, |r| r.hjb_loss),
+        summary.last.as_ref().map_or(
+            "no step this run: resumed at the last iteration".to_string(),
+            |r| format!("TD loss {:.3e}, HJB loss {:.3e}", r.td_loss, r.hjb_loss)
+        ),
         sampled,
         paths.cert.display(),
         paths.weights.display(),

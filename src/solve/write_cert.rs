@@ -108,7 +108,11 @@ pub fn interpolant_lipschitz(shape: &[usize], values: &[f64], h: &[f64]) -> f64 
             r /= cells[k];
         }
         let at = |e: usize| -> f64 {
-            values[base + (0..n).filter(|&k| (e >> k) & 1 == 1).map(|k| strides[k]).sum::<usize>()]
+            values[base
+                + (0..n)
+                    .filter(|&k| (e >> k) & 1 == 1)
+                    .map(|k| strides[k])
+                    .sum::<usize>()]
         };
         for e in 0..(1usize << n) {
             let s: f64 = (0..n)

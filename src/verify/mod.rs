@@ -83,6 +83,9 @@ pub struct NetworkSearch {
     pub lipschitz: checks::lipschitz::NetworkOptions,
     /// `--hjb-cells`: cells per axis the HJB residual search starts from
     pub hjb_cells: usize,
+    /// `--residual-fallback`: most boxes on which the residual search tries the Lipschitz
+    /// fallback bound before bisecting (0: never)
+    pub fallback: usize,
 }
 
 impl Default for NetworkSearch {
@@ -93,6 +96,7 @@ impl Default for NetworkSearch {
             budget: 500_000,
             lipschitz: Default::default(),
             hjb_cells: checks::hjb_residual::CELLS,
+            fallback: 0,
         }
     }
 }
@@ -310,7 +314,7 @@ fn network_checks(
                 .bellman_residual
                 .as_ref()
                 .map(|c| exact::enclose(&c.to_rational()).inf()),
-            tighten_budget: 0,
+            tighten_budget: opts.network.fallback,
         };
         let r =
             checks::bellman_residual::compute_network(&loaded.problem, m, net, settings, &progress);

@@ -216,10 +216,15 @@ pub fn check_network(claims: &Claims, r: &NetworkResidual) -> CheckReport {
         Stop::Budget => "the box budget is spent (--residual-budget)",
     };
     let how = format!(
-        "sup over the ROI of |W(x) - (TW)(x)| <= {} (T with next states clamped to the ROI), attained on the box {at_text}; {cells} cells of {}, {} boxes bounded, {} in the final partition, depth <= {}; stopped: {stop}; |W - TW| >= {} at the center of {lower_at}",
+        "sup over the ROI of |W(x) - (TW)(x)| <= {} (T with next states clamped to the ROI), attained on the box {at_text}; {cells} cells of {}, {} boxes bounded{}, {} in the final partition, depth <= {}; stopped: {stop}; |W - TW| >= {} at the center of {lower_at}",
         print_upper(o.sup),
         r.grid.cells.iter().map(|c| c.to_string()).collect::<Vec<_>>().join("x"),
         o.bounded,
+        if o.tightened > 0 {
+            format!(" (the Lipschitz fallback tried on {})", o.tightened)
+        } else {
+            String::new()
+        },
         o.leaves,
         o.deepest,
         print_lower(o.lower),

@@ -485,6 +485,12 @@ mod tests {
     /// ||grad W(x)||_1 in plain f64 (forward pass, then the chain rule), for the fixture's
     /// SIRENs (input scale 0.4, output scale 1, frequency 30).
     fn grad_norm_f64(net: &NetworkModel, x: [f64; 2]) -> f64 {
+        let (_, g) = value_grad_f64(net, x);
+        g[0].abs() + g[1].abs()
+    }
+
+    /// (W(x), grad W(x)) in plain f64.
+    fn value_grad_f64(net: &NetworkModel, x: [f64; 2]) -> (f64, [f64; 2]) {
         let mut z = vec![0.4 * x[0], 0.4 * x[1]];
         let mut ds = Vec::new();
         for l in &net.layers {
@@ -515,11 +521,11 @@ mod tests {
                 }
             }
             if k == 0 {
-                return t.iter().map(|v| (0.4 * v).abs()).sum();
+                return (z[0], [0.4 * t[0], 0.4 * t[1]]);
             }
             delta = t.iter().zip(&ds[k - 1]).map(|(a, b)| a * b).collect();
         }
-        f64::NAN
+        (f64::NAN, [f64::NAN; 2])
     }
 
     fn gradient(net: &NetworkModel, method: Method) -> Gradient {
@@ -598,10 +604,31 @@ mod tests {
                     let s = grad_norm_f64(&net, x) * (1.0 - 1e-12);
                     prop_assert!(s <= interval, "sampled {} > interval {}", s, interval);
                     prop_assert!(s <= lp, "sampled {} > lp {}", s, lp);
+                    prop_assert!(s <= bb.upper, "sampled {} > Taylor-model bound {}", s, bb.upper);
                 }
             }
             let c = grad_norm_f64(&net, xc);
             prop_assert!(bb.lower <= c * (1.0 + 1e-9) + 1e-12, "lower {} > sampled {}", bb.lower, c);
+            // the HJB box bound of the Stage II problem (reach: min over u = +-1 of
+            // h + grad W . (x1, u), lambda = 1, h = min(0, |x| - 0.5))
+            let p = crate::verify::network::residual::tests::stage2("reach");
+            let im = crate::verify::model::IntervalModel::new(&p);
+            let hjb = crate::verify::network::hjb::Hjb::new(&p, &im, &net).bound_box(&xc, &r);
+            for i in 0..5 {
+                for j in 0..5 {
+                    let x = [cx - rx + 2.0 * rx * i as f64 / 4.0, cy - ry + 2.0 * ry * j as f64 / 4.0];
+                    let (w, gr) = value_grad_f64(&net, x);
+                    let h = ((x[0] * x[0] + x[1] * x[1]).sqrt() - 0.5).min(0.0);
+                    let best = [-1.0, 1.0]
+                        .iter()
+                        .map(|u| h + gr[0] * x[1] + gr[1] * u)
+                        .fold(f64::INFINITY, f64::min);
+                    let res = (w - best).abs();
+                    let tol = 1e-9 * (1.0 + res + gr[0].abs() + gr[1].abs());
+                    prop_assert!(res <= hjb.upper + tol, "HJB residual {} > {} at {:?}", res, hjb.upper, x);
+                    prop_assert!(hjb.value.inf() - tol <= w && w <= hjb.value.sup() + tol);
+                }
+            }
         }
     }
 }

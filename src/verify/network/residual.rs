@@ -35,6 +35,8 @@ pub struct Operator {
     coords: Vec<usize>,
     cost: CostKind,
     mode: Mode,
+    /// for the Lipschitz fallback ([`Operator::lipschitz_bound`])
+    grad: super::gradient::Gradient,
 }
 
 impl Operator {
@@ -77,6 +79,10 @@ impl Operator {
             coords: p.cost.coords.clone(),
             cost: p.cost.kind,
             mode: p.mode,
+            grad: super::gradient::Gradient::new(
+                NetEval::new(net, n),
+                super::gradient::Method::Jacobian,
+            ),
         }
     }
 
@@ -200,9 +206,68 @@ impl Operator {
     }
 }
 
+impl Operator {
+    /// A second bound on the residual over the box xc +- r from local Lipschitz constants
+    /// (proofs-notes/network_residual.md, "Lipschitz fallback").
+    ///
+    /// Guarantee: for every x in the box, |W(x) - (T W)(x)| <= the result. Proof: with
+    /// rho = max_i r_i and y_u = clamp(M x + N u), |R(x) - R(c)| <= |W(x) - W(c)| + max_u
+    /// (w |h(x) - h(c)| + gamma |W(y_u(x)) - W(y_u(c))|) (the min or max over actions is
+    /// 1-Lipschitz in the sup norm of its arguments) <= (L_B + w L_h + gamma ||M||_inf
+    /// max_u L_{Y_u}) rho, where L_B and L_{Y_u} bound ||grad W||_1 on the box and on a box
+    /// containing every clamped next state (convex, so it contains the segment between two of
+    /// them), clamping is 1-Lipschitz per coordinate, and L_h = alpha sqrt(|D|) (travel) or
+    /// sqrt(|D|) (reach) bounds the cost's constant for the inf-norm. |R(c)| is bounded by
+    /// the box bound of the radius-0 box at c.
+    pub fn lipschitz_bound(&self, xc: &[f64], r: &[f64]) -> f64 {
+        let n = self.n;
+        let pt = |v: f64| ival::point(v).unwrap_or(ival::ENTIRE);
+        let rho = r.iter().fold(ival::ZERO, |m, &v| ival::max(m, pt(v)));
+        let lb = self.grad.model_norm(&self.grad.models(xc, r)).sup();
+        let mut ly = ival::ZERO;
+        for nu in &self.nu {
+            // the box of the clamped next states, as center +- radius
+            let (mut yc, mut ry) = (vec![0.0; n], vec![0.0; n]);
+            for i in 0..n {
+                let mut y = nu[i];
+                for j in 0..n {
+                    let xj = (pt(xc[j]) - pt(r[j])).convex_hull(pt(xc[j]) + pt(r[j]));
+                    y = self.m[i][j].mul_add(xj, y);
+                }
+                let y = ival::min(ival::max(y, self.lo[i]), self.hi[i]);
+                let c = ival::mid(y);
+                yc[i] = c;
+                ry[i] = ival::max(pt(c) - pt(y.inf()), pt(y.sup()) - pt(c)).sup();
+            }
+            let l = self.grad.model_norm(&self.grad.models(&yc, &ry));
+            ly = ival::max(ly, pt(l.sup()));
+        }
+        let mnorm = self.m.iter().fold(ival::ZERO, |acc, row| {
+            ival::max(acc, row.iter().fold(ival::ZERO, |s, &v| s + ival::abs(v)))
+        });
+        let d = ival::point_u64(self.coords.len() as u64).unwrap_or(ival::ENTIRE);
+        let lh = match self.cost {
+            CostKind::Travel => ival::abs(self.alpha) * ival::sqrt(d),
+            CostKind::Reach => ival::sqrt(d),
+        };
+        let at_center = self.bound_box(xc, &vec![0.0; n]).upper;
+        let total = pt(at_center) + (pt(lb) + self.w * lh + self.gamma * mnorm * ly) * rho;
+        let s = total.sup();
+        if s.is_nan() {
+            f64::INFINITY
+        } else {
+            s
+        }
+    }
+}
+
 impl Bounder for Operator {
     fn bound_box(&self, xc: &[f64], r: &[f64]) -> BoxBound {
         Operator::bound_box(self, xc, r)
+    }
+
+    fn tighten(&self, xc: &[f64], r: &[f64]) -> Option<f64> {
+        Some(self.lipschitz_bound(xc, r))
     }
 }
 
@@ -342,6 +407,7 @@ pub(crate) mod tests {
             let net = siren(seed, width, gain);
             let op = Operator::new(&p, &im, &net);
             let b = op.bound_box(&[cx, cy], &[r, r]);
+            let lip = op.lipschitz_bound(&[cx, cy], &[r, r]);
             prop_assert!(b.upper.is_finite());
             let (rc, _) = residual_f64(&net, avoid, [cx, cy]);
             prop_assert!(b.lower <= rc.abs() + 1e-9, "lower {} > |R(c)| {}", b.lower, rc.abs());
@@ -350,6 +416,7 @@ pub(crate) mod tests {
                     let x = [cx + r * (f64::from(i) / 3.0 - 1.0), cy + r * (f64::from(j) / 3.0 - 1.0)];
                     let (rx, wx) = residual_f64(&net, avoid, x);
                     prop_assert!(rx.abs() <= b.upper + 1e-9, "|R({x:?})| = {} > {}", rx.abs(), b.upper);
+                    prop_assert!(rx.abs() <= lip + 1e-9, "|R({x:?})| = {} > Lipschitz bound {}", rx.abs(), lip);
                     prop_assert!(b.value.inf() - 1e-9 <= wx && wx <= b.value.sup() + 1e-9);
                 }
             }
@@ -371,7 +438,7 @@ pub(crate) mod tests {
             budget: 4000,
             ratio: 1.3,
             claim: None,
-            tighten_budget: 0,
+            tighten_budget: 100,
         };
         let run = |threads: usize| {
             rayon::ThreadPoolBuilder::new()
