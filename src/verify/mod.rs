@@ -212,14 +212,7 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
             out.push(residual);
             out.push(checks::fixed_point_distance::check(&m, &r, passed));
             progress.finish();
-            out.push(checks::lipschitz::check_grid(
-                &loaded.problem,
-                &m,
-                &loaded.values,
-                &v,
-                claims,
-            ));
-            let cells = sign_check(&loaded, &m, &v, opts, &mut out);
+            let cells = grid_tail(&loaded, &m, &v, opts, &mut out);
             out.extend(checks::unchecked_claims(claims));
             Ok(finish(
                 cells,
@@ -238,14 +231,7 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
             out.push(checks::contraction::check(&m, claims, &r.structure));
             out.push(checks::finite_horizon::check(&m, claims, &r));
             progress.finish();
-            out.push(checks::lipschitz::check_grid(
-                &loaded.problem,
-                &m,
-                &loaded.values,
-                &v,
-                claims,
-            ));
-            let cells = sign_check(&loaded, &m, &v, opts, &mut out);
+            let cells = grid_tail(&loaded, &m, &v, opts, &mut out);
             out.extend(checks::unchecked_claims(claims));
             Ok(finish(
                 cells,
@@ -367,6 +353,25 @@ fn network_checks(
         out.extend(checks::network_claims_not_checked(claims));
     }
     Ok(cells)
+}
+
+/// The checks after the residual of a grid value: `lipschitz`, then `sign` (when claimed);
+/// returns the cell classes for `--cells-out`.
+fn grid_tail(
+    loaded: &checks::integrity::Loaded,
+    m: &IntervalModel,
+    v: &[ival::Ival],
+    opts: &Options,
+    out: &mut Vec<crate::format::report_v1::CheckReport>,
+) -> Option<CellClasses> {
+    out.push(checks::lipschitz::check_grid(
+        &loaded.problem,
+        m,
+        &loaded.values,
+        v,
+        &loaded.cert.claims,
+    ));
+    sign_check(loaded, m, v, opts, out)
 }
 
 /// Runs `sign` when the certificate claims it; returns the cell classes for `--cells-out`.

@@ -203,19 +203,8 @@ fn grid_cells(m: &IntervalModel, v: &[Ival], hinv: &[Ival]) -> Vec<(f64, f64)> {
     (0..count)
         .into_par_iter()
         .map(|flat| {
-            let mut r = flat;
-            let mut base = 0usize;
-            for k in (0..n).rev() {
-                base += (r % cells[k]) * m.strides[k];
-                r /= cells[k];
-            }
-            let vert = |e: usize| {
-                let off: usize = (0..n)
-                    .filter(|k| e >> k & 1 == 1)
-                    .map(|k| m.strides[k])
-                    .sum();
-                v[base + off]
-            };
+            let corners = corners(m, flat);
+            let vert = |e: usize| v[corners[e]];
             let (mut hi, mut lo) = (0.0f64, 0.0f64);
             for e in 0..(1usize << n) {
                 let mut s = ival::ZERO;
@@ -227,6 +216,24 @@ fn grid_cells(m: &IntervalModel, v: &[Ival], hinv: &[Ival]) -> Vec<(f64, f64)> {
                 lo = lo.max(s.inf());
             }
             (hi, lo)
+        })
+        .collect()
+}
+
+/// The flat node indices of a cell's 2^n vertices (vertex e: +1 on axis k where bit k of e
+/// is set), from its flat cell number (C order over the cells).
+fn corners(m: &IntervalModel, flat: usize) -> Vec<usize> {
+    let base: usize = cell_index(m, flat)
+        .iter()
+        .zip(&m.strides)
+        .map(|(i, s)| i * s)
+        .sum();
+    (0..(1usize << m.dim))
+        .map(|e| {
+            base + (0..m.dim)
+                .filter(|k| (e >> k) & 1 == 1)
+                .map(|k| m.strides[k])
+                .sum::<usize>()
         })
         .collect()
 }
@@ -246,20 +253,8 @@ fn cell_index(m: &IntervalModel, flat: usize) -> Vec<usize> {
 /// The exact constant of one cell (flat index), in rationals.
 fn exact_cell(m: &IntervalModel, values: &[f64], h: &[BigRational], flat: usize) -> BigRational {
     let n = m.dim;
-    let cells: Vec<usize> = m.shape.iter().map(|&s| s.saturating_sub(1)).collect();
-    let mut r = flat;
-    let mut base = 0usize;
-    for k in (0..n).rev() {
-        base += (r % cells[k]) * m.strides[k];
-        r /= cells[k];
-    }
-    let vert = |e: usize| {
-        let off: usize = (0..n)
-            .filter(|k| e >> k & 1 == 1)
-            .map(|k| m.strides[k])
-            .sum();
-        rat(values[base + off]).unwrap_or_default()
-    };
+    let corners = corners(m, flat);
+    let vert = |e: usize| rat(values[corners[e]]).unwrap_or_default();
     let mut best = BigRational::zero();
     for e in 0..(1usize << n) {
         let mut s = BigRational::zero();
