@@ -247,6 +247,13 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
     }
 }
 
+/// A claim as an f64 just below it, to steer a search (the verdict compares exactly).
+fn steering(claim: &Option<crate::format::decimal::Dec>) -> Option<f64> {
+    claim
+        .as_ref()
+        .map(|c| exact::enclose(&c.to_rational()).inf())
+}
+
 /// The sign check's cells: their grid shape and one class per cell (`--cells-out`).
 type CellClasses = (Vec<usize>, Vec<i8>);
 
@@ -296,10 +303,7 @@ fn network_checks(
             budget: opts.network.budget,
             ratio: RESIDUAL_TARGET_RATIO,
             // steering only: the verdict compares the bound with the exact claim
-            claim: claims
-                .bellman_residual
-                .as_ref()
-                .map(|c| exact::enclose(&c.to_rational()).inf()),
+            claim: steering(&claims.bellman_residual),
             tighten_budget: opts.network.fallback,
         };
         let r =
@@ -311,10 +315,7 @@ fn network_checks(
         out.push(checks::fixed_point_distance::check_network(
             m, r.out.sup, passed,
         ));
-        let claim = claims
-            .lipschitz
-            .as_ref()
-            .map(|c| exact::enclose(&c.to_rational()).inf());
+        let claim = steering(&claims.lipschitz);
         let lip = checks::lipschitz::compute_network(
             &loaded.problem,
             m,
@@ -325,10 +326,7 @@ fn network_checks(
         );
         out.push(checks::lipschitz::check_network(claims, &lip));
         if m.cost == crate::format::problem_v1::CostKind::Travel {
-            let claim = claims
-                .hjb_residual
-                .as_ref()
-                .map(|c| exact::enclose(&c.to_rational()).inf());
+            let claim = steering(&claims.hjb_residual);
             let r = checks::hjb_residual::compute(
                 &loaded.problem,
                 m,

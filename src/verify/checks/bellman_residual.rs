@@ -238,24 +238,14 @@ pub fn check_network(claims: &Claims, r: &NetworkResidual) -> CheckReport {
             proved,
             format!("claims.bellman_residual: missing; proved {how}"),
         ),
-        Some(claim) => {
-            let q = claim.to_rational();
-            let pass = le_f64_rat(o.sup, &q);
-            let detail = if pass {
-                format!("{how}; <= claimed {claim}")
-            } else if le_f64_rat(o.lower, &q) {
-                format!("{how}; exceeds the claimed {claim} (the claim cannot be proved)")
-            } else {
-                format!("{how}; > claimed {claim} (the claim is false)")
-            };
-            report::check(
-                "bellman_residual",
-                pass,
-                Some(claim.to_string()),
-                proved,
-                detail,
-            )
-        }
+        Some(claim) => super::bound_row(
+            "bellman_residual",
+            claim,
+            le_f64_rat(o.sup, &claim.to_rational()),
+            o.lower,
+            print_upper(o.sup),
+            &how,
+        ),
     };
     row.attained_at = Some(at);
     row.histogram = Some(histogram(&o.per_cell));

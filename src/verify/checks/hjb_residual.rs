@@ -94,24 +94,14 @@ pub fn check(claims: &Claims, r: &HjbResidual) -> CheckReport {
             proved,
             format!("{how} (no claim)"),
         ),
-        Some(c) => {
-            let q = c.to_rational();
-            let pass = le_f64_rat(o.sup, &q);
-            let verdict = if pass {
-                format!("<= claimed {c}")
-            } else if le_f64_rat(o.lower, &q) {
-                format!("exceeds the claimed {c} (the claim cannot be proved)")
-            } else {
-                format!("> claimed {c} (the claim is false)")
-            };
-            report::check(
-                "hjb_residual",
-                pass,
-                Some(c.to_string()),
-                proved,
-                format!("{how}; {verdict}"),
-            )
-        }
+        Some(c) => super::bound_row(
+            "hjb_residual",
+            c,
+            le_f64_rat(o.sup, &c.to_rational()),
+            o.lower,
+            print_upper(o.sup),
+            &how,
+        ),
     };
     row.attained_at = Some(piece_text(&r.grid, &o.worst));
     row.histogram = Some(histogram(&o.per_cell));

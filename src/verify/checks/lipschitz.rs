@@ -173,24 +173,14 @@ fn claim_row(
             Some(proved),
             format!("{how} (no claim)"),
         ),
-        Some(c) => {
-            let q = c.to_rational();
-            let pass = pass_upper(&q);
-            let verdict = if pass {
-                format!("<= claimed {c}")
-            } else if le_f64_rat(lower, &q) {
-                format!("exceeds the claimed {c} (the claim cannot be proved)")
-            } else {
-                format!("> claimed {c} (the claim is false)")
-            };
-            report::check(
-                "lipschitz",
-                pass,
-                Some(c.to_string()),
-                Some(proved),
-                format!("{how}; {verdict}"),
-            )
-        }
+        Some(c) => super::bound_row(
+            "lipschitz",
+            c,
+            pass_upper(&c.to_rational()),
+            lower,
+            proved,
+            &how,
+        ),
     }
 }
 

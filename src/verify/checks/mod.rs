@@ -29,6 +29,33 @@ pub fn unchecked_claims(claims: &Claims) -> Vec<CheckReport> {
         .collect()
 }
 
+/// The row of a claimed upper bound: `pass` (the proved bound is <= the claim, compared
+/// exactly by the caller) or, when it is not, "cannot be proved" unless the proved lower
+/// bound `lower` exceeds the claim: "the claim is false".
+pub fn bound_row(
+    name: &str,
+    claim: &crate::format::decimal::Dec,
+    pass: bool,
+    lower: f64,
+    proved: String,
+    how: &str,
+) -> CheckReport {
+    let verdict = if pass {
+        format!("<= claimed {claim}")
+    } else if crate::verify::exact::le_f64_rat(lower, &claim.to_rational()) {
+        format!("exceeds the claimed {claim} (the claim cannot be proved)")
+    } else {
+        format!("> claimed {claim} (the claim is false)")
+    };
+    report::check(
+        name,
+        pass,
+        Some(claim.to_string()),
+        Some(proved),
+        format!("{how}; {verdict}"),
+    )
+}
+
 /// A failed `unchecked_claim` row for claim `name`, saying why.
 pub fn unchecked_claim(name: &str, why: &str) -> CheckReport {
     report::check(
