@@ -46,6 +46,7 @@ fn main() -> anyhow::Result<()> {
             sign_depth: hjrl::verify::DEFAULT_SIGN_DEPTH,
             thresholds: Default::default(),
             network: Default::default(),
+            allow_undecided: false,
         };
         let t = std::time::Instant::now();
         let r = hjrl::verify::run(std::path::Path::new(&cert), &opts)

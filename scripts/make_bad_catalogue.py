@@ -409,7 +409,7 @@ network_case("network-input-map-length", 2, "value.input.scale: has 1 entries, t
 network_case("network-hash-mismatch", 2, "value.sha256: sha256 mismatch",
              "the weights file changed after the certificate was written",
              edit=lambda c: c["value"].__setitem__("sha256", "0" * 64))
-network_case("network-finite-horizon-claims", 1, "unchecked claim: bellman_residual (claims.bellman_residual: a network value is stationary; finite-horizon network certificates are not checked)",
+network_case("network-finite-horizon-claims", 2, "problem.horizon: a network value is stationary (it has no time input)",
              "a network certificate whose problem has a finite horizon (a network has no time input)",
              edit=lambda c: (c["problem"].__setitem__("horizon", {"finite": "1"}),
                              c["claims"].__setitem__("bellman_residual", "0.1")))

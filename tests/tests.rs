@@ -38,3 +38,7 @@ mod golden;
 /// written by Python), integrity of the weights file, the claims network values cannot have
 /// checked yet.
 mod network;
+
+/// The audit's regression tests: every claim consumed, no vacuous pass, no finite-horizon
+/// network, a complete --show-problem, failed outputs are errors, bounded cost.
+mod audit;

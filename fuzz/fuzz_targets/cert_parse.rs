@@ -13,6 +13,7 @@ fuzz_target!(|data: &[u8]| {
     let limits = Limits {
         max_nodes: 1 << 16,
         max_bytes: 1 << 20,
+        ..Default::default()
     };
     if let Ok(p) = parse_json::<Problem>(data) {
         if let Ok(m) = ProblemModel::from_format(&p, &limits) {

@@ -1,6 +1,7 @@
 //! Soundness of `hjrl::verify::run` under arbitrary mutations of certificates that verify.
 //!
-//! Six tiny base certificates (5x5 to 9x9 double integrators, a 1D linear system; infinite
+//! Twelve tiny base certificates (5x5 to 9x9 double integrators, a 1D linear system, integrator
+//! chains of dimensions 3 to 8 on 2 or 3 nodes per axis; infinite
 //! horizon with irrational gamma, finite horizon with lambda = 0 where everything is rational,
 //! finite horizon with lambda > 0, the reach cost) are solved once by `hjrl::solve` and
 //! written to a per-process temporary folder. Each input picks a base and applies 1 to 6
@@ -12,7 +13,10 @@
 //! the `.npy` flipped, the JSON truncated. Then `hjrl::verify::run` is called.
 //!
 //! Properties:
-//! - never a panic (a panic is a finding);
+//! - never a panic (a panic is a finding); the other claims (`zero_tolerance`,
+//!   `max_sign_mismatches`, `lipschitz`, `hjb_residual`) are set too, true or false;
+//! - bounded cost: a checked run takes at most 1 us per unit of its stated work plus 2 s
+//!   (proofs-notes/budget.md);
 //! - mutations that must be refused are refused (when no JSON byte was flipped, which could
 //!   undo them): a flipped `.npy` byte without a new sha256, a truncated JSON, an escaping or
 //!   broken path give `Err`; an unknown claim is never verified;
@@ -78,7 +82,7 @@ fn base_problems() -> Vec<Value> {
     let s = "hjrl/problem/v1";
     let di_sys = json!({"kind": "double_integrator"});
     let box1 = json!({"lo": ["-1"], "hi": ["1"]});
-    vec![
+    let mut v = vec![
         // 0: infinite horizon, irrational gamma, sqrt norm, h = 1/3
         json!({"schema": s, "system": di_sys, "controls": {"box": box1, "actions": [["-1"], ["1"]]},
                "cost": {"kind": "travel", "alpha": "1", "radius": "0.5", "coords": [0, 1]},
@@ -105,18 +109,42 @@ fn base_problems() -> Vec<Value> {
                "cost": {"kind": "travel", "alpha": "1", "radius": "0.3", "coords": [0]},
                "mode": "reach", "lambda": "2", "dt": "0.1", "horizon": "infinite",
                "grid": {"axes": [{"lo": "-2", "hi": "1.5", "nodes": 8}], "boundary": "clamp"}}),
+        // 6..=11: dimensions 3 to 8, integrator chains on 2 or 3 nodes per axis
+        // (appended below)
         // 5: finite horizon with lambda > 0 (irrational gamma in every step)
         json!({"schema": s, "system": di_sys, "controls": {"box": box1, "actions": [["-1"], ["1"]]},
                "cost": {"kind": "travel", "alpha": "1", "radius": "0.5", "coords": [0, 1]},
                "mode": "reach", "lambda": "1", "dt": "0.1", "horizon": {"finite": "0.5"},
                "grid": di(5, "-1", "1")}),
-    ]
+    ];
+    v.extend((3..=8).map(|n: usize| chain(n, if n <= 5 { 3 } else { 2 })));
+    v
+}
+
+/// An n-D integrator chain x_i' = x_{i+1}, u driving the last coordinate, the disc of radius
+/// 0.5 in the first two coordinates as target, `nodes` per axis on [-1, 1]; infinite horizon
+/// for odd n, a finite one for even n.
+fn chain(n: usize, nodes: u64) -> Value {
+    let a: Vec<Vec<&str>> = (0..n)
+        .map(|i| (0..n).map(|j| if j == i + 1 { "1" } else { "0" }).collect())
+        .collect();
+    let b: Vec<Vec<&str>> = (0..n).map(|i| vec![if i + 1 == n { "1" } else { "0" }]).collect();
+    let axes: Vec<Value> = (0..n)
+        .map(|_| json!({"lo": "-1", "hi": "1", "nodes": nodes}))
+        .collect();
+    let horizon = if n % 2 == 1 { json!("infinite") } else { json!({"finite": "0.2"}) };
+    json!({"schema": "hjrl/problem/v1", "system": {"kind": "linear", "a": a, "b": b},
+           "controls": {"box": {"lo": ["-1"], "hi": ["1"]}, "actions": [["-1"], ["1"]]},
+           "cost": {"kind": "travel", "alpha": "1", "radius": "0.5", "coords": [0, 1]},
+           "mode": "reach", "lambda": "1", "dt": "0.1", "horizon": horizon,
+           "grid": {"axes": axes, "boundary": "clamp"}})
 }
 
 fn limits() -> Limits {
     Limits {
         max_nodes: 1 << 12,
         max_bytes: 1 << 20,
+        max_work: 2_000_000_000,
     }
 }
 
@@ -206,6 +234,7 @@ fn options() -> Options {
         sign_depth: verify::DEFAULT_SIGN_DEPTH,
         thresholds: Default::default(),
         network: Default::default(),
+        allow_undecided: false,
     }
 }
 
@@ -279,7 +308,7 @@ fn mutate(
     path_variant: &mut usize,
     done: &mut Done,
 ) -> AResult<()> {
-    let op: u8 = u.int_in_range(0..=11)?;
+    let op: u8 = u.int_in_range(0..=12)?;
     match op {
         0 => {
             // nudge one value by k 2^-e
@@ -434,6 +463,18 @@ fn mutate(
                 cert["solver"] = json!({"residual": "0", "converged": true});
             }
             done.log.push("solver/hints".into());
+        }
+        12 => {
+            // the other claims, true or false: never a panic, never more than the budget
+            let name = ["zero_tolerance", "max_sign_mismatches", "lipschitz", "hjb_residual"]
+                [u.choose_index(4)?];
+            let v = match name {
+                "max_sign_mismatches" => json!(u.int_in_range(0..=3u64)?),
+                _ if u.arbitrary::<bool>()? => json!("-1"),
+                _ => json!(small_dec(u, true)?),
+            };
+            done.log.push(format!("{name} = {v}"));
+            cert["claims"][name] = v;
         }
         // 9..=11: byte-level mutations are applied after serialization (see `bytes_ops`)
         _ => {}
@@ -593,7 +634,25 @@ fuzz_target!(|data: &[u8]| {
     let cert_path = dir.join("c.cert.json");
     write(&cert_path, &text);
 
+    let started = std::time::Instant::now();
     let result = verify::run(&cert_path, &options());
+    // bounded cost: within 1 us per unit of the stated work, plus 2 s (budget.md)
+    if let Ok(r) = &result {
+        let work: u64 = r
+            .checks
+            .iter()
+            .find(|c| c.name == "budget")
+            .and_then(|c| c.proved.as_deref())
+            .and_then(|p| p.split(' ').next())
+            .and_then(|w| w.parse().ok())
+            .expect("every checked run has a budget row");
+        let secs = started.elapsed().as_secs_f64();
+        assert!(
+            secs <= work as f64 * 1e-6 + 2.0,
+            "{secs} s for a stated work of {work}: {:?}",
+            done.log
+        );
+    }
 
     // mutations that must be refused (a truncated certificate is never read, unless flips
     // made a prefix of it a complete document)

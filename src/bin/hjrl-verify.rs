@@ -8,7 +8,7 @@
 
 use clap::Parser;
 use hjrl::format::error::{InputError, InputErrorKind};
-use hjrl::format::limits::{Limits, DEFAULT_MAX_BYTES, DEFAULT_MAX_NODES};
+use hjrl::format::limits::{Limits, DEFAULT_MAX_BYTES, DEFAULT_MAX_NODES, DEFAULT_MAX_WORK};
 use hjrl::format::report_v1;
 use hjrl::verify::{self, report, Options};
 use std::io::Write;
@@ -61,6 +61,11 @@ struct Args {
     /// CI gate: allow this many sign mismatches instead of the certificate's claim.
     #[arg(long, value_name = "N")]
     max_sign_mismatches: Option<u64>,
+    /// Accept the weaker statement of a sign claim whose check decides no cell (it then
+    /// passes vacuously, and a row `allow_undecided` says so); without it such a claim
+    /// fails as an unchecked claim.
+    #[arg(long)]
+    allow_undecided: bool,
     /// Also write the checks as JUnit XML (one test case per check), for CI systems.
     #[arg(long, value_name = "FILE.xml")]
     junit: Option<PathBuf>,
@@ -97,9 +102,13 @@ struct Args {
     /// Most grid nodes accepted.
     #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_NODES)]
     max_nodes: u64,
-    /// Largest file read, in bytes.
+    /// Largest file read, and the largest allocation a check is admitted with, in bytes.
     #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_BYTES)]
     max_bytes: u64,
+    /// Most work a check is admitted with, in interval operations (its stated bound is
+    /// computed before it starts; proofs-notes/budget.md).
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_WORK)]
+    max_work: u64,
 }
 
 /// Writes `text` to `path` through a temporary file in the same folder and a rename.
@@ -367,12 +376,20 @@ fn plot_cells(
         .map_err(|e| fail(e.to_string()))
 }
 
+/// Keeps the first error of the outputs written.
+fn keep_first(slot: &mut Option<InputError>, r: Result<(), InputError>) {
+    if let (Err(e), None) = (r, &slot) {
+        *slot = Some(e);
+    }
+}
+
 fn main() -> ExitCode {
     let start = Instant::now();
     let args = Args::parse();
     let limits = Limits {
         max_nodes: args.max_nodes,
         max_bytes: args.max_bytes,
+        max_work: args.max_work,
     };
     let mut stdout = std::io::stdout().lock();
 
@@ -431,43 +448,46 @@ fn main() -> ExitCode {
                 hjb_cells: usize::try_from(args.hjb_cells).unwrap_or(1),
                 fallback: usize::try_from(args.residual_fallback).unwrap_or(usize::MAX),
             },
+            allow_undecided: args.allow_undecided,
         };
         verify::run(&args.cert, &opts)
     })();
 
-    // A report that could not be written turns the run into an input error (exit 2).
-    let mut json_error = None;
-    if let (Some(path), Ok(r)) = (&args.cells_out, &result) {
-        json_error = write_cells(path, r).err();
+    // Any requested output that could not be written turns the run into an input error
+    // (exit 2), whatever else was written: the first such error is the one reported.
+    let mut output_error: Option<InputError> = None;
+    if let Ok(r) = &result {
+        if let Some(path) = &args.cells_out {
+            keep_first(&mut output_error, write_cells(path, r));
+        }
+        if let Some(path) = &args.plot {
+            keep_first(
+                &mut output_error,
+                plot_cells(path, &args.cert, r, &limits, args.slice.as_deref()),
+            );
+        }
+        if let Some(path) = &args.hjb_plot {
+            keep_first(&mut output_error, plot_hjb(path, &args.cert, r, &limits));
+        }
     }
-    if let (Some(path), Ok(r), None) = (&args.plot, &result, &json_error) {
-        json_error = plot_cells(path, &args.cert, r, &limits, args.slice.as_deref()).err();
-    }
-    if let (Some(path), Ok(r), None) = (&args.hjb_plot, &result, &json_error) {
-        json_error = plot_hjb(path, &args.cert, r, &limits).err();
-    }
+    // the JSON and JUnit reports carry the first error so far (a later one still exits 2)
+    let wire = |err: Option<&InputError>| match (&result, err) {
+        (Ok(r), None) => r.to_wire(),
+        (Err(e), _) | (Ok(_), Some(e)) => report::error_wire(
+            verify::error_inputs(&args.cert, &limits),
+            e,
+            start.elapsed(),
+        ),
+    };
     if let Some(path) = &args.json {
-        let wire = match &result {
-            Ok(r) => r.to_wire(),
-            Err(e) => report::error_wire(
-                verify::error_inputs(&args.cert, &limits),
-                e,
-                start.elapsed(),
-            ),
-        };
-        json_error = write_json(path, &wire).err();
+        let w = wire(output_error.as_ref());
+        keep_first(&mut output_error, write_json(path, &w));
     }
-    if let (Some(path), None) = (&args.junit, &json_error) {
-        let wire = match &result {
-            Ok(r) => r.to_wire(),
-            Err(e) => report::error_wire(
-                verify::error_inputs(&args.cert, &limits),
-                e,
-                start.elapsed(),
-            ),
-        };
-        json_error = write_junit(path, &args.cert, &wire).err();
+    if let Some(path) = &args.junit {
+        let w = wire(output_error.as_ref());
+        keep_first(&mut output_error, write_junit(path, &args.cert, &w));
     }
+    let json_error = output_error;
     let outcome = match (&result, &json_error) {
         (Err(e), _) | (Ok(_), Some(e)) => report::Outcome::Error(e),
         (Ok(r), None) => report::Outcome::Checked(r),

@@ -297,6 +297,7 @@ fn run_solve(a: SolveArgs) -> Result<(), Failure> {
     let limits = Limits {
         max_nodes: a.max_nodes,
         max_bytes: a.max_bytes,
+        ..Default::default()
     };
     let problem = read_problem(&a.problem, limits.max_bytes).map_err(Failure::Input)?;
     let model = ProblemModel::from_format(&problem, &limits)

@@ -31,6 +31,7 @@ fn verify_to(cert: &std::path::Path, report: &std::path::Path) -> anyhow::Result
         sign_depth: verify::DEFAULT_SIGN_DEPTH,
         thresholds: Default::default(),
         network: Default::default(),
+        allow_undecided: false,
     };
     let r = verify::run(cert, &opts).map_err(|e| anyhow::anyhow!("{e}"))?;
     let wire = r.to_wire();

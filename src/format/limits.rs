@@ -5,9 +5,15 @@
 pub struct Limits {
     /// Most grid nodes (product over axes).
     pub max_nodes: u64,
-    /// Largest file read (certificate, problem, value file).
+    /// Largest file read (certificate, problem, value file), and the largest allocation
+    /// bound a check is admitted with (`verify::budget`).
     pub max_bytes: u64,
+    /// Most units of work (interval operations) a check is admitted with (`verify::budget`).
+    pub max_work: u64,
 }
+
+/// Default work limit (proofs-notes/budget.md): admits the shipped 2D presets with every claim.
+pub const DEFAULT_MAX_WORK: u64 = 10_000_000_000_000;
 
 /// Default node limit: 2^24 nodes (128 MiB per f64 array).
 pub const DEFAULT_MAX_NODES: u64 = 1 << 24;
@@ -19,6 +25,7 @@ impl Default for Limits {
         Limits {
             max_nodes: DEFAULT_MAX_NODES,
             max_bytes: DEFAULT_MAX_BYTES,
+            max_work: DEFAULT_MAX_WORK,
         }
     }
 }

@@ -104,22 +104,26 @@ impl Greedy {
 
 impl Greedy {
     /// Two-phase bang-bang candidates: action `a` for `s` steps, then action `b` to the end
-    /// (time-optimal controls of integrator chains to a convex target switch rarely). Returns
-    /// the sequence whose center trajectory goes deepest into the target (largest
-    /// r - ||x_D|| at some step <= `max_steps`), if any enters it.
-    pub fn two_phase(&self, start: &[f64], max_steps: usize) -> Option<Vec<u16>> {
+    /// (time-optimal controls of integrator chains to a convex target switch rarely), for
+    /// about `switches` switch steps s evenly spaced in [0, max_steps]. Returns the sequence
+    /// whose center trajectory goes deepest into the target (largest r - ||x_D|| at some
+    /// step <= `max_steps`), if any enters it. Cost: actions^2 x (switches + 1) x max_steps
+    /// steps (the prefix under `a` is shared by all switch steps).
+    pub fn two_phase(&self, start: &[f64], max_steps: usize, switches: usize) -> Option<Vec<u16>> {
         let na = self.actions.len();
+        let stride = (max_steps / switches.max(1)).max(1);
         let mut best: Option<(f64, usize, usize, usize)> = None;
+        let mut prefix = vec![0.0; self.n];
         let mut x = vec![0.0; self.n];
         let mut next = vec![0.0; self.n];
         for a in 0..na {
-            for b in 0..na {
-                if a == b {
-                    continue;
-                }
-                for s in 0..=max_steps {
-                    x.copy_from_slice(start);
-                    for k in 0..=max_steps {
+            for b in (0..na).filter(|&b| b != a) {
+                prefix.copy_from_slice(start);
+                let mut s = 0;
+                while s <= max_steps {
+                    // prefix = the state after s steps of a
+                    x.copy_from_slice(&prefix);
+                    for k in s..=max_steps {
                         let depth = self.radius - self.norm_d(&x);
                         if depth > 0.0 && best.is_none_or(|bst| depth > bst.0) {
                             best = Some((depth, a, b, s));
@@ -127,9 +131,14 @@ impl Greedy {
                         if k == max_steps {
                             break;
                         }
-                        self.step(&x, if k < s { a } else { b }, &mut next);
+                        self.step(&x, b, &mut next);
                         x.copy_from_slice(&next);
                     }
+                    for _ in 0..stride.min(max_steps + 1 - s) {
+                        self.step(&prefix, a, &mut next);
+                        prefix.copy_from_slice(&next);
+                    }
+                    s += stride;
                 }
             }
         }

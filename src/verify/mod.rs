@@ -23,7 +23,9 @@
     clippy::cast_possible_truncation
 )]
 
+pub mod budget;
 pub mod checks;
+pub mod claims;
 pub mod exact;
 pub mod flow;
 pub mod interp;
@@ -67,6 +69,9 @@ pub struct Options {
     pub thresholds: Thresholds,
     /// How far the continuum residual of a network value is searched.
     pub network: NetworkSearch,
+    /// `--allow-undecided`: a sign claim whose check decides no cell passes (vacuously)
+    /// instead of failing as an unchecked claim.
+    pub allow_undecided: bool,
 }
 
 /// `--residual-cells`, `--residual-depth`, `--residual-budget`: the branch and bound of a
@@ -172,18 +177,46 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
     let mut loaded = checks::integrity::load(cert_path, &opts.limits)?;
     let gate = opts.thresholds.apply(&mut loaded.cert.claims);
     let loaded = loaded;
+    check_zero_tolerance(&loaded.cert.claims, opts).map_err(|e| e.in_file(cert_path))?;
     let m = IntervalModel::new(&loaded.problem);
-    let claims = &loaded.cert.claims;
+    if loaded.network.is_some() && m.horizon != Horizon::Infinite {
+        return Err(InputError::invalid(
+            "problem.horizon",
+            "a network value is stationary (it has no time input), so it cannot be the value of a finite horizon; finite-horizon network certificates are refused",
+        )
+        .in_file(cert_path));
+    }
+    let mut ledger = claims::Ledger::new(loaded.cert.claims.clone());
     let mut out = vec![loaded.check.clone()];
     out.extend(gate);
+    if opts.allow_undecided {
+        out.push(report::check(
+            "allow_undecided",
+            true,
+            None,
+            None,
+            "--allow-undecided: a sign claim whose check decides no cell passes vacuously instead of failing as unchecked",
+        ));
+    }
     if let Some(p) = &opts.expected_problem {
         out.push(checks::problem_match(&loaded.cert.problem, p));
     }
     if let Some(net) = &loaded.network {
+        let work =
+            admit_network(&m, net, opts, &loaded.cert.claims).map_err(|e| e.in_file(cert_path))?;
         let t0 = Instant::now();
         let mut hjb_cells = None;
-        let cells = network_checks(&loaded, net, &m, opts, &mut out, &mut hjb_cells)?;
-        out.extend(checks::unchecked_claims(claims));
+        let cells = network_checks(
+            &loaded,
+            net,
+            &m,
+            opts,
+            &mut ledger,
+            &mut out,
+            &mut hjb_cells,
+        )?;
+        out.extend(ledger.finish());
+        out.push(work.row());
         let sweep = t0.elapsed();
         let mut r = finish(cells, out, loaded.inputs, start, sweep, 0, 0, 0);
         r.hjb_cells = hjb_cells;
@@ -200,50 +233,165 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
         Horizon::Infinite => 1,
         Horizon::Finite { steps } => steps,
     };
+    let work = admit_grid(&m, opts, &loaded.cert.claims).map_err(|e| e.in_file(cert_path))?;
     let progress = Progress::new(opts.progress, nodes.saturating_mul(sweeps));
     let t0 = Instant::now();
+    let modulus = ledger.contraction_modulus();
+    let residual_claim = ledger.bellman_residual();
     match m.horizon {
         Horizon::Infinite => {
             let r = checks::bellman_residual::compute(&m, &v, &progress);
-            let sweep_time = t0.elapsed();
-            out.push(checks::contraction::check(&m, claims, &r.structure));
-            let residual = checks::bellman_residual::check(&m, claims, &r);
+            out.push(checks::contraction::check(
+                &m,
+                modulus.as_ref(),
+                &r.structure,
+            ));
+            let residual = checks::bellman_residual::check(&m, residual_claim.as_ref(), &r);
             let passed = residual.status == crate::format::report_v1::Status::Pass;
             out.push(residual);
             out.push(checks::fixed_point_distance::check(&m, &r, passed));
-            progress.finish();
-            let cells = grid_tail(&loaded, &m, &v, opts, &mut out);
-            out.extend(checks::unchecked_claims(claims));
-            Ok(finish(
-                cells,
-                out,
-                loaded.inputs,
-                start,
-                sweep_time,
-                nodes,
-                actions,
-                1,
-            ))
         }
         Horizon::Finite { steps } => {
             let r = checks::finite_horizon::compute(&m, &v, steps, &progress);
-            let sweep_time = t0.elapsed();
-            out.push(checks::contraction::check(&m, claims, &r.structure));
-            out.push(checks::finite_horizon::check(&m, claims, &r));
-            progress.finish();
-            let cells = grid_tail(&loaded, &m, &v, opts, &mut out);
-            out.extend(checks::unchecked_claims(claims));
-            Ok(finish(
-                cells,
-                out,
-                loaded.inputs,
-                start,
-                sweep_time,
-                nodes,
-                actions,
-                steps,
-            ))
+            out.push(checks::contraction::check(
+                &m,
+                modulus.as_ref(),
+                &r.structure,
+            ));
+            out.push(checks::finite_horizon::check(
+                &m,
+                residual_claim.as_ref(),
+                &r,
+            ));
         }
+    }
+    let sweep_time = t0.elapsed();
+    progress.finish();
+    let cells = grid_tail(&loaded, &m, &v, opts, &mut ledger, &mut out);
+    out.extend(ledger.finish());
+    out.push(work.row());
+    Ok(finish(
+        cells,
+        out,
+        loaded.inputs,
+        start,
+        sweep_time,
+        nodes,
+        actions,
+        sweeps,
+    ))
+}
+
+/// Admits the checks of a grid value against the work budget before any of them starts.
+fn admit_grid(
+    m: &IntervalModel,
+    opts: &Options,
+    claims: &crate::format::cert_v1::Claims,
+) -> Result<budget::Admitted, InputError> {
+    let mut a = budget::Admitted::new(&opts.limits);
+    let (sweeps, finite) = match m.horizon {
+        Horizon::Infinite => (1, None),
+        Horizon::Finite { steps } => (steps, Some(steps)),
+    };
+    let gated = m.sign_gate == crate::format::problem_v1::SignGate::Reach;
+    a.admit(budget::grid_sweeps(
+        m.dim,
+        m.node_count,
+        m.actions.len(),
+        sweeps,
+        gated,
+    ))?;
+    let cells = m
+        .shape
+        .iter()
+        .fold(1u64, |c, &s| c.saturating_mul(s.saturating_sub(1) as u64));
+    a.admit(budget::grid_lipschitz(m.dim, cells))?;
+    if claims.zero_tolerance.is_some() || claims.max_sign_mismatches.is_some() {
+        a.admit(budget::sign(&budget::SignSize {
+            dim: m.dim,
+            cells,
+            depth: sign::effective_depth(m.dim, opts.sign_depth),
+            actions: m.actions.len(),
+            target_dim: m.coords.len(),
+            finite_steps: finite,
+            piece_bound: budget::grid_piece_bound(
+                m.dim,
+                sign::effective_depth(m.dim, opts.sign_depth),
+            ),
+        }))?;
+    }
+    Ok(a)
+}
+
+/// Admits the checks of a network value against the work budget before any of them starts.
+fn admit_network(
+    m: &IntervalModel,
+    net: &crate::format::network::NetworkModel,
+    opts: &Options,
+    claims: &crate::format::cert_v1::Claims,
+) -> Result<budget::Admitted, InputError> {
+    let mut a = budget::Admitted::new(&opts.limits);
+    let eval = budget::network_eval(&net.widths());
+    let n = m.dim as u64;
+    let actions = m.actions.len() as u64;
+    let s = &opts.network;
+    a.admit(budget::search(
+        "bellman_residual",
+        s.budget,
+        eval.saturating_mul(actions.saturating_add(1)),
+        m.dim,
+    ))?;
+    let lip = &s.lipschitz;
+    a.admit(budget::search(
+        "lipschitz",
+        lip.budget,
+        eval.saturating_mul(n.saturating_add(2)),
+        m.dim,
+    ))?;
+    a.admit(budget::search(
+        "hjb_residual",
+        checks::hjb_residual::BUDGET,
+        eval.saturating_mul(n.saturating_add(2))
+            .saturating_mul(actions),
+        m.dim,
+    ))?;
+    if claims.zero_tolerance.is_some() || claims.max_sign_mismatches.is_some() {
+        let cells = m
+            .shape
+            .iter()
+            .fold(1u64, |c, &s| c.saturating_mul(s.saturating_sub(1) as u64));
+        let levels = checks::sign::network_refine(m.dim) as usize;
+        let refine = budget::pow2_saturating(m.dim.saturating_mul(levels)).saturating_mul(2);
+        a.admit(budget::sign(&budget::SignSize {
+            dim: m.dim,
+            cells,
+            depth: sign::effective_depth(m.dim, opts.sign_depth),
+            actions: m.actions.len(),
+            target_dim: m.coords.len(),
+            finite_steps: None,
+            piece_bound: eval.saturating_mul(refine),
+        }))?;
+    }
+    Ok(a)
+}
+
+/// A zero tolerance below 0 is an input error (it would make every outside cell fail,
+/// or with the reach cost demand V >= a positive number): exit 2 naming where it came from.
+fn check_zero_tolerance(
+    claims: &crate::format::cert_v1::Claims,
+    opts: &Options,
+) -> Result<(), InputError> {
+    use num_traits::Signed;
+    match &claims.zero_tolerance {
+        Some(z) if z.to_rational().is_negative() => Err(InputError::invalid(
+            if opts.thresholds.zero_tolerance.is_some() {
+                "--zero-tolerance"
+            } else {
+                "claims.zero_tolerance"
+            },
+            format!("zero_tolerance {z} is below 0 (a tolerance is >= 0)"),
+        )),
+        _ => Ok(()),
     }
 }
 
@@ -257,98 +405,99 @@ fn steering(claim: &Option<crate::format::decimal::Dec>) -> Option<f64> {
 /// The sign check's cells: their grid shape and one class per cell (`--cells-out`).
 type CellClasses = (Vec<usize>, Vec<i8>);
 
-/// The checks of a network value: `contraction`, then for an infinite horizon the continuum
-/// `bellman_residual`, `fixed_point_distance` and (when claimed) `sign`; a finite horizon's
-/// claims are refused by name. Returns the cell classes for `--cells-out`.
+/// The checks of a network value (infinite horizon: `run_inner` refuses a finite one):
+/// `contraction`, the continuum `bellman_residual`, `fixed_point_distance`, `lipschitz`,
+/// `hjb_residual` (travel cost) and `sign` (when claimed). Returns the cell classes for
+/// `--cells-out`.
 fn network_checks(
     loaded: &checks::integrity::Loaded,
     net: &crate::format::network::NetworkModel,
     m: &IntervalModel,
     opts: &Options,
+    ledger: &mut claims::Ledger,
     out: &mut Vec<crate::format::report_v1::CheckReport>,
     hjb_cells: &mut Option<(Vec<usize>, Vec<f64>)>,
 ) -> Result<Option<CellClasses>, InputError> {
-    let claims = &loaded.cert.claims;
     let mut cells = None;
-    out.push(checks::contraction::check_network(m, claims));
-    if m.horizon == Horizon::Infinite {
-        let partition: Vec<usize> = match opts.network.cells {
-            Some(c) => vec![c.max(1); m.dim],
-            None => m
-                .shape
-                .iter()
-                .map(|&s| s.saturating_sub(1).max(1))
-                .collect(),
-        };
-        // checked before anything is allocated: the starting cells fit the box budget
-        let total = partition
-            .iter()
-            .try_fold(1usize, |a, &c| a.checked_mul(c))
-            .filter(|&t| t <= opts.network.budget)
-            .ok_or_else(|| {
-                InputError::new(
-                    if opts.network.cells.is_some() { "--residual-cells" } else { "--residual-budget" },
-                    InputErrorKind::Invalid(format!(
-                        "the residual search starts from {} cells per axis in {} dimensions, more than the budget of {} boxes (--residual-budget)",
-                        partition.first().copied().unwrap_or(0),
-                        m.dim,
-                        opts.network.budget
-                    )),
-                )
-            })?;
-        let progress = Progress::new(opts.progress, u64::try_from(total).unwrap_or(0));
-        let settings = network::residual::Settings {
-            cells: partition,
-            max_depth: opts.network.depth,
-            budget: opts.network.budget,
-            ratio: RESIDUAL_TARGET_RATIO,
-            // steering only: the verdict compares the bound with the exact claim
-            claim: steering(&claims.bellman_residual),
-            tighten_budget: opts.network.fallback,
-        };
-        let r =
-            checks::bellman_residual::compute_network(&loaded.problem, m, net, settings, &progress);
-        progress.finish();
-        let row = checks::bellman_residual::check_network(claims, &r);
-        let passed = row.status == crate::format::report_v1::Status::Pass;
-        out.push(row);
-        out.push(checks::fixed_point_distance::check_network(
-            m, r.out.sup, passed,
-        ));
-        let claim = steering(&claims.lipschitz);
-        let lip = checks::lipschitz::compute_network(
+    out.push(checks::contraction::check_network(
+        m,
+        ledger.contraction_modulus().as_ref(),
+    ));
+    let grid_cells: Vec<usize> = m
+        .shape
+        .iter()
+        .map(|&s| s.saturating_sub(1).max(1))
+        .collect();
+    let partition: Vec<usize> = match opts.network.cells {
+        Some(c) => vec![c.max(1); m.dim],
+        None => network::bnb::start_cells(&grid_cells, opts.network.budget),
+    };
+    // checked before anything is allocated: the starting cells fit the box budget
+    let total = partition
+        .iter()
+        .try_fold(1usize, |a, &c| a.checked_mul(c))
+        .filter(|&t| t <= opts.network.budget)
+        .ok_or_else(|| {
+            InputError::new(
+                "--residual-cells",
+                InputErrorKind::Invalid(format!(
+                    "the residual search starts from {} cells per axis in {} dimensions, more than the budget of {} boxes (--residual-budget)",
+                    partition.first().copied().unwrap_or(0),
+                    m.dim,
+                    opts.network.budget
+                )),
+            )
+        })?;
+    let progress = Progress::new(opts.progress, u64::try_from(total).unwrap_or(0));
+    let residual_claim = ledger.bellman_residual();
+    let settings = network::residual::Settings {
+        cells: partition,
+        max_depth: opts.network.depth,
+        budget: opts.network.budget,
+        ratio: RESIDUAL_TARGET_RATIO,
+        // steering only: the verdict compares the bound with the exact claim
+        claim: steering(&residual_claim),
+        tighten_budget: opts.network.fallback,
+    };
+    let r = checks::bellman_residual::compute_network(&loaded.problem, m, net, settings, &progress);
+    progress.finish();
+    let row = checks::bellman_residual::check_network(residual_claim.as_ref(), &r);
+    let passed = row.status == crate::format::report_v1::Status::Pass;
+    out.push(row);
+    out.push(checks::fixed_point_distance::check_network(
+        m, r.out.sup, passed,
+    ));
+    let lip_claim = ledger.lipschitz();
+    let lip = checks::lipschitz::compute_network(
+        &loaded.problem,
+        m,
+        net,
+        &opts.network.lipschitz,
+        steering(&lip_claim),
+        &Progress::hidden(),
+    );
+    out.push(checks::lipschitz::check_network(lip_claim.as_ref(), &lip));
+    if m.cost == crate::format::problem_v1::CostKind::Travel {
+        let hjb_claim = ledger.hjb_residual();
+        let r = checks::hjb_residual::compute(
             &loaded.problem,
             m,
             net,
-            &opts.network.lipschitz,
-            claim,
-            &Progress::hidden(),
+            opts.network.hjb_cells,
+            steering(&hjb_claim),
         );
-        out.push(checks::lipschitz::check_network(claims, &lip));
-        if m.cost == crate::format::problem_v1::CostKind::Travel {
-            let claim = steering(&claims.hjb_residual);
-            let r = checks::hjb_residual::compute(
-                &loaded.problem,
-                m,
-                net,
-                opts.network.hjb_cells,
-                claim,
-            );
-            out.push(checks::hjb_residual::check(claims, &r));
-            *hjb_cells = Some((r.grid.cells.clone(), r.out.per_cell.clone()));
-        } else if claims.hjb_residual.is_some() {
-            out.push(checks::unchecked_claim(
-                "hjb_residual",
-                "the HJB residual is defined for the travel cost (the reach cost has no such HJB equation here)",
-            ));
-        }
-        if checks::sign::claimed(claims) {
-            let r = checks::sign::compute_network(&loaded.problem, m, net, claims, opts.sign_depth);
-            out.push(checks::sign::check(m, claims, &r));
-            cells = Some((r.shape.clone(), r.classes()));
-        }
+        out.push(checks::hjb_residual::check(hjb_claim.as_ref(), &r));
+        *hjb_cells = Some((r.grid.cells.clone(), r.out.per_cell.clone()));
     } else {
-        out.extend(checks::network_claims_not_checked(claims));
+        ledger.decline(
+            "hjb_residual",
+            "the HJB residual is defined for the travel cost (the reach cost has no such HJB equation here)",
+        );
+    }
+    if let Some(sign) = ledger.sign() {
+        let r = checks::sign::compute_network(&loaded.problem, m, net, &sign, opts.sign_depth);
+        out.push(checks::sign::check(m, &sign, &r, opts.allow_undecided));
+        cells = Some((r.shape.clone(), r.classes()));
     }
     Ok(cells)
 }
@@ -360,6 +509,7 @@ fn grid_tail(
     m: &IntervalModel,
     v: &[ival::Ival],
     opts: &Options,
+    ledger: &mut claims::Ledger,
     out: &mut Vec<crate::format::report_v1::CheckReport>,
 ) -> Option<CellClasses> {
     out.push(checks::lipschitz::check_grid(
@@ -367,32 +517,29 @@ fn grid_tail(
         m,
         &loaded.values,
         v,
-        &loaded.cert.claims,
+        ledger.lipschitz().as_ref(),
     ));
-    sign_check(loaded, m, v, opts, out)
-}
-
-/// Runs `sign` when the certificate claims it; returns the cell classes for `--cells-out`.
-fn sign_check(
-    loaded: &checks::integrity::Loaded,
-    m: &IntervalModel,
-    v: &[ival::Ival],
-    opts: &Options,
-    out: &mut Vec<crate::format::report_v1::CheckReport>,
-) -> Option<(Vec<usize>, Vec<i8>)> {
-    let claims = &loaded.cert.claims;
-    if !checks::sign::claimed(claims) {
-        return None;
+    if m.cost == crate::format::problem_v1::CostKind::Travel {
+        ledger.decline(
+            "hjb_residual",
+            "a grid value's interpolant is not differentiable across cells; the HJB residual is checked for network values only",
+        );
+    } else {
+        ledger.decline(
+            "hjb_residual",
+            "the HJB residual is defined for the travel cost of a network value",
+        );
     }
+    let sign = ledger.sign()?;
     let r = checks::sign::compute(
         &loaded.problem,
         m,
         &loaded.values,
         v,
-        claims,
+        &sign,
         opts.sign_depth,
     );
-    out.push(checks::sign::check(m, claims, &r));
+    out.push(checks::sign::check(m, &sign, &r, opts.allow_undecided));
     Some((r.shape.clone(), r.classes()))
 }
 
@@ -420,9 +567,10 @@ fn finish(
 
 /// `--show-problem`: the embedded problem as the checker understood it.
 pub fn show_problem(cert_path: &Path, limits: &Limits) -> Result<String, InputError> {
-    let (_, problem, inputs) = checks::integrity::read_certificate(cert_path, limits)?;
+    let (cert, problem, _) = checks::integrity::read_certificate(cert_path, limits)?;
     let m = IntervalModel::new(&problem);
-    Ok(report::render_problem(&problem, &m, &inputs.problem_sha256))
+    let canonical = crate::format::canonical_problem_json(&cert.problem);
+    Ok(report::render_problem(&problem, &m, &canonical))
 }
 
 /// `--problem P`: reads P and validates it (an invalid P is an input error, exit 2).

@@ -192,14 +192,19 @@ fn qvec(v: &[BigRational]) -> String {
 }
 
 /// The problem as the checker understood it: the validated model's exact values.
-pub fn render_problem(p: &ProblemModel, m: &IntervalModel, canonical_sha256: &str) -> String {
+/// Every field that changes the mathematics is printed, and the canonical JSON of the
+/// embedded problem (`canonical_json`) ends the text, so nothing is left out.
+pub fn render_problem(p: &ProblemModel, m: &IntervalModel, canonical_json: &str) -> String {
     let mut s = String::new();
     let mut line = |t: String| {
         s.push_str(&t);
         s.push('\n');
     };
     line("problem as validated by hjrl-verify (exact values)".into());
-    line(format!("  canonical problem sha256: {canonical_sha256}"));
+    line(format!(
+        "  canonical problem sha256: {}",
+        crate::format::sha256_hex(canonical_json.as_bytes())
+    ));
     let SystemModel::Linear { kind, a, b } = &p.system;
     let kind = serde_json::to_string(kind).unwrap_or_default();
     line(format!(
@@ -267,12 +272,28 @@ pub fn render_problem(p: &ProblemModel, m: &IntervalModel, canonical_sha256: &st
             q(&ax.spacing())
         ));
     }
-    let boundary = serde_json::to_string(&p.boundary).unwrap_or_default();
+    let word = |v: serde_json::Result<String>| v.unwrap_or_default().trim_matches('"').to_string();
     line(format!(
         "  nodes: {}, boundary: {}",
         p.node_count,
-        boundary.trim_matches('"')
+        word(serde_json::to_string(&p.boundary))
     ));
+    line(format!(
+        "  discretization: step = {} ({}), sign gate = {} ({})",
+        word(serde_json::to_string(&p.step)),
+        match p.step {
+            crate::format::problem_v1::Step::Euler => "foot x + dt f(x, u)",
+            crate::format::problem_v1::Step::Exact => "foot by the exact flow over dt",
+        },
+        word(serde_json::to_string(&p.sign_gate)),
+        match p.sign_gate {
+            crate::format::problem_v1::SignGate::None => "no gate",
+            crate::format::problem_v1::SignGate::Reach => {
+                "travel continuation kept only where the reach recursion is negative at the foot"
+            }
+        }
+    ));
+    line(format!("  canonical problem JSON: {canonical_json}"));
     s
 }
 

@@ -33,6 +33,34 @@ use rayon::prelude::*;
 
 /// Largest number of witness steps for an infinite horizon.
 pub const MAX_WITNESS_STEPS: usize = 4000;
+/// Switch steps the two-phase bang-bang search tries (evenly spaced).
+pub const TWO_PHASE_SWITCHES: usize = 32;
+
+/// The two-phase candidate of one level-0 cell, searched at most once.
+type TwoPhase = std::cell::OnceCell<Option<Vec<u16>>>;
+
+/// Up to this dimension a box is tested against the target corner by corner (2^n corners,
+/// exact for the box's image); above it through the interval hull of its image.
+pub const CORNER_DIM: usize = 6;
+
+/// gens eps for every sign pattern eps in {-1, 1}^n (corner `c`: bit j set = +1).
+fn corner_offsets(gens: &[Vec<Ival>], n: usize) -> Vec<Vec<Ival>> {
+    (0..1usize << n)
+        .map(|c| {
+            gens.iter()
+                .map(|g| {
+                    (0..n).fold(ival::ZERO, |s, j| {
+                        if c >> j & 1 == 1 {
+                            s + g[j]
+                        } else {
+                            s - g[j]
+                        }
+                    })
+                })
+                .collect()
+        })
+        .collect()
+}
 /// Candidate directions for the outside proofs (|D| = 2).
 const DIRECTIONS: usize = 64;
 /// Time-grid points per scheme step for the support-integral table.
@@ -136,7 +164,11 @@ pub struct Classifier {
     gamma_u: Vec<Vec<Ival>>,
     /// witness steps allowed: step k is at time k dt, which must be < T
     max_steps: usize,
-    /// offsets[k][corner] = D-rows of Phi^k diag(h/2) eps (level-0 half widths)
+    /// gens[k][r][j] = (Phi^k)[D_r][j] h_j / 2: the level-0 box's image at step k is
+    /// Phi^k c + gens[k] eps, eps in [-1, 1]^n
+    gens: Vec<Vec<Vec<Ival>>>,
+    /// offsets[k][corner] = gens[k] eps for the corner's sign pattern eps; only for
+    /// n <= [`CORNER_DIM`] (memory (K + 1) 2^n |D|), else the box test uses `gens`
     offsets: Vec<Vec<Vec<Ival>>>,
     /// level-0 half widths h_k / 2
     half: Vec<Ival>,
@@ -193,8 +225,8 @@ impl Classifier {
         };
         let two = ival::point(2.0).unwrap_or(ival::ONE);
         let half: Vec<Ival> = m.h.iter().map(|&h| h / two).collect();
-        // Phi^k diag(half) restricted to the D rows, applied to every sign pattern
-        let corners = 1usize << n;
+        // Phi^k diag(half) restricted to the D rows (and, in low dimension, applied to
+        // every sign pattern)
         let mut pk: IMatrix = (0..n)
             .map(|i| {
                 (0..n)
@@ -202,27 +234,19 @@ impl Classifier {
                     .collect()
             })
             .collect();
-        let mut offsets = Vec::with_capacity(max_steps + 1);
+        let mut gens = Vec::with_capacity(max_steps + 1);
+        let mut offsets = Vec::new();
         for _ in 0..=max_steps {
-            let per: Vec<Vec<Ival>> = (0..corners)
-                .map(|c| {
-                    p.cost
-                        .coords
-                        .iter()
-                        .map(|&row| {
-                            (0..n).fold(ival::ZERO, |s, j| {
-                                let e = if c >> j & 1 == 1 {
-                                    half[j]
-                                } else {
-                                    ival::ZERO - half[j]
-                                };
-                                pk[row][j].mul_add(e, s)
-                            })
-                        })
-                        .collect()
-                })
+            let g: Vec<Vec<Ival>> = p
+                .cost
+                .coords
+                .iter()
+                .map(|&row| (0..n).map(|j| pk[row][j] * half[j]).collect())
                 .collect();
-            offsets.push(per);
+            if n <= CORNER_DIM {
+                offsets.push(corner_offsets(&g, n));
+            }
+            gens.push(g);
             pk = (0..n)
                 .map(|i| {
                     (0..n)
@@ -264,6 +288,7 @@ impl Classifier {
             phi,
             gamma_u,
             max_steps,
+            gens,
             offsets,
             half,
             lo: m.lo.clone(),
@@ -293,6 +318,7 @@ impl Classifier {
     /// With at most 400 steps the two-phase bang-bang candidates are tried too.
     pub fn limit_witness_steps(&mut self, k: usize) {
         self.max_steps = self.max_steps.min(k);
+        self.gens.truncate(self.max_steps + 1);
         self.offsets.truncate(self.max_steps + 1);
     }
 
@@ -304,7 +330,7 @@ impl Classifier {
     /// Whether the box with center `c` and half widths `hw` (= level-0 half widths times
     /// `scale`) is inside: some candidate control sequence puts every corner image in the
     /// open target at a step k <= max_steps.
-    fn inside(&self, c: &[Ival], scale: Ival) -> bool {
+    fn inside(&self, c: &[Ival], scale: Ival, two_phase: &TwoPhase) -> bool {
         // the greedy sequence of the grid first (it usually works), then constant actions
         let start: Vec<f64> = c.iter().map(|&x| ival::mid(x)).collect();
         let seq = self.search.sequence(&start, self.max_steps);
@@ -317,10 +343,15 @@ impl Classifier {
         {
             return true;
         }
-        // short witness budgets: the deepest two-phase bang-bang sequence of the center
+        // short witness budgets: the deepest two-phase bang-bang sequence of the level-0
+        // cell's center (searched once per cell, at its first piece that needs it)
         if self.max_steps <= 400 {
-            if let Some(seq) = self.search.two_phase(&start, self.max_steps) {
-                return self.witness_ok(c, scale, seq.into_iter().map(usize::from));
+            let seq = two_phase.get_or_init(|| {
+                self.search
+                    .two_phase(&start, self.max_steps, TWO_PHASE_SWITCHES)
+            });
+            if let Some(seq) = seq {
+                return self.witness_ok(c, scale, seq.iter().map(|&a| usize::from(a)));
             }
         }
         false
@@ -346,6 +377,17 @@ impl Classifier {
         // necessary: the center is in the disc
         if !ival::certainly_lt(norm_sq_d(&self.coords, center), self.r_sq) {
             return false;
+        }
+        if self.n > CORNER_DIM {
+            // the interval hull of the image: |x_r| <= |c_r| + sum_j |gens_rj| scale
+            let Some(g) = self.gens.get(k) else {
+                return false;
+            };
+            let sq = self.coords.iter().zip(g).fold(ival::ZERO, |s, (&row, gr)| {
+                let spread = gr.iter().fold(ival::ZERO, |a, &x| a + ival::abs(x));
+                s + ival::sqr(spread.mul_add(scale, ival::abs(center[row])))
+            });
+            return ival::certainly_lt(sq, self.r_sq);
         }
         let Some(offs) = self.offsets.get(k) else {
             return false;
@@ -456,7 +498,7 @@ impl Classifier {
                     self.classify_avoid(av, &c, ival::ZERO)
                 } else if self.outside.is_some() && self.outside(&c, ival::ZERO) {
                     Verdict::Outside
-                } else if self.inside(&c, ival::ZERO) {
+                } else if self.inside(&c, ival::ZERO, &TwoPhase::new()) {
                     Verdict::Inside
                 } else {
                     Verdict::Undecided
@@ -637,7 +679,7 @@ impl Classifier {
     }
 
     /// Classifies one box: level-0 cell with lowest node `idx`, piece `local` at `level`.
-    fn classify(&self, idx: &[usize], level: u32, local: &[u64]) -> Verdict {
+    fn classify(&self, idx: &[usize], level: u32, local: &[u64], two_phase: &TwoPhase) -> Verdict {
         let scale = ival::ONE / ival::point_u64(1u64 << level).unwrap_or(ival::ONE);
         // center = lo + h (idx + (local + 1/2) / 2^level)
         let c: Vec<Ival> = (0..self.n)
@@ -658,7 +700,7 @@ impl Classifier {
         // proof first there (the order changes only the work, not what is proved)
         if self.outside.is_some() && self.outside(&c, scale) {
             Verdict::Outside
-        } else if self.inside(&c, scale) {
+        } else if self.inside(&c, scale, two_phase) {
             Verdict::Inside
         } else {
             Verdict::Undecided
@@ -830,8 +872,20 @@ fn piece_bounds(
     level: u32,
     local: &[u64],
 ) -> (f64, f64) {
-    let denom = ival::point_u64(1u64 << level).unwrap_or(ival::ONE);
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    if level == 0 {
+        // the piece is the cell: its corners are the vertices (2^n look-ups, not 4^n)
+        for vert in 0..(1usize << n) {
+            let idx = (0..n)
+                .filter(|k| vert >> k & 1 == 1)
+                .fold(base, |i, k| i + strides[k]);
+            let v = values.get(idx).copied().unwrap_or(ival::ENTIRE);
+            lo = lo.min(v.inf());
+            hi = hi.max(v.sup());
+        }
+        return (lo, hi);
+    }
+    let denom = ival::point_u64(1u64 << level).unwrap_or(ival::ONE);
     for corner in 0..(1usize << n) {
         // local coordinate of this corner of the piece on each axis: (local + bit) / 2^level
         let t: Vec<Ival> = (0..n)
@@ -860,6 +914,16 @@ fn piece_bounds(
     (lo, hi)
 }
 
+/// Cells classified per chunk of [`Classifier::run_with`].
+pub const CHUNK: usize = 1024;
+
+/// The cells of a run, in C order: all of them when `complete`, else a prefix (the run
+/// stopped once the mismatches decided the verdict).
+pub struct Classified {
+    pub cells: Vec<CellResult>,
+    pub complete: bool,
+}
+
 /// Bounds (lo, hi) of the value on a piece: (cell multi-index, its base node, level, local).
 pub type PieceBound<'a> = dyn Fn(&[usize], usize, u32, &[u64]) -> (f64, f64) + Sync + 'a;
 
@@ -870,19 +934,57 @@ struct Walk<'a> {
     idx: &'a [usize],
     base: usize,
     bound: &'a PieceBound<'a>,
+    two_phase: TwoPhase,
 }
 
-/// The sign requirement of a decided piece: inside => V < 0 on the piece; outside =>
-/// |V| <= zeta (travel cost) or V >= -zeta (reach cost).
-fn violates(verdict: Verdict, cost: CostKind, lo: f64, hi: f64, zeta: &BigRational) -> bool {
-    match verdict {
-        Verdict::Inside => hi.partial_cmp(&0.0) != Some(std::cmp::Ordering::Less),
-        Verdict::Outside => match cost {
-            CostKind::Travel => !(le_f64_rat(hi, zeta) && ge_f64_rat(lo, &(-zeta.clone()))),
-            CostKind::Reach => !ge_f64_rat(lo, &(-zeta.clone())),
-        },
-        Verdict::Undecided => false,
+/// What a decided piece requires of the value: the one definition both the check and its
+/// report row use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Requirement {
+    /// inside: V < 0
+    Negative,
+    /// outside, travel cost: |V| <= zeta
+    NearZero,
+    /// outside, reach cost (a level-set value): V >= -zeta
+    NotBelowMinusZeta,
+    /// undecided: nothing
+    Nothing,
+}
+
+impl Requirement {
+    /// The requirement of a piece with `verdict` under `cost`.
+    pub fn of(verdict: Verdict, cost: CostKind) -> Requirement {
+        match (verdict, cost) {
+            (Verdict::Inside, _) => Requirement::Negative,
+            (Verdict::Outside, CostKind::Travel) => Requirement::NearZero,
+            (Verdict::Outside, CostKind::Reach) => Requirement::NotBelowMinusZeta,
+            (Verdict::Undecided, _) => Requirement::Nothing,
+        }
     }
+
+    /// Whether every value in [lo, hi] meets the requirement (compared exactly).
+    pub fn holds(self, lo: f64, hi: f64, zeta: &BigRational) -> bool {
+        match self {
+            Requirement::Negative => hi.partial_cmp(&0.0) == Some(std::cmp::Ordering::Less),
+            Requirement::NearZero => le_f64_rat(hi, zeta) && ge_f64_rat(lo, &(-zeta.clone())),
+            Requirement::NotBelowMinusZeta => ge_f64_rat(lo, &(-zeta.clone())),
+            Requirement::Nothing => true,
+        }
+    }
+
+    /// The requirement in words, with the tolerance `zeta` printed.
+    pub fn text(self, zeta: &impl std::fmt::Display) -> String {
+        match self {
+            Requirement::Negative => "V < 0".into(),
+            Requirement::NearZero => format!("|V| <= {zeta}"),
+            Requirement::NotBelowMinusZeta => format!("V >= -{zeta}"),
+            Requirement::Nothing => "nothing".into(),
+        }
+    }
+}
+
+fn violates(verdict: Verdict, cost: CostKind, lo: f64, hi: f64, zeta: &BigRational) -> bool {
+    !Requirement::of(verdict, cost).holds(lo, hi, zeta)
 }
 
 impl Classifier {
@@ -894,25 +996,62 @@ impl Classifier {
         values: &[Ival],
         cost: CostKind,
         zeta: &BigRational,
-    ) -> Vec<CellResult> {
+        stop_after: Option<u64>,
+    ) -> Classified {
         let bound = |_: &[usize], base: usize, level: u32, local: &[u64]| {
             piece_bounds(values, &m.strides, base, self.n, level, local)
         };
-        self.run_with(m, cost, zeta, &bound)
+        self.run_with(m, cost, zeta, &bound, stop_after)
     }
 
     /// [`Classifier::run`] for any value: `bound(cell, base node, level, local)` returns
-    /// (lo, hi) with lo <= V <= hi on the piece.
+    /// (lo, hi) with lo <= V <= hi on the piece. Cells are classified in C order, in chunks
+    /// of [`CHUNK`] cells; with `stop_after = Some(k)` the run stops after the first chunk
+    /// that brings the mismatched cells above k (the verdict is then decided), so a wrong
+    /// value costs no more than a right one. Deterministic: the chunks do not depend on
+    /// the number of threads.
     pub fn run_with(
         &self,
         m: &IntervalModel,
         cost: CostKind,
         zeta: &BigRational,
         bound: &PieceBound<'_>,
-    ) -> Vec<CellResult> {
-        let cell_shape: Vec<usize> = m.shape.iter().map(|&s| s - 1).collect();
+        stop_after: Option<u64>,
+    ) -> Classified {
+        let cell_shape: Vec<usize> = m.shape.iter().map(|&s| s.saturating_sub(1)).collect();
         let cells: usize = cell_shape.iter().product();
-        (0..cells)
+        let mut out: Vec<CellResult> = Vec::new();
+        let mut mismatched = 0u64;
+        let mut start = 0usize;
+        while start < cells {
+            let end = cells.min(start.saturating_add(CHUNK));
+            let chunk = self.run_cells(&cell_shape, m, cost, zeta, bound, start..end);
+            mismatched += chunk.iter().filter(|c| !c.mismatches.is_empty()).count() as u64;
+            out.extend(chunk);
+            start = end;
+            if stop_after.is_some_and(|k| mismatched > k) && start < cells {
+                return Classified {
+                    cells: out,
+                    complete: false,
+                };
+            }
+        }
+        Classified {
+            cells: out,
+            complete: true,
+        }
+    }
+
+    fn run_cells(
+        &self,
+        cell_shape: &[usize],
+        m: &IntervalModel,
+        cost: CostKind,
+        zeta: &BigRational,
+        bound: &PieceBound<'_>,
+        range: std::ops::Range<usize>,
+    ) -> Vec<CellResult> {
+        range
             .into_par_iter()
             .map(|flat| {
                 let mut idx = vec![0usize; self.n];
@@ -934,6 +1073,7 @@ impl Classifier {
                     idx: &idx,
                     base,
                     bound,
+                    two_phase: TwoPhase::new(),
                 };
                 self.descend(&walk, 0, &vec![0; self.n], &mut res, &mut seen);
                 res.class = match seen {
@@ -955,7 +1095,7 @@ impl Classifier {
         res: &mut CellResult,
         seen: &mut [bool; 3],
     ) {
-        let v = self.classify(w.idx, level, local);
+        let v = self.classify(w.idx, level, local, &w.two_phase);
         if v == Verdict::Undecided && level < self.depth {
             for child in 0..(1u64 << self.n) {
                 let l: Vec<u64> = (0..self.n)

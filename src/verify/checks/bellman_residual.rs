@@ -1,6 +1,6 @@
 //! `bellman_residual` (infinite horizon): max_i |V_i - (TV)_i| <= the claimed residual.
 
-use crate::format::cert_v1::Claims;
+use crate::format::decimal::Dec;
 use crate::format::report_v1::CheckReport;
 use crate::verify::exact::{le_f64_rat, print_lower, print_upper};
 use crate::verify::ival::{self, Ival};
@@ -42,11 +42,11 @@ pub fn compute(m: &IntervalModel, v: &[Ival], progress: &Progress) -> Residual {
 }
 
 /// The check.
-pub fn check(m: &IntervalModel, claims: &Claims, r: &Residual) -> CheckReport {
+pub fn check(m: &IntervalModel, claim: Option<&Dec>, r: &Residual) -> CheckReport {
     let idx = m.multi_index(r.node);
     let at = format!("node {} x = {}", index_text(&idx), m.coordinates_text(&idx));
     let proved = Some(print_upper(r.hi));
-    let Some(claim) = &claims.bellman_residual else {
+    let Some(claim) = claim else {
         return report::check(
             "bellman_residual",
             false,
@@ -194,7 +194,7 @@ pub fn histogram_with(
 }
 
 /// The check of a network's residual claim.
-pub fn check_network(claims: &Claims, r: &NetworkResidual) -> CheckReport {
+pub fn check_network(claim: Option<&Dec>, r: &NetworkResidual) -> CheckReport {
     use crate::verify::network::residual::Stop;
     let o = &r.out;
     let at = piece_text(&r.grid, &o.worst);
@@ -230,7 +230,7 @@ pub fn check_network(claims: &Claims, r: &NetworkResidual) -> CheckReport {
         print_lower(o.lower),
     );
     let proved = Some(print_upper(o.sup));
-    let mut row = match &claims.bellman_residual {
+    let mut row = match claim {
         None => report::check(
             "bellman_residual",
             false,

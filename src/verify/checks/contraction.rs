@@ -3,7 +3,7 @@
 //! rem:num_contraction): clamped feet inside the grid box, interpolation weights in [0, 1]
 //! summing to 1.
 
-use crate::format::cert_v1::Claims;
+use crate::format::decimal::Dec;
 use crate::format::report_v1::CheckReport;
 use crate::verify::exact::{le_f64_rat, lt_rat_one, one_le_rat, print_lower, print_upper};
 use crate::verify::model::{index_text, Horizon, IntervalModel};
@@ -14,9 +14,9 @@ use crate::verify::report;
 pub mod note {}
 
 /// The check. `st` is what the sweeps saw (see [`crate::verify::interp::axis_pieces`]).
-pub fn check(m: &IntervalModel, claims: &Claims, st: &Structure) -> CheckReport {
+pub fn check(m: &IntervalModel, claim: Option<&Dec>, st: &Structure) -> CheckReport {
     let proved = Some(print_upper(m.gamma.sup()));
-    let Some(claim) = &claims.contraction_modulus else {
+    let Some(claim) = claim else {
         return missing(proved);
     };
     let (modulus_ok, modulus_text) = modulus(m, claim);
@@ -35,9 +35,9 @@ pub fn check(m: &IntervalModel, claims: &Claims, st: &Structure) -> CheckReport 
 /// The check for a network value: only the modulus. The operator acts on functions of the
 /// continuous state, (T W)(x) = opt_u { w h(x) + gamma W(x + dt f(x, u)) }, with no
 /// interpolation, so its modulus in the sup norm is gamma (contraction.md).
-pub fn check_network(m: &IntervalModel, claims: &Claims) -> CheckReport {
+pub fn check_network(m: &IntervalModel, claim: Option<&Dec>) -> CheckReport {
     let proved = Some(print_upper(m.gamma.sup()));
-    let Some(claim) = &claims.contraction_modulus else {
+    let Some(claim) = claim else {
         return missing(proved);
     };
     let (ok, text) = modulus(m, claim);
@@ -63,7 +63,7 @@ fn missing(proved: Option<String>) -> CheckReport {
 
 /// Whether gamma is proved <= the claimed modulus (and < 1 for an infinite horizon), with
 /// the sentence saying so.
-fn modulus(m: &IntervalModel, claim: &crate::format::decimal::Dec) -> (bool, String) {
+fn modulus(m: &IntervalModel, claim: &Dec) -> (bool, String) {
     let gamma_lo = m.gamma.inf();
     let gamma_hi = m.gamma.sup();
     let claimed_modulus = claim.to_rational();
@@ -164,11 +164,8 @@ mod tests {
         IntervalModel::new(&ProblemModel::from_format(&p, &Limits::default()).unwrap())
     }
 
-    fn claims(modulus: &str) -> Claims {
-        Claims {
-            contraction_modulus: Some(Dec::parse(modulus).unwrap()),
-            ..Claims::default()
-        }
+    fn claims(modulus: &str) -> Option<Dec> {
+        Some(Dec::parse(modulus).unwrap())
     }
 
     fn ok_structure() -> Structure {
@@ -181,20 +178,20 @@ mod tests {
     #[test]
     fn modulus_against_gamma() {
         let m = model("1", "\"infinite\"");
-        let pass = |c: &str| check(&m, &claims(c), &ok_structure()).status == Status::Pass;
+        let pass = |c: &str| check(&m, claims(c).as_ref(), &ok_structure()).status == Status::Pass;
         assert!(pass("0.9512295"));
         assert!(pass("0.95122942450071402")); // the printed upper end itself
         assert!(!pass("0.951229424500714")); // below the upper end: not provable
         assert!(!pass("0.95"));
         assert!(!pass("1"));
         let m = model("0", "{\"finite\": \"0.5\"}");
-        let r = check(&m, &claims("1"), &ok_structure());
+        let r = check(&m, claims("1").as_ref(), &ok_structure());
         assert_eq!(r.status, Status::Pass);
         assert!(r
             .detail
             .contains("non-expansive (lambda = 0, finite horizon)"));
         assert_eq!(
-            check(&m, &claims("0.999"), &ok_structure()).status,
+            check(&m, claims("0.999").as_ref(), &ok_structure()).status,
             Status::Fail
         );
     }
@@ -208,7 +205,7 @@ mod tests {
             first_bad: Some((7, 1, "interpolation weight outside [0, 1]")),
             wide: 0,
         };
-        let r = check(&m, &claims("0.96"), &st);
+        let r = check(&m, claims("0.96").as_ref(), &st);
         assert_eq!(r.status, Status::Fail);
         assert!(r.detail.contains("node (1, 2)"), "{}", r.detail);
         assert!(r.detail.contains("weight outside"), "{}", r.detail);

@@ -2,7 +2,7 @@
 //! recursion from V_0 = 0 (travel cost) or R_0 = l (reach cost), recomputed in interval
 //! arithmetic.
 
-use crate::format::cert_v1::Claims;
+use crate::format::decimal::Dec;
 use crate::format::problem_v1::{CostKind, SignGate};
 use crate::format::report_v1::CheckReport;
 use crate::verify::exact::{le_f64_rat, print_lower, print_upper};
@@ -89,7 +89,7 @@ pub fn compute(m: &IntervalModel, v: &[Ival], steps: u64, progress: &Progress) -
 }
 
 /// The check (it verifies `claims.bellman_residual` for a finite-horizon certificate).
-pub fn check(m: &IntervalModel, claims: &Claims, r: &FiniteResult) -> CheckReport {
+pub fn check(m: &IntervalModel, claim: Option<&Dec>, r: &FiniteResult) -> CheckReport {
     let at = |n: usize| {
         let idx = m.multi_index(n);
         format!("node {} x = {}", index_text(&idx), m.coordinates_text(&idx))
@@ -107,7 +107,7 @@ pub fn check(m: &IntervalModel, claims: &Claims, r: &FiniteResult) -> CheckRepor
         at(r.widest_node)
     );
     let proved = Some(print_upper(r.distance_hi));
-    let Some(claim) = &claims.bellman_residual else {
+    let Some(claim) = claim else {
         return report::check(
             "finite_horizon",
             false,

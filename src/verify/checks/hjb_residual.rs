@@ -3,14 +3,14 @@
 //! of the discounted HJB equation (paper, eq. "discounted HJB"; proofs-notes/hjb_residual.md),
 //! by branch and bound over boxes ([`crate::verify::network::hjb`]).
 
-use crate::format::cert_v1::Claims;
+use crate::format::decimal::Dec;
 use crate::format::model::ProblemModel;
 use crate::format::network::NetworkModel;
 use crate::format::report_v1::CheckReport;
 use crate::verify::checks::bellman_residual::{histogram, piece_text};
 use crate::verify::exact::{le_f64_rat, print_lower, print_upper};
 use crate::verify::model::IntervalModel;
-use crate::verify::network::bnb::{search, Grid, Outcome, Settings, Stop};
+use crate::verify::network::bnb::{search, start_cells, Grid, Outcome, Settings, Stop};
 use crate::verify::network::hjb::Hjb;
 use crate::verify::report;
 use std::time::Instant;
@@ -18,8 +18,10 @@ use std::time::Instant;
 #[doc = include_str!("../../../proofs-notes/hjb_residual.md")]
 pub mod note {}
 
-/// Starting cells per axis.
+/// Starting cells per axis (lowered in higher dimensions to fit [`BUDGET`]).
 pub const CELLS: usize = 64;
+/// Most boxes the search bounds.
+pub const BUDGET: usize = 400_000;
 /// Without a claim the search stops once its bound is within this factor of its lower bound.
 pub const TARGET_RATIO: f64 = 1.3;
 
@@ -41,11 +43,12 @@ pub fn compute(
 ) -> HjbResidual {
     let t = Instant::now();
     let hjb = Hjb::new(p, m, net);
-    let grid = Grid::new(p, &vec![cells.max(1); p.dim]);
+    let budget = BUDGET;
+    let grid = Grid::new(p, &start_cells(&vec![cells; p.dim], budget));
     let settings = Settings {
         cells: grid.cells.clone(),
         max_depth: 10,
-        budget: 400_000,
+        budget,
         ratio: TARGET_RATIO,
         claim,
         tighten_budget: 0,
@@ -67,7 +70,7 @@ fn boxes(grid: &Grid, piece: &crate::verify::network::bnb::Piece) -> String {
 }
 
 /// The row.
-pub fn check(claims: &Claims, r: &HjbResidual) -> CheckReport {
+pub fn check(claim: Option<&Dec>, r: &HjbResidual) -> CheckReport {
     let o = &r.out;
     let stop = match o.stop {
         Stop::Tight => "tight",
@@ -86,7 +89,7 @@ pub fn check(claims: &Claims, r: &HjbResidual) -> CheckReport {
         boxes(&r.grid, &o.lower_at),
     );
     let proved = Some(print_upper(o.sup));
-    let mut row = match &claims.hjb_residual {
+    let mut row = match claim {
         None => report::check(
             "hjb_residual",
             true,

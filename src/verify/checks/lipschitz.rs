@@ -8,7 +8,7 @@
 //! ROI of ||grad W||_1 ([`crate::verify::network::gradient`]), by the interval Jacobian and,
 //! with `--lipschitz-method lp|both`, the LP relaxation where it is needed.
 
-use crate::format::cert_v1::Claims;
+use crate::format::decimal::Dec;
 use crate::format::model::{HorizonModel, ProblemModel};
 use crate::format::network::NetworkModel;
 use crate::format::report_v1::CheckReport;
@@ -16,7 +16,7 @@ use crate::verify::checks::bellman_residual::histogram_with;
 use crate::verify::exact::{enclose, le_f64_rat, print_lower, print_upper, rat};
 use crate::verify::ival::{self, Ival};
 use crate::verify::model::{step_map, IntervalModel};
-use crate::verify::network::bnb::{search, Grid, Outcome, Settings, Stop};
+use crate::verify::network::bnb::{search, start_cells, Grid, Outcome, Settings, Stop};
 use crate::verify::network::forward::NetEval;
 use crate::verify::network::gradient::{Gradient, Method};
 use crate::verify::report::{self, Progress};
@@ -159,13 +159,13 @@ fn theory_text(t: &Theory, value_constant: f64) -> String {
 }
 
 fn claim_row(
-    claims: &Claims,
+    claim: Option<&Dec>,
     pass_upper: impl Fn(&BigRational) -> bool,
     lower: f64,
     proved: String,
     how: String,
 ) -> CheckReport {
-    match &claims.lipschitz {
+    match claim {
         None => report::check(
             "lipschitz",
             true,
@@ -267,7 +267,7 @@ pub fn check_grid(
     m: &IntervalModel,
     values: &[f64],
     v: &[Ival],
-    claims: &Claims,
+    claim: Option<&Dec>,
 ) -> CheckReport {
     let h: Vec<BigRational> = p.axes.iter().map(|a| a.spacing()).collect();
     let hinv: Vec<Ival> = h.iter().map(|x| ival::ONE / enclose(x)).collect();
@@ -321,7 +321,7 @@ pub fn check_grid(
     };
     let th = theory(p, m);
     let how = format!("{how}; {}", theory_text(&th, upper));
-    let mut row = claim_row(claims, pass, lower, proved, how);
+    let mut row = claim_row(claim, pass, lower, proved, how);
     row.histogram = Some(histogram_with(&per_cell, &EDGES));
     row
 }
@@ -426,7 +426,7 @@ pub fn compute_network(
         let v = g.lp_bound(&g.lp_boxes(&c, &r));
         (v, t.elapsed().as_secs_f64())
     });
-    let grid = Grid::new(p, &vec![opts.cells.max(1); n]);
+    let grid = Grid::new(p, &start_cells(&vec![opts.cells; n], opts.budget));
     let methods: Vec<Method> = match opts.method {
         LipschitzMethod::Interval => vec![Method::Jacobian],
         LipschitzMethod::Lp => vec![Method::Lp],
@@ -468,7 +468,7 @@ pub fn compute_network(
 }
 
 /// The check of a network value.
-pub fn check_network(claims: &Claims, r: &NetworkLipschitz) -> CheckReport {
+pub fn check_network(claim: Option<&Dec>, r: &NetworkLipschitz) -> CheckReport {
     let proved = r.proved();
     let lower = r.lower();
     let roi_lp = r
@@ -508,7 +508,7 @@ pub fn check_network(claims: &Claims, r: &NetworkLipschitz) -> CheckReport {
         theory_text(&r.theory, proved),
     );
     let mut row = claim_row(
-        claims,
+        claim,
         |q| le_f64_rat(proved, q),
         lower,
         print_upper(proved),

@@ -1,7 +1,7 @@
 //! The reported checks: one file per check, file name == check name == note name.
 //!
 //! Two small checks live here: `unchecked_claim` (a claim nobody looked at fails the
-//! verdict) and `problem_match` (`--problem`: the embedded problem is the one the user
+//! verdict; see [`crate::verify::claims`]) and `problem_match` (`--problem`: the embedded problem is the one the user
 //! holds).
 
 pub mod bellman_residual;
@@ -13,21 +13,11 @@ pub mod integrity;
 pub mod lipschitz;
 pub mod sign;
 
-use crate::format::cert_v1::Claims;
 use crate::format::problem_v1::Problem;
 use crate::format::report_v1::CheckReport;
 use crate::format::{canonical_problem_json, sha256_hex};
 use crate::verify::report;
 use serde_json::Value;
-
-/// One failing `unchecked_claim` per claim key this version does not know.
-pub fn unchecked_claims(claims: &Claims) -> Vec<CheckReport> {
-    claims
-        .other
-        .keys()
-        .map(|name| unchecked_claim(name, "this checker has no check for it"))
-        .collect()
-}
 
 /// The row of a claimed upper bound: `pass` (the proved bound is <= the claim, compared
 /// exactly by the caller) or, when it is not, "cannot be proved" unless the proved lower
@@ -65,29 +55,6 @@ pub fn unchecked_claim(name: &str, why: &str) -> CheckReport {
         None,
         format!("unchecked claim: {name} (claims.{name}: {why})"),
     )
-}
-
-/// The claims of a finite-horizon network certificate: a network has no time input, so it
-/// cannot be the time-dependent value of a finite horizon; each claim is a failed
-/// `unchecked_claim` row.
-pub fn network_claims_not_checked(claims: &Claims) -> Vec<CheckReport> {
-    let named = [
-        ("bellman_residual", claims.bellman_residual.is_some()),
-        ("zero_tolerance", claims.zero_tolerance.is_some()),
-        ("max_sign_mismatches", claims.max_sign_mismatches.is_some()),
-        ("lipschitz", claims.lipschitz.is_some()),
-        ("hjb_residual", claims.hjb_residual.is_some()),
-    ];
-    named
-        .iter()
-        .filter(|(_, present)| *present)
-        .map(|(name, _)| {
-            unchecked_claim(
-                name,
-                "a network value is stationary; finite-horizon network certificates are not checked",
-            )
-        })
-        .collect()
 }
 
 /// `problem_match`: the canonical JSON of the embedded problem equals that of `expected`.

@@ -1,16 +1,17 @@
 //! `sign`: the value's sign against the proved classification of every cell (inside the
-//! strict backward reachable tube: V < 0; outside: |V| <= zero_tolerance).
+//! strict backward reachable tube: V < 0; outside: |V| <= zero_tolerance for the travel
+//! cost, V >= -zero_tolerance for the reach cost).
 
-use crate::format::cert_v1::Claims;
 use crate::format::decimal::Dec;
 use crate::format::model::ProblemModel;
 use crate::format::problem_v1::Mode;
 use crate::format::report_v1::{CheckReport, Mismatch};
+use crate::verify::claims::SignClaim;
 use crate::verify::exact::{print_lower, print_upper};
 use crate::verify::ival::{self, Ival};
 use crate::verify::model::{index_text, IntervalModel};
 use crate::verify::report;
-use crate::verify::sign::{CellClass, CellResult, Classifier, Unsupported, Verdict};
+use crate::verify::sign::{CellClass, Classified, Classifier, Requirement, Unsupported, Verdict};
 use num_rational::BigRational;
 use std::collections::BTreeMap;
 
@@ -25,26 +26,33 @@ const LISTED: usize = 20;
 /// The classification of every cell.
 pub struct SignResult {
     /// `None` when the problem is out of the classifier's scope (with the reason)
-    pub cells: Result<Vec<CellResult>, Unsupported>,
+    pub cells: Result<Vec<crate::verify::sign::CellResult>, Unsupported>,
     /// cell grid shape (n_k - 1 per axis)
     pub shape: Vec<usize>,
     pub depth: u32,
     pub outside_proved: bool,
+    /// the classification stopped once the mismatches decided the verdict: `cells` is a
+    /// prefix (C order) of the cells
+    pub stopped_early: bool,
 }
 
 impl SignResult {
-    /// The top-level verdict per cell as int8 (0 undecided, 1 inside, 2 outside, 3 mixed).
+    /// The top-level verdict per cell as int8 (0 undecided, 1 inside, 2 outside, 3 mixed);
+    /// cells not classified (an early stop) are 0.
     pub fn classes(&self) -> Vec<i8> {
-        match &self.cells {
+        let total: usize = self.shape.iter().product();
+        let mut out = match &self.cells {
             Ok(c) => c.iter().map(|r| r.class as i8).collect(),
-            Err(_) => vec![0; self.shape.iter().product()],
-        }
+            Err(_) => Vec::new(),
+        };
+        out.resize(total, 0);
+        out
     }
 }
 
-/// The claimed zero tolerance (or the default) as an exact rational.
-pub fn zero_tolerance(claims: &Claims) -> Dec {
-    claims
+/// The claimed zero tolerance (or the default).
+pub fn zero_tolerance(claim: &SignClaim) -> Dec {
+    claim
         .zero_tolerance
         .clone()
         .unwrap_or_else(|| Dec::literal(DEFAULT_ZERO_TOLERANCE))
@@ -56,13 +64,14 @@ pub fn compute(
     m: &IntervalModel,
     values: &[f64],
     v: &[Ival],
-    claims: &Claims,
+    claim: &SignClaim,
     depth: u32,
 ) -> SignResult {
-    let zeta: BigRational = zero_tolerance(claims).to_rational();
+    let zeta: BigRational = zero_tolerance(claim).to_rational();
     let shape: Vec<usize> = m.shape.iter().map(|&s| s - 1).collect();
+    let stop = claim.max_sign_mismatches.unwrap_or(0);
     classified(Classifier::new(p, m, values, depth), shape, depth, |c| {
-        c.run(m, v, m.cost, &zeta)
+        c.run(m, v, m.cost, &zeta, Some(stop))
     })
 }
 
@@ -71,20 +80,25 @@ fn classified(
     c: Result<Classifier, Unsupported>,
     shape: Vec<usize>,
     depth: u32,
-    run: impl FnOnce(&Classifier) -> Vec<CellResult>,
+    run: impl FnOnce(&Classifier) -> Classified,
 ) -> SignResult {
     match c {
-        Ok(c) => SignResult {
-            cells: Ok(run(&c)),
-            shape,
-            depth: c.depth,
-            outside_proved: c.proves_outside(),
-        },
+        Ok(c) => {
+            let r = run(&c);
+            SignResult {
+                cells: Ok(r.cells),
+                shape,
+                depth: c.depth,
+                outside_proved: c.proves_outside(),
+                stopped_early: !r.complete,
+            }
+        }
         Err(e) => SignResult {
             cells: Err(e),
             shape,
             depth,
             outside_proved: false,
+            stopped_early: false,
         },
     }
 }
@@ -103,29 +117,56 @@ fn cell_coords(m: &IntervalModel, cell: &[usize], level: u32, local: &[u64]) -> 
         .collect()
 }
 
-/// The `sign` check row.
-pub fn check(m: &IntervalModel, claims: &Claims, r: &SignResult) -> CheckReport {
-    let allowed = claims.max_sign_mismatches.unwrap_or(0);
-    let zeta = zero_tolerance(claims);
+/// Why nothing was decided, for a problem out of the classifier's scope.
+fn unsupported_reason(why: &Unsupported) -> &'static str {
+    match why {
+        Unsupported::Avoid => "avoid mode is classified for finite horizons and targets in at most 2 coordinates only: with an infinite horizon no witness can show that a control avoids the target forever",
+        Unsupported::NotNilpotent => "the system matrix A is not nilpotent: the exact flow this check needs is not implemented",
+    }
+}
+
+/// The row of a sign claim no cell could test: a failed `unchecked_claim` (nothing was
+/// checked), or with `allow_undecided` a `sign` pass that says it holds only vacuously.
+fn nothing_decided(claim: &SignClaim, why: &str, cells: u64, allow_undecided: bool) -> CheckReport {
+    let allowed = claim.max_sign_mismatches.unwrap_or(0);
+    let mut c = if allow_undecided {
+        report::check(
+            "sign",
+            true,
+            Some(format!("<= {allowed} mismatched cells")),
+            Some("0 mismatched of 0 decided cells".into()),
+            format!("every cell undecided ({why}); nothing was checked: the claim holds only vacuously (--allow-undecided)"),
+        )
+    } else {
+        let names = [
+            claim.zero_tolerance.as_ref().map(|_| "zero_tolerance"),
+            claim.max_sign_mismatches.map(|_| "max_sign_mismatches"),
+        ];
+        let names: Vec<&str> = names.into_iter().flatten().collect();
+        crate::verify::checks::unchecked_claim(
+            &names.join(", "),
+            &format!("the sign check decided no cell: {why}; --allow-undecided accepts the vacuous statement"),
+        )
+    };
+    c.cells = Some(BTreeMap::from([("undecided".to_string(), cells)]));
+    c
+}
+
+/// The `sign` check row. A claim whose check decided no cell at all fails as an
+/// `unchecked_claim` unless `allow_undecided` (then it passes, saying it is vacuous).
+pub fn check(
+    m: &IntervalModel,
+    claim: &SignClaim,
+    r: &SignResult,
+    allow_undecided: bool,
+) -> CheckReport {
+    let allowed = claim.max_sign_mismatches.unwrap_or(0);
+    let zeta = zero_tolerance(claim);
+    let ncells = r.classes().len() as u64;
     let cells = match &r.cells {
         Ok(c) => c,
         Err(why) => {
-            let reason = match why {
-                Unsupported::Avoid => "avoid mode is classified for finite horizons and targets in at most 2 coordinates only: with an infinite horizon no witness can show that a control avoids the target forever",
-                Unsupported::NotNilpotent => "the system matrix A is not nilpotent: the exact flow this check needs is not implemented",
-            };
-            let mut c = report::check(
-                "sign",
-                true,
-                Some(format!("<= {allowed} mismatched cells")),
-                Some("0 mismatched of 0 decided cells".into()),
-                format!("every cell undecided ({reason}); the claim holds vacuously"),
-            );
-            c.cells = Some(BTreeMap::from([(
-                "undecided".to_string(),
-                r.classes().len() as u64,
-            )]));
-            return c;
+            return nothing_decided(claim, unsupported_reason(why), ncells, allow_undecided)
         }
     };
     let mut counts: BTreeMap<String, u64> =
@@ -169,6 +210,14 @@ pub fn check(m: &IntervalModel, claims: &Claims, r: &SignResult) -> CheckReport 
             }
         }
     }
+    if area[0] == 0 && area[1] == 0 {
+        let why = if r.outside_proved {
+            "no cell or piece was proved inside or outside".to_string()
+        } else {
+            format!("no cell or piece was proved inside, and {OUTSIDE_NOT_PROVED}")
+        };
+        return nothing_decided(claim, &why, ncells, allow_undecided);
+    }
     let mismatched = counts.get("mismatched").copied().unwrap_or(0);
     let total: u64 = area.iter().sum::<u64>().max(1);
     // area fractions for the report only (not a verdict): exact integer ratios printed
@@ -209,9 +258,11 @@ pub fn check(m: &IntervalModel, claims: &Claims, r: &SignResult) -> CheckReport 
         .collect();
     let n = |k: &str| counts.get(k).copied().unwrap_or(0);
     let mut detail = format!(
-        "cells: {} inside (V < 0 required), {} outside (|V| <= {zeta} required), {} undecided, {} mixed (bisection depth {}); area: inside {:.4}, outside {:.4}, undecided {:.4}; {} mismatched cells{}",
+        "cells: {} inside ({} required), {} outside ({} required), {} undecided, {} mixed (bisection depth {}); area: inside {:.4}, outside {:.4}, undecided {:.4}; {} mismatched cells{}",
         n("inside"),
+        Requirement::of(Verdict::Inside, m.cost).text(&zeta),
         n("outside"),
+        Requirement::of(Verdict::Outside, m.cost).text(&zeta),
         n("undecided"),
         n("mixed"),
         r.depth,
@@ -225,7 +276,12 @@ pub fn check(m: &IntervalModel, claims: &Claims, r: &SignResult) -> CheckReport 
         detail.push_str("; avoid mode: inside = every control in U reaches the open target before T (the reachable set at a step time lies in it), outside = some control keeps out of it on [0, T] (a witness, or no control reaches it at all)");
     }
     if !r.outside_proved {
-        detail.push_str("; outside cannot be proved here (infinite horizon: a state may reach the target after any finite time; or a target in more than 2 coordinates), so only inside cells are decided");
+        detail.push_str(&format!(
+            "; {OUTSIDE_NOT_PROVED}, so only inside cells are decided"
+        ));
+    }
+    if r.stopped_early {
+        detail.push_str(&format!("; the classification stopped once more than {allowed} cells were mismatched (the verdict is decided; the counts cover the cells classified until then)"));
     }
     if !listed.is_empty() {
         detail.push_str(&format!(
@@ -249,6 +305,9 @@ pub fn check(m: &IntervalModel, claims: &Claims, r: &SignResult) -> CheckReport 
     c
 }
 
+/// Why outside cells are not proved for some problems.
+const OUTSIDE_NOT_PROVED: &str = "outside cannot be proved here (infinite horizon: a state may reach the target after any finite time; or a target in more than 2 coordinates)";
+
 /// x / total as the nearest f64, for display (integers below 2^53 convert exactly).
 fn ratio(x: u64, total: u64) -> f64 {
     // the division of two exactly converted integers: a display value, not a bound
@@ -260,11 +319,6 @@ fn ratio(x: u64, total: u64) -> f64 {
         (Some(a), Some(b)) => ival::mid(a / b),
         _ => 0.0,
     }
-}
-
-/// Whether the certificate makes a sign claim (then `sign` runs).
-pub fn claimed(claims: &Claims) -> bool {
-    claims.zero_tolerance.is_some() || claims.max_sign_mismatches.is_some()
 }
 
 /// The mode the classification assumes.
@@ -280,6 +334,12 @@ const NETWORK_WITNESS_STEPS: usize = 160;
 /// its sign requirement (a tighter bound, never a different requirement).
 const NETWORK_PIECE_REFINE: u32 = 2;
 
+/// The extra bisections of a network piece in dimension n: [`NETWORK_PIECE_REFINE`], fewer
+/// in higher dimensions so that a piece costs at most 2^8 children per level.
+pub fn network_refine(n: usize) -> u32 {
+    NETWORK_PIECE_REFINE.min(u32::try_from(8 / n.max(1)).unwrap_or(0))
+}
+
 /// Classifies every cell and bounds a network value on every decided piece with its Taylor
 /// models (proofs-notes/network_residual.md, "Sign"). The witness search is guided by the
 /// network's values at the grid nodes (any guidance is sound: witnesses are verified).
@@ -287,13 +347,13 @@ pub fn compute_network(
     p: &ProblemModel,
     m: &IntervalModel,
     net: &crate::format::network::NetworkModel,
-    claims: &Claims,
+    claim: &SignClaim,
     depth: u32,
 ) -> SignResult {
     use crate::verify::network::forward::NetEval;
     use crate::verify::network::residual::{Grid, Piece};
     use rayon::prelude::*;
-    let zeta: BigRational = zero_tolerance(claims).to_rational();
+    let zeta: BigRational = zero_tolerance(claim).to_rational();
     let shape: Vec<usize> = m.shape.iter().map(|&s| s - 1).collect();
     let eval = NetEval::new(net, m.dim);
     let values: Vec<f64> = (0..m.node_count)
@@ -360,6 +420,7 @@ pub fn compute_network(
         crate::verify::exact::enclose(&-zeta.clone()).sup(),
         crate::verify::exact::enclose(&zeta).inf(),
     );
+    let refine = network_refine(shape.len());
     let bound = |idx: &[usize], _base: usize, level: u32, local: &[u64]| {
         let cell: usize = idx.iter().zip(&strides).map(|(i, s)| i * s).sum();
         let piece = Piece {
@@ -367,12 +428,98 @@ pub fn compute_network(
             level,
             local: local.to_vec(),
         };
-        range(&eval, &grid, &piece, NETWORK_PIECE_REFINE, zeta_f)
+        range(&eval, &grid, &piece, refine, zeta_f)
     };
     // a network's values guide the greedy witness poorly where |V| is tiny
     let c = Classifier::new(p, m, &values, depth).map(|mut c| {
         c.limit_witness_steps(NETWORK_WITNESS_STEPS);
         c
     });
-    classified(c, shape, depth, |c| c.run_with(m, m.cost, &zeta, &bound))
+    let stop = claim.max_sign_mismatches.unwrap_or(0);
+    classified(c, shape, depth, |c| {
+        c.run_with(m, m.cost, &zeta, &bound, Some(stop))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::format::limits::Limits;
+    use crate::verify::sign::Requirement;
+
+    /// What the row's words say of a value range [lo, hi], read back from the text.
+    fn text_says(text: &str, lo: f64, hi: f64, zeta: f64) -> bool {
+        match text {
+            "V < 0" => hi < 0.0,
+            t if t.starts_with("|V| <= ") => -zeta <= lo && hi <= zeta,
+            t if t.starts_with("V >= -") => lo >= -zeta,
+            t => panic!("unknown requirement text {t}"),
+        }
+    }
+
+    /// For every cost, mode and horizon the checker accepts, the row states exactly the
+    /// requirement the check applies, and the words mean what the code tests.
+    #[test]
+    fn row_text_matches_the_check_for_every_combination() {
+        let zeta = Dec::literal("0.25");
+        let zq = zeta.to_rational();
+        let mut seen = 0;
+        for cost in ["travel", "reach"] {
+            for mode in ["reach", "avoid"] {
+                for horizon in [r#""infinite""#, r#"{"finite": "0.5"}"#] {
+                    let alpha = if cost == "travel" {
+                        r#""alpha":"1","#
+                    } else {
+                        ""
+                    };
+                    let text = format!(
+                        r#"{{"schema":"hjrl/problem/v1","system":{{"kind":"double_integrator"}},
+                        "controls":{{"box":{{"lo":["-1"],"hi":["1"]}},"actions":[["-1"],["1"]]}},
+                        "cost":{{"kind":"{cost}",{alpha}"radius":"0.5","coords":[0,1]}},
+                        "mode":"{mode}","lambda":"1","dt":"0.05","horizon":{horizon},
+                        "grid":{{"axes":[{{"lo":"-1","hi":"1","nodes":5}},{{"lo":"-1","hi":"1","nodes":5}}],"boundary":"clamp"}}}}"#
+                    );
+                    let p: crate::format::problem_v1::Problem =
+                        serde_json::from_str(&text).unwrap();
+                    let Ok(pm) = ProblemModel::from_format(&p, &Limits::default()) else {
+                        continue;
+                    };
+                    seen += 1;
+                    let m = IntervalModel::new(&pm);
+                    let values = vec![-1.0; m.node_count];
+                    let v: Vec<Ival> = values.iter().map(|&x| ival::point(x).unwrap()).collect();
+                    let claim = SignClaim {
+                        zero_tolerance: Some(zeta.clone()),
+                        max_sign_mismatches: Some(1000),
+                    };
+                    let r = compute(&pm, &m, &values, &v, &claim, 1);
+                    let row = check(&m, &claim, &r, true);
+                    for verdict in [Verdict::Inside, Verdict::Outside] {
+                        let req = Requirement::of(verdict, m.cost);
+                        let words = req.text(&zeta);
+                        if r.cells.is_ok() && row.detail.starts_with("cells:") {
+                            assert!(
+                                row.detail.contains(&format!("({words} required)")),
+                                "{cost}/{mode}/{horizon}: {}",
+                                row.detail
+                            );
+                        }
+                        for lo in [-1.0, -0.3, -0.25, -0.1, 0.0, 0.1, 0.25, 0.3] {
+                            for hi in [-0.5, -0.1, 0.0, 0.1, 0.25, 0.3, 1.0] {
+                                if hi < lo {
+                                    continue;
+                                }
+                                assert_eq!(
+                                    req.holds(lo, hi, &zq),
+                                    text_says(&words, lo, hi, 0.25),
+                                    "{words} on [{lo}, {hi}]"
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(seen >= 4, "only {seen} combinations accepted");
+    }
 }

@@ -169,8 +169,9 @@ impl Grid {
         }
     }
 
+    /// The number of cells (saturating; [`start_cells`] keeps it within a budget).
     pub fn count(&self) -> usize {
-        self.cells.iter().product()
+        self.cells.iter().fold(1usize, |a, &c| a.saturating_mul(c))
     }
 
     /// The multi-index of a flat cell number (C order).
@@ -230,6 +231,27 @@ impl Grid {
     }
 }
 
+/// Cells per axis of a starting partition: `requested` per axis, the largest axes lowered
+/// one cell at a time (never below 1) until the partition has at most a quarter of
+/// `budget` boxes, so that the search keeps three quarters of its budget for splitting.
+/// Guarantee: the product of the result is <= max(1, budget / 4).
+pub fn start_cells(requested: &[usize], budget: usize) -> Vec<usize> {
+    let cap = (budget / 4).max(1);
+    let mut c: Vec<usize> = requested.iter().map(|&x| x.max(1)).collect();
+    let total = |c: &[usize]| c.iter().try_fold(1usize, |a, &x| a.checked_mul(x));
+    while total(&c).is_none_or(|t| t > cap) {
+        // lower the largest axis: by a tenth when it is large, else by one
+        let Some((k, &big)) = c.iter().enumerate().max_by_key(|&(_, &x)| x) else {
+            break;
+        };
+        if big <= 1 {
+            break;
+        }
+        c[k] = big - (big / 10).max(1);
+    }
+    c
+}
+
 fn bound<B: Bounder>(op: &B, grid: &Grid, piece: Piece) -> Leaf {
     let (c, r) = grid.center_radius(&piece);
     Leaf {
@@ -245,6 +267,26 @@ fn bound<B: Bounder>(op: &B, grid: &Grid, piece: Piece) -> Leaf {
 pub fn search<B: Bounder>(op: &B, grid: &Grid, s: &Settings, progress: &dyn Fn(usize)) -> Outcome {
     let n = grid.cells.len();
     let count = grid.count();
+    if count > s.budget {
+        // nothing is allocated: the starting partition alone is over the budget
+        let none = Piece {
+            cell: 0,
+            level: 0,
+            local: vec![0; n],
+        };
+        return Outcome {
+            sup: f64::INFINITY,
+            worst: none.clone(),
+            lower: 0.0,
+            lower_at: none,
+            per_cell: Vec::new(),
+            bounded: 0,
+            tightened: 0,
+            leaves: 0,
+            deepest: 0,
+            stop: Stop::Budget,
+        };
+    }
     let first: Vec<Leaf> = (0..count)
         .into_par_iter()
         .map(|cell| {
@@ -286,11 +328,22 @@ pub fn search<B: Bounder>(op: &B, grid: &Grid, s: &Settings, progress: &dyn Fn(u
         if top.piece.level >= s.max_depth {
             break Stop::Depth;
         }
-        if bounded >= s.budget {
+        // a split bounds 2^n children: take only as many boxes as the budget still covers
+        let kids_each = u32::try_from(n)
+            .ok()
+            .and_then(|n| 1usize.checked_shl(n))
+            .filter(|&k| k > 0 && n < usize::BITS as usize)
+            // a split into more than 1/16 of the budget is not worth it (high dimensions:
+            // the search then reports the bound of its starting partition)
+            .filter(|&k| k <= s.budget / 16);
+        let Some(room) = kids_each.map(|k| s.budget.saturating_sub(bounded) / k) else {
+            break Stop::Budget;
+        };
+        if room == 0 {
             break Stop::Budget;
         }
         let mut take = Vec::new();
-        while take.len() < batch {
+        while take.len() < batch.min(room) {
             match heap.peek() {
                 Some(t) if t.piece.level < s.max_depth && s.open(t.b.upper, lower) => {
                     if let Some(t) = heap.pop() {
