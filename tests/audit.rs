@@ -264,7 +264,7 @@ fn a_sign_check_that_decides_nothing_does_not_pass() {
     let o = run(hjrl_verify().arg(&cert));
     assert_eq!(code(&o), 2, "{}", text(&o));
     assert!(text(&o).contains("claims.zero_tolerance"), "{}", text(&o));
-    let o = run(hjrl_verify().arg(&cert).args(["--zero-tolerance", "-0.5"]));
+    let o = run(hjrl_verify().arg(&cert).args(["--zero-tolerance=-0.5"]));
     assert_eq!(code(&o), 2, "{}", text(&o));
     assert!(text(&o).contains("--zero-tolerance"), "{}", text(&o));
 }
