@@ -43,7 +43,7 @@ fn named_paths(code: &str, root: &str) -> Vec<String> {
         }
         let seg = String::from_utf8_lossy(&s[start..i]).to_string();
         let full = format!("{prefix}{seg}");
-        if i < s.len() && s[i] == b'{' && seg.ends_with("::") {
+        if i < s.len() && s[i] == b'{' && (seg.is_empty() || seg.ends_with("::")) {
             // a group: each comma-separated entry at this level is a path of its own
             i += 1;
             loop {

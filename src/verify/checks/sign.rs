@@ -69,9 +69,8 @@ pub fn compute(
 ) -> SignResult {
     let zeta: BigRational = zero_tolerance(claim).to_rational();
     let shape: Vec<usize> = m.shape.iter().map(|&s| s - 1).collect();
-    let stop = claim.max_sign_mismatches.unwrap_or(0);
-    classified(Classifier::new(p, m, values, depth), shape, depth, |c| {
-        c.run(m, v, m.cost, &zeta, Some(stop))
+        classified(Classifier::new(p, m, values, depth), shape, depth, |c| {
+        c.run(m, v, m.cost, &zeta, None)
     })
 }
 
@@ -435,9 +434,8 @@ pub fn compute_network(
         c.limit_witness_steps(NETWORK_WITNESS_STEPS);
         c
     });
-    let stop = claim.max_sign_mismatches.unwrap_or(0);
-    classified(c, shape, depth, |c| {
-        c.run_with(m, m.cost, &zeta, &bound, Some(stop))
+        classified(c, shape, depth, |c| {
+        c.run_with(m, m.cost, &zeta, &bound, None)
     })
 }
 
