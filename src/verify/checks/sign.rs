@@ -69,7 +69,7 @@ pub fn compute(
 ) -> SignResult {
     let zeta: BigRational = zero_tolerance(claim).to_rational();
     let shape: Vec<usize> = m.shape.iter().map(|&s| s - 1).collect();
-        classified(Classifier::new(p, m, values, depth), shape, depth, |c| {
+    classified(Classifier::new(p, m, values, depth), shape, depth, |c| {
         c.run(m, v, m.cost, &zeta, None)
     })
 }
@@ -434,7 +434,7 @@ pub fn compute_network(
         c.limit_witness_steps(NETWORK_WITNESS_STEPS);
         c
     });
-        classified(c, shape, depth, |c| {
+    classified(c, shape, depth, |c| {
         c.run_with(m, m.cost, &zeta, &bound, None)
     })
 }
