@@ -288,6 +288,7 @@ pub fn search(what: &'static str, boxes: usize, per_box: u64, dim: usize) -> Cos
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 

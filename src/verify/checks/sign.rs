@@ -440,6 +440,7 @@ pub fn compute_network(
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::float_arithmetic, clippy::panic)]
 mod tests {
     use super::*;
     use crate::format::limits::Limits;
