@@ -47,6 +47,7 @@ fn main() -> anyhow::Result<()> {
             thresholds: Default::default(),
             network: Default::default(),
             allow_undecided: false,
+            classify_all: true,
         };
         let t = std::time::Instant::now();
         let r = hjrl::verify::run(std::path::Path::new(&cert), &opts)

@@ -370,28 +370,37 @@ fn bounded_run(cert: &Path, extra: &[&str]) -> (i32, String, f64) {
     (c, text(&o), secs)
 }
 
-/// Items 6 and 7: a 16-D and a 6-D network neither panic nor abort.
+/// The network searches' box budgets kept small: the default start partitions (16^n and
+/// 64^n cells asked for) are still fitted to them, which is what items 6 and 7 exercise.
+const SMALL_BUDGETS: &[&str] = &[
+    "--residual-budget",
+    "2000",
+    "--lipschitz-budget",
+    "2000",
+    "--hjb-budget",
+    "2000",
+];
+
+/// Items 6 and 7: a 16-D and a 6-D network neither panic nor abort: with the default cells
+/// per axis (16^16 Lipschitz, 64^6 HJB start cells asked for) the start partitions are
+/// fitted to the budgets; with the default budgets the stated work is admitted or refused
+/// before any check runs (`--max-work` low here, so that the refusal is what is tested).
 #[test]
 fn high_dimensional_networks_end_in_bounded_time() {
     let dir = tempdir();
     let p16 = linear_problem(16, 2, 2, json!("infinite"), false);
     let cert = network_cert(dir.path(), &p16, &[16, 2, 1], "n16", &[]);
-    let (c, t, _) = bounded_run(&cert, SMALL_SEARCH);
-    assert!(c == 0 || c == 1 || t.contains("--max-work"), "{t}");
+    let (c, t, _) = bounded_run(&cert, SMALL_BUDGETS);
+    assert!(c == 0 || c == 1, "{t}");
+    let o = verify(&cert, &["--max-work", "1000000000"]);
+    assert_eq!(code(&o), 2, "{}", text(&o));
+    assert!(text(&o).contains("--max-work"), "{}", text(&o));
     let ci6d = read_json(&preset("ci6d"));
     let cert = network_cert(dir.path(), &ci6d, &[6, 4, 1], "n6", &[]);
-    let (c, t, _) = bounded_run(
-        &cert,
-        &[
-            "--residual-cells",
-            "1",
-            "--lipschitz-cells",
-            "1",
-            "--residual-budget",
-            "20000",
-        ],
-    );
-    assert!(c == 0 || c == 1 || t.contains("--max-work"), "{t}");
+    let mut flags = vec!["--residual-cells", "1", "--lipschitz-cells", "1"];
+    flags.extend_from_slice(SMALL_BUDGETS);
+    let (c, t, _) = bounded_run(&cert, &flags);
+    assert!(c == 0 || c == 1, "{t}");
 }
 
 /// Item 8: a 16-D grid with a sign claim stays within the memory and work budgets.
@@ -445,4 +454,54 @@ fn a_wrong_grid_costs_what_a_right_one_costs() {
     set_claim(&cert, "max_sign_mismatches", Some(json!(0)));
     let (c, t, _) = bounded_run(&cert, &[]);
     assert!(c == 0 || c == 1, "{t}");
+}
+
+/// Item 9's early stop: a grid whose sign is wrong almost everywhere stops classifying after
+/// the chunk that decides the verdict, and classifies every cell when the map is asked for.
+#[test]
+fn a_decided_sign_check_stops_unless_the_map_is_wanted() {
+    let dir = tempdir();
+    let p = linear_problem(2, 41, 2, json!({"finite": "0.5"}), false);
+    let cert = grid_cert(dir.path(), &p, "wrong");
+    rewrite_grid(&cert, |_, _, _| -0.5);
+    set_claim(&cert, "max_sign_mismatches", Some(json!(0)));
+    let row = |extra: &[&str]| {
+        let r = dir.path().join("r.json");
+        let mut args = vec!["--json", r.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let o = verify(&cert, &args);
+        assert_eq!(code(&o), 1, "{}", text(&o));
+        let rep = read_json(&r);
+        rep["checks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["name"] == "sign")
+            .unwrap()
+            .clone()
+    };
+    let stopped = row(&[]);
+    assert_eq!(stopped["status"], "fail");
+    assert!(
+        stopped["detail"].as_str().unwrap().contains("stopped once"),
+        "{stopped}"
+    );
+    let cells = dir.path().join("cells.npy");
+    let all = row(&["--cells-out", cells.to_str().unwrap()]);
+    assert_eq!(all["status"], "fail");
+    assert!(
+        !all["detail"].as_str().unwrap().contains("stopped once"),
+        "{all}"
+    );
+    let mismatched = |r: &Value| -> u64 {
+        r["proved"]
+            .as_str()
+            .unwrap()
+            .split(' ')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    assert!(mismatched(&all) > mismatched(&stopped), "{stopped} {all}");
 }

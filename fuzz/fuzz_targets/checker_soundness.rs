@@ -235,6 +235,7 @@ fn options() -> Options {
         thresholds: Default::default(),
         network: Default::default(),
         allow_undecided: false,
+        classify_all: false,
     }
 }
 

@@ -92,9 +92,15 @@ struct Args {
     /// Network values: cells per axis of the partition the Lipschitz search starts from.
     #[arg(long, value_name = "N", default_value_t = verify::checks::lipschitz::NETWORK_CELLS as u64, value_parser = clap::value_parser!(u64).range(1..=4096))]
     lipschitz_cells: u64,
+    /// Network values: most boxes the Lipschitz search bounds.
+    #[arg(long, value_name = "N", default_value_t = verify::checks::lipschitz::NetworkOptions::default().budget as u64, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
+    lipschitz_budget: u64,
     /// Network values: cells per axis of the partition the HJB residual search starts from.
     #[arg(long, value_name = "N", default_value_t = verify::checks::hjb_residual::CELLS as u64, value_parser = clap::value_parser!(u64).range(1..=4096))]
     hjb_cells: u64,
+    /// Network values: most boxes the HJB residual search bounds.
+    #[arg(long, value_name = "N", default_value_t = verify::checks::hjb_residual::BUDGET as u64, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
+    hjb_budget: u64,
     /// Network values, 2D: draw the proved per-cell bound of `hjb_residual` as a PNG heat map
     /// (log10 scale).
     #[arg(long, value_name = "FILE.png")]
@@ -443,12 +449,15 @@ fn main() -> ExitCode {
                         _ => verify::checks::lipschitz::LipschitzMethod::Lp,
                     },
                     cells: usize::try_from(args.lipschitz_cells).unwrap_or(1),
+                    budget: usize::try_from(args.lipschitz_budget).unwrap_or(usize::MAX),
                     ..Default::default()
                 },
                 hjb_cells: usize::try_from(args.hjb_cells).unwrap_or(1),
+                hjb_budget: usize::try_from(args.hjb_budget).unwrap_or(usize::MAX),
                 fallback: usize::try_from(args.residual_fallback).unwrap_or(usize::MAX),
             },
             allow_undecided: args.allow_undecided,
+            classify_all: args.cells_out.is_some() || args.plot.is_some(),
         };
         verify::run(&args.cert, &opts)
     })();

@@ -61,6 +61,7 @@ fn solve_and_verify(name: &str, text: &str, o: &Options) -> anyhow::Result<(Prob
         thresholds: Default::default(),
         network: Default::default(),
         allow_undecided: false,
+        classify_all: true,
     };
     let report = verify::run(&cert, &opts).map_err(|e| anyhow::anyhow!("{e}"))?;
     let seconds_verify = t.elapsed().as_secs_f64();

@@ -32,6 +32,7 @@ fn verify_to(cert: &std::path::Path, report: &std::path::Path) -> anyhow::Result
         thresholds: Default::default(),
         network: Default::default(),
         allow_undecided: false,
+        classify_all: true,
     };
     let r = verify::run(cert, &opts).map_err(|e| anyhow::anyhow!("{e}"))?;
     let wire = r.to_wire();

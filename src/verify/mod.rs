@@ -72,6 +72,10 @@ pub struct Options {
     /// `--allow-undecided`: a sign claim whose check decides no cell passes (vacuously)
     /// instead of failing as an unchecked claim.
     pub allow_undecided: bool,
+    /// Classify every cell of the `sign` check even once its mismatches decide the verdict
+    /// (set when a cell map is wanted: `--cells-out`, `--plot`); otherwise a grid's
+    /// classification stops after the chunk of cells that decides it.
+    pub classify_all: bool,
 }
 
 /// `--residual-cells`, `--residual-depth`, `--residual-budget`: the branch and bound of a
@@ -88,6 +92,8 @@ pub struct NetworkSearch {
     pub lipschitz: checks::lipschitz::NetworkOptions,
     /// `--hjb-cells`: cells per axis the HJB residual search starts from
     pub hjb_cells: usize,
+    /// `--hjb-budget`: most boxes the HJB residual search bounds
+    pub hjb_budget: usize,
     /// `--residual-fallback`: most boxes on which the residual search tries the Lipschitz
     /// fallback bound before bisecting (0: never)
     pub fallback: usize,
@@ -101,6 +107,7 @@ impl Default for NetworkSearch {
             budget: 500_000,
             lipschitz: Default::default(),
             hjb_cells: checks::hjb_residual::CELLS,
+            hjb_budget: checks::hjb_residual::BUDGET,
             fallback: 0,
         }
     }
@@ -348,13 +355,15 @@ fn admit_network(
         eval.saturating_mul(n.saturating_add(2)),
         m.dim,
     ))?;
-    a.admit(budget::search(
-        "hjb_residual",
-        checks::hjb_residual::BUDGET,
-        eval.saturating_mul(n.saturating_add(2))
-            .saturating_mul(actions),
-        m.dim,
-    ))?;
+    if m.cost == crate::format::problem_v1::CostKind::Travel {
+        a.admit(budget::search(
+            "hjb_residual",
+            s.hjb_budget,
+            eval.saturating_mul(n.saturating_add(2))
+                .saturating_mul(actions),
+            m.dim,
+        ))?;
+    }
     if claims.zero_tolerance.is_some() || claims.max_sign_mismatches.is_some() {
         let cells = m
             .shape
@@ -484,6 +493,7 @@ fn network_checks(
             m,
             net,
             opts.network.hjb_cells,
+            opts.network.hjb_budget,
             steering(&hjb_claim),
         );
         out.push(checks::hjb_residual::check(hjb_claim.as_ref(), &r));
@@ -538,6 +548,7 @@ fn grid_tail(
         v,
         &sign,
         opts.sign_depth,
+        (!opts.classify_all).then(|| sign.max_sign_mismatches.unwrap_or(0)),
     );
     out.push(checks::sign::check(m, &sign, &r, opts.allow_undecided));
     Some((r.shape.clone(), r.classes()))

@@ -18,9 +18,9 @@ use std::time::Instant;
 #[doc = include_str!("../../../proofs-notes/hjb_residual.md")]
 pub mod note {}
 
-/// Starting cells per axis (lowered in higher dimensions to fit [`BUDGET`]).
+/// Starting cells per axis (lowered in higher dimensions to fit the budget).
 pub const CELLS: usize = 64;
-/// Most boxes the search bounds.
+/// Most boxes the search bounds by default (`--hjb-budget`).
 pub const BUDGET: usize = 400_000;
 /// Without a claim the search stops once its bound is within this factor of its lower bound.
 pub const TARGET_RATIO: f64 = 1.3;
@@ -39,11 +39,11 @@ pub fn compute(
     m: &IntervalModel,
     net: &NetworkModel,
     cells: usize,
+    budget: usize,
     claim: Option<f64>,
 ) -> HjbResidual {
     let t = Instant::now();
     let hjb = Hjb::new(p, m, net);
-    let budget = BUDGET;
     let grid = Grid::new(p, &start_cells(&vec![cells; p.dim], budget));
     let settings = Settings {
         cells: grid.cells.clone(),

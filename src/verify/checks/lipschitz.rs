@@ -341,6 +341,7 @@ pub struct NetworkOptions {
     /// cells per axis of the starting partition
     pub cells: usize,
     pub depth: u32,
+    /// most boxes bounded (`--lipschitz-budget`)
     pub budget: usize,
     /// boxes tightened by the LP at most (method lp)
     pub lp_boxes: usize,

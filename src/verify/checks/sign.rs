@@ -58,7 +58,9 @@ pub fn zero_tolerance(claim: &SignClaim) -> Dec {
         .unwrap_or_else(|| Dec::literal(DEFAULT_ZERO_TOLERANCE))
 }
 
-/// Classifies every cell and evaluates the value's sign on the decided pieces.
+/// Classifies every cell and evaluates the value's sign on the decided pieces; with
+/// `stop_after = Some(k)` it stops after the chunk of cells that brings the mismatches above k
+/// (the verdict is then decided and `stopped_early` says so).
 pub fn compute(
     p: &ProblemModel,
     m: &IntervalModel,
@@ -66,11 +68,12 @@ pub fn compute(
     v: &[Ival],
     claim: &SignClaim,
     depth: u32,
+    stop_after: Option<u64>,
 ) -> SignResult {
     let zeta: BigRational = zero_tolerance(claim).to_rational();
     let shape: Vec<usize> = m.shape.iter().map(|&s| s - 1).collect();
     classified(Classifier::new(p, m, values, depth), shape, depth, |c| {
-        c.run(m, v, m.cost, &zeta, None)
+        c.run(m, v, m.cost, &zeta, stop_after)
     })
 }
 
@@ -491,7 +494,7 @@ mod tests {
                         zero_tolerance: Some(zeta.clone()),
                         max_sign_mismatches: Some(1000),
                     };
-                    let r = compute(&pm, &m, &values, &v, &claim, 1);
+                    let r = compute(&pm, &m, &values, &v, &claim, 1, None);
                     let row = check(&m, &claim, &r, true);
                     for verdict in [Verdict::Inside, Verdict::Outside] {
                         let req = Requirement::of(verdict, m.cost);
