@@ -66,20 +66,7 @@ fn network_cert(
     let p = dir.join(format!("{name}.problem.json"));
     write_json(&p, problem);
     let npz = dir.join(format!("{name}.npz"));
-    let script = format!(
-        "import numpy as np\n\
-         rng = np.random.default_rng(7)\n\
-         sizes = {widths:?}\n\
-         d = {{}}\n\
-         for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])):\n\
-         \x20   lim = 1 / a if i == 0 else np.sqrt(6 / a) / 30\n\
-         \x20   d[f'net.net.{{i}}.0.weight'] = rng.uniform(-lim, lim, (b, a)).astype(np.float32)\n\
-         \x20   d[f'net.net.{{i}}.0.bias'] = rng.uniform(-lim, lim, (b,)).astype(np.float32)\n\
-         np.savez(r'{}', **d)\n",
-        npz.display()
-    );
-    let o = run(python().arg("-c").arg(script));
-    assert_eq!(code(&o), 0, "{}", text(&o));
+    siren_npz(&npz, widths, 7);
     let cert = dir.join(format!("{name}.cert.json"));
     let o = run(python()
         .arg(root().join("scripts/export_siren.py"))

@@ -6,20 +6,7 @@ use std::path::Path;
 /// A seeded 2-16-16-1 SIREN in the DeepReach key layout, saved as .npz by numpy.
 fn siren_npz(dir: &Path) -> std::path::PathBuf {
     let npz = dir.join("siren.npz");
-    let script = format!(
-        "import numpy as np\n\
-         rng = np.random.default_rng(3)\n\
-         sizes = [2, 16, 16, 1]\n\
-         d = {{}}\n\
-         for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])):\n\
-         \x20   lim = 1 / a if i == 0 else np.sqrt(6 / a) / 30\n\
-         \x20   d[f'net.net.{{i}}.0.weight'] = rng.uniform(-lim, lim, (b, a)).astype(np.float32)\n\
-         \x20   d[f'net.net.{{i}}.0.bias'] = rng.uniform(-lim, lim, (b,)).astype(np.float32)\n\
-         np.savez(r'{}', **d)\n",
-        npz.display()
-    );
-    let o = run(python().arg("-c").arg(script));
-    assert_eq!(code(&o), 0, "{}", text(&o));
+    crate::util::siren_npz(&npz, &[2, 16, 16, 1], 3);
     npz
 }
 

@@ -148,3 +148,22 @@ pub fn di_problem(
         "solver": {"tolerance": "1e-6", "max_iterations": 2000}
     })
 }
+
+/// A seeded random SIREN of the given widths in the DeepReach key layout, saved as .npz by
+/// numpy at `npz`.
+pub fn siren_npz(npz: &Path, widths: &[usize], seed: u64) {
+    let script = format!(
+        "import numpy as np\n\
+         rng = np.random.default_rng({seed})\n\
+         sizes = {widths:?}\n\
+         d = {{}}\n\
+         for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])):\n\
+         \x20   lim = 1 / a if i == 0 else np.sqrt(6 / a) / 30\n\
+         \x20   d[f'net.net.{{i}}.0.weight'] = rng.uniform(-lim, lim, (b, a)).astype(np.float32)\n\
+         \x20   d[f'net.net.{{i}}.0.bias'] = rng.uniform(-lim, lim, (b,)).astype(np.float32)\n\
+         np.savez(r'{}', **d)\n",
+        npz.display()
+    );
+    let o = run(python().arg("-c").arg(script));
+    assert_eq!(code(&o), 0, "{}", text(&o));
+}

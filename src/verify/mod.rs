@@ -289,6 +289,31 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
     ))
 }
 
+/// The grid's cells (n_k - 1 per axis), saturating.
+fn cell_count(m: &IntervalModel) -> u64 {
+    m.shape
+        .iter()
+        .fold(1u64, |c, &s| c.saturating_mul(s.saturating_sub(1) as u64))
+}
+
+/// The size of the sign check of `m` (`piece_bound`: the work of one bound of the value).
+fn sign_size(
+    m: &IntervalModel,
+    opts: &Options,
+    finite_steps: Option<u64>,
+    piece_bound: u64,
+) -> budget::SignSize {
+    budget::SignSize {
+        dim: m.dim,
+        cells: cell_count(m),
+        depth: sign::effective_depth(m.dim, opts.sign_depth),
+        actions: m.actions.len(),
+        target_dim: m.coords.len(),
+        finite_steps,
+        piece_bound,
+    }
+}
+
 /// Admits the checks of a grid value against the work budget before any of them starts.
 fn admit_grid(
     m: &IntervalModel,
@@ -308,24 +333,12 @@ fn admit_grid(
         sweeps,
         gated,
     ))?;
-    let cells = m
-        .shape
-        .iter()
-        .fold(1u64, |c, &s| c.saturating_mul(s.saturating_sub(1) as u64));
+    let cells = cell_count(m);
     a.admit(budget::grid_lipschitz(m.dim, cells))?;
     if claims.zero_tolerance.is_some() || claims.max_sign_mismatches.is_some() {
-        a.admit(budget::sign(&budget::SignSize {
-            dim: m.dim,
-            cells,
-            depth: sign::effective_depth(m.dim, opts.sign_depth),
-            actions: m.actions.len(),
-            target_dim: m.coords.len(),
-            finite_steps: finite,
-            piece_bound: budget::grid_piece_bound(
-                m.dim,
-                sign::effective_depth(m.dim, opts.sign_depth),
-            ),
-        }))?;
+        let depth = sign::effective_depth(m.dim, opts.sign_depth);
+        let piece = budget::grid_piece_bound(m.dim, depth);
+        a.admit(budget::sign(&sign_size(m, opts, finite, piece)))?;
     }
     Ok(a)
 }
@@ -342,44 +355,37 @@ fn admit_network(
     let n = m.dim as u64;
     let actions = m.actions.len() as u64;
     let s = &opts.network;
-    a.admit(budget::search(
-        "bellman_residual",
-        s.budget,
-        eval.saturating_mul(actions.saturating_add(1)),
-        m.dim,
-    ))?;
-    let lip = &s.lipschitz;
-    a.admit(budget::search(
-        "lipschitz",
-        lip.budget,
-        eval.saturating_mul(n.saturating_add(2)),
-        m.dim,
-    ))?;
-    if m.cost == crate::format::problem_v1::CostKind::Travel {
-        a.admit(budget::search(
+    // (check, boxes, work per box): the residual bounds W and its A next states, the
+    // gradient searches carry n + 2 models per evaluation
+    let travel = m.cost == crate::format::problem_v1::CostKind::Travel;
+    let searches = [
+        (
+            "bellman_residual",
+            s.budget,
+            eval.saturating_mul(actions.saturating_add(1)),
+        ),
+        (
+            "lipschitz",
+            s.lipschitz.budget,
+            eval.saturating_mul(n.saturating_add(2)),
+        ),
+        (
             "hjb_residual",
-            s.hjb_budget,
+            if travel { s.hjb_budget } else { 0 },
             eval.saturating_mul(n.saturating_add(2))
                 .saturating_mul(actions),
-            m.dim,
-        ))?;
+        ),
+    ];
+    for (what, boxes, per_box) in searches {
+        if boxes > 0 {
+            a.admit(budget::search(what, boxes, per_box, m.dim))?;
+        }
     }
     if claims.zero_tolerance.is_some() || claims.max_sign_mismatches.is_some() {
-        let cells = m
-            .shape
-            .iter()
-            .fold(1u64, |c, &s| c.saturating_mul(s.saturating_sub(1) as u64));
         let levels = checks::sign::network_refine(m.dim) as usize;
         let refine = budget::pow2_saturating(m.dim.saturating_mul(levels)).saturating_mul(2);
-        a.admit(budget::sign(&budget::SignSize {
-            dim: m.dim,
-            cells,
-            depth: sign::effective_depth(m.dim, opts.sign_depth),
-            actions: m.actions.len(),
-            target_dim: m.coords.len(),
-            finite_steps: None,
-            piece_bound: eval.saturating_mul(refine),
-        }))?;
+        let piece = eval.saturating_mul(refine);
+        a.admit(budget::sign(&sign_size(m, opts, None, piece)))?;
     }
     Ok(a)
 }
