@@ -11,7 +11,8 @@ use super::error::InputError;
 use super::error::InputErrorKind;
 use super::limits::Limits;
 use super::problem_v1::{
-    Boundary, CostKind, Horizon, Method, Mode, Problem, SignGate, Step, SystemKind, PROBLEM_SCHEMA,
+    Boundary, CostKind, Discretization, Horizon, Method, Mode, Problem, SignGate, Step, SystemKind,
+    PROBLEM_SCHEMA,
 };
 use num_bigint::BigInt;
 use num_rational::BigRational;
@@ -177,6 +178,395 @@ fn pattern(rows: usize, cols: usize, ones: &[(usize, usize)]) -> QMatrix {
     m
 }
 
+/// `system`: the named systems' matrices, or a validated explicit `a`, `b` (1 to 16 states
+/// and controls).
+fn system_model(p: &Problem) -> Result<SystemModel, InputError> {
+    let named = |kind: SystemKind, a: QMatrix, b: QMatrix| {
+        if p.system.a.is_some() || p.system.b.is_some() {
+            return Err(InputError::invalid(
+                "system",
+                format!("`a` and `b` are only allowed with kind `linear`, not {kind:?}"),
+            ));
+        }
+        Ok(SystemModel::Linear { kind, a, b })
+    };
+    let system = match p.system.kind {
+        SystemKind::DoubleIntegrator => named(
+            SystemKind::DoubleIntegrator,
+            pattern(2, 2, &[(0, 1)]),
+            pattern(2, 1, &[(1, 0)]),
+        )?,
+        SystemKind::PlanarDoubleIntegrator => named(
+            SystemKind::PlanarDoubleIntegrator,
+            pattern(4, 4, &[(0, 2), (1, 3)]),
+            pattern(4, 2, &[(2, 0), (3, 1)]),
+        )?,
+        SystemKind::ChainedIntegrator => named(
+            SystemKind::ChainedIntegrator,
+            pattern(6, 6, &[(0, 2), (1, 3), (2, 4), (3, 5)]),
+            pattern(6, 2, &[(4, 0), (5, 1)]),
+        )?,
+        SystemKind::Linear => {
+            let a = p.system.a.as_ref().ok_or_else(|| {
+                InputError::invalid("system.a", "missing: kind `linear` needs `a` and `b`")
+            })?;
+            let b = p.system.b.as_ref().ok_or_else(|| {
+                InputError::invalid("system.b", "missing: kind `linear` needs `a` and `b`")
+            })?;
+            let n = a.len();
+            if n == 0 || n > 16 {
+                return Err(InputError::invalid(
+                    "system.a",
+                    format!("has {n} rows; the state dimension must be 1 to 16"),
+                ));
+            }
+            let m = b.first().map_or(0, |r| r.len());
+            if m == 0 || m > 16 {
+                return Err(InputError::invalid(
+                    "system.b",
+                    "needs 1 to 16 columns (the control dimension)",
+                ));
+            }
+            SystemModel::Linear {
+                kind: SystemKind::Linear,
+                a: matrix(a, n, n, "system.a")?,
+                b: matrix(b, n, m, "system.b")?,
+            }
+        }
+    };
+    Ok(system)
+}
+
+/// `controls`: the box (lo <= hi) and the actions, each inside the box:
+/// (u_lo, u_hi, actions).
+#[allow(clippy::type_complexity)]
+fn controls_model(
+    p: &Problem,
+    control_dim: usize,
+) -> Result<(Vec<BigRational>, Vec<BigRational>, Vec<Vec<BigRational>>), InputError> {
+    let cb = &p.controls.bounds;
+    for (name, v) in [("lo", &cb.lo), ("hi", &cb.hi)] {
+        if v.len() != control_dim {
+            return Err(InputError::invalid(
+                format!("controls.box.{name}"),
+                format!(
+                    "has {} entries, the system has {control_dim} controls",
+                    v.len()
+                ),
+            ));
+        }
+    }
+    let u_lo: Vec<BigRational> = (cb.lo.iter().enumerate())
+        .map(|(i, d)| param(d, &format!("controls.box.lo[{i}]")))
+        .collect::<Result<_, _>>()?;
+    let u_hi: Vec<BigRational> = (cb.hi.iter().enumerate())
+        .map(|(i, d)| param(d, &format!("controls.box.hi[{i}]")))
+        .collect::<Result<_, _>>()?;
+    for i in 0..control_dim {
+        if u_lo[i] > u_hi[i] {
+            return Err(InputError::invalid(
+                format!("controls.box.lo[{i}]"),
+                format!("lo {} is above hi {}", cb.lo[i], cb.hi[i]),
+            ));
+        }
+    }
+    if p.controls.actions.is_empty() {
+        return Err(InputError::invalid(
+            "controls.actions",
+            "the action set is empty",
+        ));
+    }
+    if p.controls.actions.len() > MAX_ACTIONS {
+        return Err(InputError::new(
+            "controls.actions",
+            InputErrorKind::Limit(format!("more than {MAX_ACTIONS} actions")),
+        ));
+    }
+    let mut actions = Vec::with_capacity(p.controls.actions.len());
+    for (k, act) in p.controls.actions.iter().enumerate() {
+        let field = format!("controls.actions[{k}]");
+        if act.len() != control_dim {
+            return Err(InputError::invalid(
+                &field,
+                format!(
+                    "has {} entries, the system has {control_dim} controls",
+                    act.len()
+                ),
+            ));
+        }
+        let mut u = Vec::with_capacity(control_dim);
+        for (i, d) in act.iter().enumerate() {
+            let v = param(d, &format!("{field}[{i}]"))?;
+            if v < u_lo[i] || v > u_hi[i] {
+                return Err(InputError::invalid(
+                    format!("{field}[{i}]"),
+                    format!(
+                        "action component {d} lies outside the control box [{}, {}]",
+                        cb.lo[i], cb.hi[i]
+                    ),
+                ));
+            }
+            u.push(v);
+        }
+        actions.push(u);
+    }
+    Ok((u_lo, u_hi, actions))
+}
+
+/// `lambda` >= 0, `dt` > 0 and the horizon (an infinite one needs lambda > 0; a finite T
+/// must be a multiple of dt, at most [`MAX_STEPS`] steps): (lambda, dt, horizon).
+fn scalars_model(p: &Problem) -> Result<(BigRational, BigRational, HorizonModel), InputError> {
+    let lambda = param(&p.lambda, "lambda")?;
+    if lambda.is_negative() {
+        return Err(InputError::invalid(
+            "lambda",
+            format!("lambda = {} < 0", p.lambda),
+        ));
+    }
+    let dt = param(&p.dt, "dt")?;
+    if !dt.is_positive() {
+        return Err(InputError::invalid(
+            "dt",
+            format!("dt = {} must be > 0", p.dt),
+        ));
+    }
+    let horizon = match &p.horizon {
+        Horizon::Infinite => {
+            if !lambda.is_positive() {
+                return Err(InputError::invalid(
+                    "lambda",
+                    format!(
+                        "an infinite horizon needs lambda > 0 (a contraction), got {}",
+                        p.lambda
+                    ),
+                ));
+            }
+            HorizonModel::Infinite
+        }
+        Horizon::Finite(t_dec) => {
+            let t = param(t_dec, "horizon.finite")?;
+            if !t.is_positive() {
+                return Err(InputError::invalid(
+                    "horizon.finite",
+                    format!("T = {t_dec} must be > 0"),
+                ));
+            }
+            let k = &t / &dt;
+            if !k.is_integer() {
+                return Err(InputError::invalid(
+                    "horizon.finite",
+                    format!("dt = {} does not divide T = {t_dec} (T/dt = {k})", p.dt),
+                ));
+            }
+            let steps = k.to_integer().to_u64().filter(|&s| s <= MAX_STEPS);
+            let Some(steps) = steps else {
+                return Err(InputError::new(
+                    "horizon.finite",
+                    InputErrorKind::Limit(format!("T/dt = {k} steps, over {MAX_STEPS}")),
+                ));
+            };
+            HorizonModel::Finite { t, steps }
+        }
+    };
+    Ok((lambda, dt, horizon))
+}
+
+/// `cost`: radius and alpha > 0 (the reach cost: no alpha, lambda = 0, a finite horizon),
+/// distinct coordinates of the state.
+fn cost_model(
+    p: &Problem,
+    dim: usize,
+    lambda: &BigRational,
+    horizon: &HorizonModel,
+) -> Result<CostModel, InputError> {
+    let c = &p.cost;
+    let radius = param(&c.radius, "cost.radius")?;
+    if !radius.is_positive() {
+        return Err(InputError::invalid(
+            "cost.radius",
+            format!("r = {} must be > 0", c.radius),
+        ));
+    }
+    let alpha = match (c.kind, &c.alpha) {
+        (CostKind::Travel, Some(a)) => {
+            let v = param(a, "cost.alpha")?;
+            if !v.is_positive() {
+                return Err(InputError::invalid(
+                    "cost.alpha",
+                    format!("alpha = {a} must be > 0"),
+                ));
+            }
+            v
+        }
+        (CostKind::Travel, None) => {
+            return Err(InputError::invalid(
+                "cost.alpha",
+                "missing: the travel cost needs alpha",
+            ))
+        }
+        (CostKind::Reach, Some(_)) => {
+            return Err(InputError::invalid(
+                "cost.alpha",
+                "the reach cost takes no alpha",
+            ))
+        }
+        (CostKind::Reach, None) => BigRational::one(),
+    };
+    if c.kind == CostKind::Reach {
+        if !lambda.is_zero() {
+            return Err(InputError::invalid(
+                "lambda",
+                "the reach cost recursion is undiscounted: lambda must be 0",
+            ));
+        }
+        if *horizon == HorizonModel::Infinite {
+            return Err(InputError::invalid(
+                "horizon",
+                "the reach cost needs a finite horizon",
+            ));
+        }
+    }
+    if c.coords.is_empty() {
+        return Err(InputError::invalid("cost.coords", "no coordinates given"));
+    }
+    for (i, &k) in c.coords.iter().enumerate() {
+        if k >= dim {
+            return Err(InputError::invalid(
+                format!("cost.coords[{i}]"),
+                format!("coordinate {k} does not exist in a {dim}-dimensional state"),
+            ));
+        }
+        if c.coords[..i].contains(&k) {
+            return Err(InputError::invalid(
+                format!("cost.coords[{i}]"),
+                format!("coordinate {k} is listed twice"),
+            ));
+        }
+    }
+    Ok(CostModel {
+        kind: c.kind,
+        alpha,
+        radius,
+        coords: c.coords.clone(),
+    })
+}
+
+/// `grid.axes`: one per state coordinate, lo < hi, at least 2 nodes, the node count within
+/// `limits.max_nodes` (checked axis by axis, before anything is allocated): (axes, nodes).
+fn grid_model(
+    p: &Problem,
+    dim: usize,
+    limits: &Limits,
+) -> Result<(Vec<AxisModel>, usize), InputError> {
+    if p.grid.axes.len() != dim {
+        return Err(InputError::invalid(
+            "grid.axes",
+            format!(
+                "has {} axes, the system's state has dimension {dim}",
+                p.grid.axes.len()
+            ),
+        ));
+    }
+    let mut axes = Vec::with_capacity(dim);
+    let mut count: u64 = 1;
+    for (k, ax) in p.grid.axes.iter().enumerate() {
+        let field = format!("grid.axes[{k}]");
+        if ax.nodes < 2 {
+            return Err(InputError::invalid(
+                format!("{field}.nodes"),
+                format!("{} node(s); an axis needs at least 2", ax.nodes),
+            ));
+        }
+        let lo = param(&ax.lo, &format!("{field}.lo"))?;
+        let hi = param(&ax.hi, &format!("{field}.hi"))?;
+        if lo >= hi {
+            return Err(InputError::invalid(
+                format!("{field}.lo"),
+                format!("lo = {} is not below hi = {}", ax.lo, ax.hi),
+            ));
+        }
+        count = count.checked_mul(ax.nodes).ok_or_else(|| {
+            InputError::new(
+                "grid.axes",
+                InputErrorKind::Limit("the node count overflows 64 bits".into()),
+            )
+        })?;
+        if count > limits.max_nodes {
+            return Err(InputError::new(
+                "grid.axes",
+                InputErrorKind::Limit(format!(
+                    "the grid has more than {} nodes (--max-nodes)",
+                    limits.max_nodes
+                )),
+            ));
+        }
+        axes.push(AxisModel {
+            lo,
+            hi,
+            nodes: usize::try_from(ax.nodes).unwrap_or(usize::MAX),
+        });
+    }
+    let node_count = usize::try_from(count).unwrap_or(usize::MAX);
+    Ok((axes, node_count))
+}
+
+/// `discretization`: an exact step needs a nilpotent A; the reach gate the travel cost and a
+/// finite horizon.
+fn discretization_model(
+    p: &Problem,
+    system: &SystemModel,
+    cost: CostKind,
+    horizon: &HorizonModel,
+) -> Result<Discretization, InputError> {
+    let disc = p.discretization.clone().unwrap_or_default();
+    if disc.step == Step::Exact {
+        let SystemModel::Linear { a, .. } = system;
+        if !is_nilpotent(a) {
+            return Err(InputError::invalid(
+                "discretization.step",
+                "`exact` needs a nilpotent A (A^n = 0, e.g. an integrator chain)",
+            ));
+        }
+    }
+    if disc.sign_gate == SignGate::Reach {
+        if cost != CostKind::Travel {
+            return Err(InputError::invalid(
+                "discretization.sign_gate",
+                "the reach gate applies to the travel cost only",
+            ));
+        }
+        if *horizon == HorizonModel::Infinite {
+            return Err(InputError::invalid(
+                "discretization.sign_gate",
+                "the reach gate needs a finite horizon",
+            ));
+        }
+    }
+    Ok(disc)
+}
+
+/// `solver`: tolerance > 0, 1 to 10^7 iterations (settings of the untrusted solver, kept in
+/// the model so that the certificate's problem is one object).
+fn solver_model(p: &Problem) -> Result<SolverModel, InputError> {
+    let s = p.solver.clone().unwrap_or_default();
+    let tolerance = s.tolerance.unwrap_or_else(|| Dec::literal("1e-6"));
+    if !tolerance.to_rational().is_positive() {
+        return Err(InputError::invalid("solver.tolerance", "must be > 0"));
+    }
+    let max_iterations = s.max_iterations.unwrap_or(2000);
+    if max_iterations == 0 || max_iterations > 10_000_000 {
+        return Err(InputError::invalid(
+            "solver.max_iterations",
+            "must be 1 to 10000000",
+        ));
+    }
+    Ok(SolverModel {
+        tolerance,
+        max_iterations,
+        method: s.method.unwrap_or(Method::ValueIteration),
+    })
+}
+
 impl ProblemModel {
     /// Validates a problem document against `limits`.
     pub fn from_format(p: &Problem, limits: &Limits) -> Result<ProblemModel, InputError> {
@@ -189,346 +579,15 @@ impl ProblemModel {
                 },
             ));
         }
-        // --- system
-        let named = |kind: SystemKind, a: QMatrix, b: QMatrix| {
-            if p.system.a.is_some() || p.system.b.is_some() {
-                return Err(InputError::invalid(
-                    "system",
-                    format!("`a` and `b` are only allowed with kind `linear`, not {kind:?}"),
-                ));
-            }
-            Ok(SystemModel::Linear { kind, a, b })
-        };
-        let system = match p.system.kind {
-            SystemKind::DoubleIntegrator => named(
-                SystemKind::DoubleIntegrator,
-                pattern(2, 2, &[(0, 1)]),
-                pattern(2, 1, &[(1, 0)]),
-            )?,
-            SystemKind::PlanarDoubleIntegrator => named(
-                SystemKind::PlanarDoubleIntegrator,
-                pattern(4, 4, &[(0, 2), (1, 3)]),
-                pattern(4, 2, &[(2, 0), (3, 1)]),
-            )?,
-            SystemKind::ChainedIntegrator => named(
-                SystemKind::ChainedIntegrator,
-                pattern(6, 6, &[(0, 2), (1, 3), (2, 4), (3, 5)]),
-                pattern(6, 2, &[(4, 0), (5, 1)]),
-            )?,
-            SystemKind::Linear => {
-                let a = p.system.a.as_ref().ok_or_else(|| {
-                    InputError::invalid("system.a", "missing: kind `linear` needs `a` and `b`")
-                })?;
-                let b = p.system.b.as_ref().ok_or_else(|| {
-                    InputError::invalid("system.b", "missing: kind `linear` needs `a` and `b`")
-                })?;
-                let n = a.len();
-                if n == 0 || n > 16 {
-                    return Err(InputError::invalid(
-                        "system.a",
-                        format!("has {n} rows; the state dimension must be 1 to 16"),
-                    ));
-                }
-                let m = b.first().map_or(0, |r| r.len());
-                if m == 0 || m > 16 {
-                    return Err(InputError::invalid(
-                        "system.b",
-                        "needs 1 to 16 columns (the control dimension)",
-                    ));
-                }
-                SystemModel::Linear {
-                    kind: SystemKind::Linear,
-                    a: matrix(a, n, n, "system.a")?,
-                    b: matrix(b, n, m, "system.b")?,
-                }
-            }
-        };
+        let system = system_model(p)?;
         let SystemModel::Linear { a, b, .. } = &system;
         let (dim, control_dim) = (a.len(), b[0].len());
-
-        // --- controls
-        let cb = &p.controls.bounds;
-        for (name, v) in [("lo", &cb.lo), ("hi", &cb.hi)] {
-            if v.len() != control_dim {
-                return Err(InputError::invalid(
-                    format!("controls.box.{name}"),
-                    format!(
-                        "has {} entries, the system has {control_dim} controls",
-                        v.len()
-                    ),
-                ));
-            }
-        }
-        let u_lo: Vec<BigRational> = (cb.lo.iter().enumerate())
-            .map(|(i, d)| param(d, &format!("controls.box.lo[{i}]")))
-            .collect::<Result<_, _>>()?;
-        let u_hi: Vec<BigRational> = (cb.hi.iter().enumerate())
-            .map(|(i, d)| param(d, &format!("controls.box.hi[{i}]")))
-            .collect::<Result<_, _>>()?;
-        for i in 0..control_dim {
-            if u_lo[i] > u_hi[i] {
-                return Err(InputError::invalid(
-                    format!("controls.box.lo[{i}]"),
-                    format!("lo {} is above hi {}", cb.lo[i], cb.hi[i]),
-                ));
-            }
-        }
-        if p.controls.actions.is_empty() {
-            return Err(InputError::invalid(
-                "controls.actions",
-                "the action set is empty",
-            ));
-        }
-        if p.controls.actions.len() > MAX_ACTIONS {
-            return Err(InputError::new(
-                "controls.actions",
-                InputErrorKind::Limit(format!("more than {MAX_ACTIONS} actions")),
-            ));
-        }
-        let mut actions = Vec::with_capacity(p.controls.actions.len());
-        for (k, act) in p.controls.actions.iter().enumerate() {
-            let field = format!("controls.actions[{k}]");
-            if act.len() != control_dim {
-                return Err(InputError::invalid(
-                    &field,
-                    format!(
-                        "has {} entries, the system has {control_dim} controls",
-                        act.len()
-                    ),
-                ));
-            }
-            let mut u = Vec::with_capacity(control_dim);
-            for (i, d) in act.iter().enumerate() {
-                let v = param(d, &format!("{field}[{i}]"))?;
-                if v < u_lo[i] || v > u_hi[i] {
-                    return Err(InputError::invalid(
-                        format!("{field}[{i}]"),
-                        format!(
-                            "action component {d} lies outside the control box [{}, {}]",
-                            cb.lo[i], cb.hi[i]
-                        ),
-                    ));
-                }
-                u.push(v);
-            }
-            actions.push(u);
-        }
-
-        // --- scalars
-        let lambda = param(&p.lambda, "lambda")?;
-        if lambda.is_negative() {
-            return Err(InputError::invalid(
-                "lambda",
-                format!("lambda = {} < 0", p.lambda),
-            ));
-        }
-        let dt = param(&p.dt, "dt")?;
-        if !dt.is_positive() {
-            return Err(InputError::invalid(
-                "dt",
-                format!("dt = {} must be > 0", p.dt),
-            ));
-        }
-        let horizon = match &p.horizon {
-            Horizon::Infinite => {
-                if !lambda.is_positive() {
-                    return Err(InputError::invalid(
-                        "lambda",
-                        format!(
-                            "an infinite horizon needs lambda > 0 (a contraction), got {}",
-                            p.lambda
-                        ),
-                    ));
-                }
-                HorizonModel::Infinite
-            }
-            Horizon::Finite(t_dec) => {
-                let t = param(t_dec, "horizon.finite")?;
-                if !t.is_positive() {
-                    return Err(InputError::invalid(
-                        "horizon.finite",
-                        format!("T = {t_dec} must be > 0"),
-                    ));
-                }
-                let k = &t / &dt;
-                if !k.is_integer() {
-                    return Err(InputError::invalid(
-                        "horizon.finite",
-                        format!("dt = {} does not divide T = {t_dec} (T/dt = {k})", p.dt),
-                    ));
-                }
-                let steps = k.to_integer().to_u64().filter(|&s| s <= MAX_STEPS);
-                let Some(steps) = steps else {
-                    return Err(InputError::new(
-                        "horizon.finite",
-                        InputErrorKind::Limit(format!("T/dt = {k} steps, over {MAX_STEPS}")),
-                    ));
-                };
-                HorizonModel::Finite { t, steps }
-            }
-        };
-
-        // --- cost
-        let c = &p.cost;
-        let radius = param(&c.radius, "cost.radius")?;
-        if !radius.is_positive() {
-            return Err(InputError::invalid(
-                "cost.radius",
-                format!("r = {} must be > 0", c.radius),
-            ));
-        }
-        let alpha = match (c.kind, &c.alpha) {
-            (CostKind::Travel, Some(a)) => {
-                let v = param(a, "cost.alpha")?;
-                if !v.is_positive() {
-                    return Err(InputError::invalid(
-                        "cost.alpha",
-                        format!("alpha = {a} must be > 0"),
-                    ));
-                }
-                v
-            }
-            (CostKind::Travel, None) => {
-                return Err(InputError::invalid(
-                    "cost.alpha",
-                    "missing: the travel cost needs alpha",
-                ))
-            }
-            (CostKind::Reach, Some(_)) => {
-                return Err(InputError::invalid(
-                    "cost.alpha",
-                    "the reach cost takes no alpha",
-                ))
-            }
-            (CostKind::Reach, None) => BigRational::one(),
-        };
-        if c.kind == CostKind::Reach {
-            if !lambda.is_zero() {
-                return Err(InputError::invalid(
-                    "lambda",
-                    "the reach cost recursion is undiscounted: lambda must be 0",
-                ));
-            }
-            if horizon == HorizonModel::Infinite {
-                return Err(InputError::invalid(
-                    "horizon",
-                    "the reach cost needs a finite horizon",
-                ));
-            }
-        }
-        if c.coords.is_empty() {
-            return Err(InputError::invalid("cost.coords", "no coordinates given"));
-        }
-        for (i, &k) in c.coords.iter().enumerate() {
-            if k >= dim {
-                return Err(InputError::invalid(
-                    format!("cost.coords[{i}]"),
-                    format!("coordinate {k} does not exist in a {dim}-dimensional state"),
-                ));
-            }
-            if c.coords[..i].contains(&k) {
-                return Err(InputError::invalid(
-                    format!("cost.coords[{i}]"),
-                    format!("coordinate {k} is listed twice"),
-                ));
-            }
-        }
-
-        // --- grid
-        if p.grid.axes.len() != dim {
-            return Err(InputError::invalid(
-                "grid.axes",
-                format!(
-                    "has {} axes, the system's state has dimension {dim}",
-                    p.grid.axes.len()
-                ),
-            ));
-        }
-        let mut axes = Vec::with_capacity(dim);
-        let mut count: u64 = 1;
-        for (k, ax) in p.grid.axes.iter().enumerate() {
-            let field = format!("grid.axes[{k}]");
-            if ax.nodes < 2 {
-                return Err(InputError::invalid(
-                    format!("{field}.nodes"),
-                    format!("{} node(s); an axis needs at least 2", ax.nodes),
-                ));
-            }
-            let lo = param(&ax.lo, &format!("{field}.lo"))?;
-            let hi = param(&ax.hi, &format!("{field}.hi"))?;
-            if lo >= hi {
-                return Err(InputError::invalid(
-                    format!("{field}.lo"),
-                    format!("lo = {} is not below hi = {}", ax.lo, ax.hi),
-                ));
-            }
-            count = count.checked_mul(ax.nodes).ok_or_else(|| {
-                InputError::new(
-                    "grid.axes",
-                    InputErrorKind::Limit("the node count overflows 64 bits".into()),
-                )
-            })?;
-            if count > limits.max_nodes {
-                return Err(InputError::new(
-                    "grid.axes",
-                    InputErrorKind::Limit(format!(
-                        "the grid has more than {} nodes (--max-nodes)",
-                        limits.max_nodes
-                    )),
-                ));
-            }
-            axes.push(AxisModel {
-                lo,
-                hi,
-                nodes: usize::try_from(ax.nodes).unwrap_or(usize::MAX),
-            });
-        }
-        let node_count = usize::try_from(count).unwrap_or(usize::MAX);
-
-        // --- discretization
-        let disc = p.discretization.clone().unwrap_or_default();
-        if disc.step == Step::Exact {
-            let SystemModel::Linear { a, .. } = &system;
-            if !is_nilpotent(a) {
-                return Err(InputError::invalid(
-                    "discretization.step",
-                    "`exact` needs a nilpotent A (A^n = 0, e.g. an integrator chain)",
-                ));
-            }
-        }
-        if disc.sign_gate == SignGate::Reach {
-            if c.kind != CostKind::Travel {
-                return Err(InputError::invalid(
-                    "discretization.sign_gate",
-                    "the reach gate applies to the travel cost only",
-                ));
-            }
-            if horizon == HorizonModel::Infinite {
-                return Err(InputError::invalid(
-                    "discretization.sign_gate",
-                    "the reach gate needs a finite horizon",
-                ));
-            }
-        }
-
-        // --- solver settings
-        let s = p.solver.clone().unwrap_or_default();
-        let tolerance = s.tolerance.unwrap_or_else(|| Dec::literal("1e-6"));
-        if !tolerance.to_rational().is_positive() {
-            return Err(InputError::invalid("solver.tolerance", "must be > 0"));
-        }
-        let max_iterations = s.max_iterations.unwrap_or(2000);
-        if max_iterations == 0 || max_iterations > 10_000_000 {
-            return Err(InputError::invalid(
-                "solver.max_iterations",
-                "must be 1 to 10000000",
-            ));
-        }
-        let solver = SolverModel {
-            tolerance,
-            max_iterations,
-            method: s.method.unwrap_or(Method::ValueIteration),
-        };
+        let (u_lo, u_hi, actions) = controls_model(p, control_dim)?;
+        let (lambda, dt, horizon) = scalars_model(p)?;
+        let cost = cost_model(p, dim, &lambda, &horizon)?;
+        let (axes, node_count) = grid_model(p, dim, limits)?;
+        let disc = discretization_model(p, &system, cost.kind, &horizon)?;
+        let solver = solver_model(p)?;
 
         Ok(ProblemModel {
             dim,
@@ -537,12 +596,7 @@ impl ProblemModel {
             u_lo,
             u_hi,
             actions,
-            cost: CostModel {
-                kind: c.kind,
-                alpha,
-                radius,
-                coords: c.coords.clone(),
-            },
+            cost,
             mode: p.mode,
             lambda,
             dt,
