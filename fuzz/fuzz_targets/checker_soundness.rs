@@ -128,11 +128,17 @@ fn chain(n: usize, nodes: u64) -> Value {
     let a: Vec<Vec<&str>> = (0..n)
         .map(|i| (0..n).map(|j| if j == i + 1 { "1" } else { "0" }).collect())
         .collect();
-    let b: Vec<Vec<&str>> = (0..n).map(|i| vec![if i + 1 == n { "1" } else { "0" }]).collect();
+    let b: Vec<Vec<&str>> = (0..n)
+        .map(|i| vec![if i + 1 == n { "1" } else { "0" }])
+        .collect();
     let axes: Vec<Value> = (0..n)
         .map(|_| json!({"lo": "-1", "hi": "1", "nodes": nodes}))
         .collect();
-    let horizon = if n % 2 == 1 { json!("infinite") } else { json!({"finite": "0.2"}) };
+    let horizon = if n % 2 == 1 {
+        json!("infinite")
+    } else {
+        json!({"finite": "0.2"})
+    };
     json!({"schema": "hjrl/problem/v1", "system": {"kind": "linear", "a": a, "b": b},
            "controls": {"box": {"lo": ["-1"], "hi": ["1"]}, "actions": [["-1"], ["1"]]},
            "cost": {"kind": "travel", "alpha": "1", "radius": "0.5", "coords": [0, 1]},
@@ -467,8 +473,12 @@ fn mutate(
         }
         12 => {
             // the other claims, true or false: never a panic, never more than the budget
-            let name = ["zero_tolerance", "max_sign_mismatches", "lipschitz", "hjb_residual"]
-                [u.choose_index(4)?];
+            let name = [
+                "zero_tolerance",
+                "max_sign_mismatches",
+                "lipschitz",
+                "hjb_residual",
+            ][u.choose_index(4)?];
             let v = match name {
                 "max_sign_mismatches" => json!(u.int_in_range(0..=3u64)?),
                 _ if u.arbitrary::<bool>()? => json!("-1"),
@@ -1339,7 +1349,15 @@ fn brute_force(text: &[u8], dir: &Path, checks: &[CheckReport]) -> Result<(), St
         return Err("a modulus below 1 was accepted for lambda = 0".into());
     }
     // every proved number is an upper bound of what it bounds
-    for c in checks {
+    // (the rows whose `proved` is a count, `sign` and `budget`, are not re-derived here:
+    // that would need the tube; tests/sign.rs checks the classifier against known answers)
+    const NUMERIC: [&str; 4] = [
+        "bellman_residual",
+        "finite_horizon",
+        "contraction",
+        "fixed_point_distance",
+    ];
+    for c in checks.iter().filter(|c| NUMERIC.contains(&c.name.as_str())) {
         let Some(p) = &c.proved else { continue };
         let proved = parse_dec(p).map_err(|e| format!("report {}: {e}", c.name))?;
         match c.name.as_str() {

@@ -307,15 +307,7 @@ impl Classifier {
                         self.h[k].mul_add(i, self.lo[k])
                     })
                     .collect();
-                if let Some(av) = &self.avoid {
-                    self.classify_avoid(av, &c, ival::ZERO)
-                } else if self.outside.is_some() && self.outside(&c, ival::ZERO) {
-                    Verdict::Outside
-                } else if self.inside(&c, ival::ZERO, &TwoPhase::new()) {
-                    Verdict::Inside
-                } else {
-                    Verdict::Undecided
-                }
+                self.decide(&c, ival::ZERO, &TwoPhase::new())
             })
             .collect()
     }
@@ -335,14 +327,20 @@ impl Classifier {
                 self.h[k].mul_add(i + (l + half) * scale, self.lo[k])
             })
             .collect();
+        self.decide(&c, scale, two_phase)
+    }
+
+    /// The verdict on the box with center `c` and half widths `scale` times the level-0 ones
+    /// (avoid mode's proofs, or outside then inside).
+    fn decide(&self, c: &[Ival], scale: Ival, two_phase: &TwoPhase) -> Verdict {
         if let Some(av) = &self.avoid {
-            return self.classify_avoid(av, &c, scale);
+            return self.classify_avoid(av, c, scale);
         }
         // most cells of a finite-horizon grid are far from the tube: try the cheap outside
         // proof first there (the order changes only the work, not what is proved)
-        if self.outside.is_some() && self.outside(&c, scale) {
+        if self.outside.is_some() && self.outside(c, scale) {
             Verdict::Outside
-        } else if self.inside(&c, scale, two_phase) {
+        } else if self.inside(c, scale, two_phase) {
             Verdict::Inside
         } else {
             Verdict::Undecided
