@@ -154,6 +154,14 @@ fn q_int(k: usize) -> BigRational {
     BigRational::from_integer(BigInt::from(k))
 }
 
+/// A grid index as a point interval (ENTIRE if it does not fit: no proof can then succeed).
+fn index_ival(i: usize) -> Ival {
+    u64::try_from(i)
+        .ok()
+        .and_then(ival::point_u64)
+        .unwrap_or(ival::ENTIRE)
+}
+
 fn norm_sq_d(coords: &[usize], x: &[Ival]) -> Ival {
     coords.iter().fold(ival::ZERO, |s, &k| s + ival::sqr(x[k]))
 }
@@ -299,13 +307,7 @@ impl Classifier {
             .map(|flat| {
                 let idx = m.multi_index(flat);
                 let c: Vec<Ival> = (0..self.n)
-                    .map(|k| {
-                        let i = u64::try_from(idx[k])
-                            .ok()
-                            .and_then(ival::point_u64)
-                            .unwrap_or(ival::ENTIRE);
-                        self.h[k].mul_add(i, self.lo[k])
-                    })
+                    .map(|k| self.h[k].mul_add(index_ival(idx[k]), self.lo[k]))
                     .collect();
                 self.decide(&c, ival::ZERO, &TwoPhase::new())
             })
@@ -318,10 +320,7 @@ impl Classifier {
         // center = lo + h (idx + (local + 1/2) / 2^level)
         let c: Vec<Ival> = (0..self.n)
             .map(|k| {
-                let i = u64::try_from(idx[k])
-                    .ok()
-                    .and_then(ival::point_u64)
-                    .unwrap_or(ival::ENTIRE);
+                let i = index_ival(idx[k]);
                 let l = ival::point_u64(local[k]).unwrap_or(ival::ENTIRE);
                 let half = ival::point(0.5).unwrap_or(ival::ENTIRE);
                 self.h[k].mul_add(i + (l + half) * scale, self.lo[k])
