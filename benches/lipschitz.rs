@@ -131,7 +131,8 @@ fn residual_fallback(p: &ProblemModel, net: &NetworkModel, g: &Gradient) -> anyh
 
 fn main() -> anyhow::Result<()> {
     let (p, net, what) = load()?;
-    let g = Gradient::new(NetEval::new(&net, p.dim), Method::Lp);
+    let mut g = Gradient::new(NetEval::new(&net, p.dim), Method::Lp);
+    g.duals = Some(hjrl::search::lp::duals);
     println!("{what}: naive product of layer norms {:.4e}", g.naive());
     let boxes = 200;
     let t = Instant::now();

@@ -1,33 +1,27 @@
 //! hjrl: Hamilton-Jacobi reachability value functions, computed by untrusted producers and
 //! proved by a small trusted checker.
 //!
+//! This is the untrusted producer crate. The trusted checker is the workspace member
+//! `hjrl-check` (crates/hjrl-check), re-exported here as [`format`] and [`verify`] so that
+//! producers write exactly the formats the checker reads.
+//!
 //! Code map:
-//! - [`format`] (TRUSTED): the wire formats `hjrl/problem/v1`, `hjrl/cert/v1`,
-//!   `hjrl/report/v1`, strict `.npy`, and the exact validated problem model.
-//! - [`verify`] (TRUSTED): the checker behind `hjrl-verify`; outward-rounded interval
-//!   arithmetic (inari) from exact rationals (num-rational).
+//! - [`format`], [`verify`] (TRUSTED, from `hjrl-check`): the wire formats and the checks.
 //! - [`solve`] (untrusted): the f64 semi-Lagrangian solver behind `hjrl solve`.
 //! - [`learn`] (untrusted): the TD trainer of value networks (candle) behind `hjrl train`,
 //!   and their f64 evaluation.
-//! - [`search`] (untrusted): heuristics the checker uses to *find* candidate proofs
-//!   (witness controls); their results are re-checked, never trusted.
+//! - [`search`] (untrusted): proof search (today the LP dual vectors of `hjrl check`);
+//!   its results are re-checked, never trusted.
+//! - [`check`] (untrusted): `hjrl check`, the trusted checker run with those extras and
+//!   the pictures (`--plot`, `--hjb-plot`).
 //!
-//! **Architecture Invariant:** nothing under `verify/` or `format/` names `crate::solve`.
-//! The checker recomputes; it never reuses producer code.
-//!
-//! **Architecture Invariant:** no `f64` arithmetic decides a verdict. Floats enter `verify/`
-//! as exact dyadic values from `.npy` files or as decimal strings enclosed exactly; they
-//! leave only through outward-rounded printing.
-//!
-//! **Architecture Invariant:** a failed check is a value (`Status::Fail`), not an `Err`.
-//! `Err(InputError)` means "could not check" (exit 2).
-//!
-//! **Architecture Invariant:** solver statistics and hints in a certificate are never read
-//! to accept a claim.
+//! **Architecture Invariant:** the checker never reuses producer code; Cargo enforces it
+//! (`hjrl-check` does not depend on this crate, and its dependency tree is allow-listed).
 
+pub mod check;
 pub mod experiment;
-pub mod format;
 pub mod learn;
 pub mod search;
 pub mod solve;
-pub mod verify;
+
+pub use hjrl_check::{format, verify};

@@ -398,8 +398,9 @@ fn number_after(detail: &str, key: &str) -> f64 {
 
 /// `lipschitz` and `hjb_residual` of a network: loose claims pass; the bounds are ordered
 /// (lower <= proved <= the ROI's LP <= the naive product); claims below the proved lower
-/// bounds are refuted; `--lipschitz-method both` reports both searches; a bad method is
-/// exit 2.
+/// bounds are refuted; `hjrl check --lipschitz-method both` reports both searches (with
+/// Clarabel's duals), `hjrl-verify` refuses the LP methods (it links no LP solver) and a bad
+/// method, exit 2.
 #[test]
 fn network_lipschitz_and_hjb_rows() {
     let dir = tempdir();
@@ -416,7 +417,15 @@ fn network_lipschitz_and_hjb_rows() {
         ],
     );
     let json = dir.path().join("r.json");
-    let o = run(hjrl_verify()
+    for method in ["lp", "both"] {
+        let o = run(hjrl_verify()
+            .arg(&cert)
+            .args(["--lipschitz-method", method, "--json"])
+            .arg(&json));
+        assert_eq!(code(&o), 2, "{}", text(&o));
+        assert!(text(&o).contains("--lipschitz-method") && text(&o).contains("hjrl check"));
+    }
+    let o = run(hjrl_check()
         .arg(&cert)
         .args([
             "--lipschitz-method",
@@ -474,11 +483,29 @@ fn network_lipschitz_and_hjb_rows() {
             &format!("hjb_residual={:e}", 0.5 * hjb_lower),
         ],
     );
+    let hjb_npy = dir.path().join("hjb.npy");
     let o = run(hjrl_verify()
         .arg(&bad)
-        .args(["--lipschitz-cells", "8", "--hjb-cells", "16"]));
+        .args([
+            "--lipschitz-cells",
+            "8",
+            "--hjb-cells",
+            "16",
+            "--hjb-cells-out",
+        ])
+        .arg(&hjb_npy));
     let t = text(&o);
     assert_eq!(code(&o), 1, "{t}");
+    // --hjb-cells-out: one proved bound per cell of the 16 x 16 partition, each at least the
+    // proved lower bound's cell and all of them positive
+    let (shape, bounds) = read_npy(&hjb_npy);
+    assert_eq!(shape, [16, 16]);
+    assert!(bounds.iter().all(|b| *b > 0.0), "{bounds:?}");
+    let top = bounds.iter().copied().fold(0.0f64, f64::max);
+    assert!(
+        top >= hjb_lower * (1.0 - 1e-9),
+        "max cell bound {top} < lower {hjb_lower}"
+    );
     let lines: Vec<&str> = t.lines().collect();
     for name in ["lipschitz", "hjb_residual"] {
         let i = lines

@@ -119,9 +119,14 @@ fn known_answers_inside_and_outside() {
     );
     // the far corner cell near (9, 9) moving away is proved outside
     assert_eq!(class(38, 38), 2);
-    // --plot draws the verdict map as a PNG
+    // `hjrl check --plot` draws the verdict map as a PNG; hjrl-verify links no picture code
+    // and says where the flag went
     let png = dir.path().join("cells.png");
-    let o = run(hjrl_verify()
+    let o = run(hjrl_verify().arg(&cert).arg("--plot").arg(&png));
+    assert_eq!(code(&o), 2, "{}", text(&o));
+    assert!(text(&o).contains("--plot") && text(&o).contains("hjrl check"));
+    assert!(!png.exists());
+    let o = run(hjrl_check()
         .arg(&cert)
         .arg("--quiet")
         .arg("--plot")
@@ -314,8 +319,8 @@ fn gate_and_step_are_part_of_the_checked_operator() {
     }
 }
 
-/// `--plot` draws a 2D slice of a 4D certificate (`--slice`), and a bad slice is an input
-/// error that names `--slice`.
+/// `hjrl check --plot` draws a 2D slice of a 4D certificate (`--slice`), and a bad slice is
+/// an input error that names `--slice`.
 #[test]
 fn plot_slices_of_a_4d_certificate() {
     let dir = tempdir();
@@ -330,7 +335,7 @@ fn plot_slices_of_a_4d_certificate() {
     write_json(&path, &p);
     let cert = solve(&path, dir.path(), "p4", &[]);
     let png = dir.path().join("slice.png");
-    let o = run(hjrl_verify()
+    let o = run(hjrl_check()
         .arg(&cert)
         .args(["--quiet", "--sign-depth", "0", "--plot"])
         .arg(&png)
@@ -340,14 +345,14 @@ fn plot_slices_of_a_4d_certificate() {
     let bytes = std::fs::read(&png).expect("the slice picture");
     assert_eq!(&bytes[1..4], b"PNG");
     // default slice (axes 0 and 1, middle cells) also works
-    let o = run(hjrl_verify()
+    let o = run(hjrl_check()
         .arg(&cert)
         .args(["--quiet", "--sign-depth", "0", "--plot"])
         .arg(&png));
     assert!(code(&o) <= 1, "{}", text(&o));
     for bad in ["x,y", "x,x,1,1", "x,y,9,1", "x,y,a,1", "1,2,3,4"] {
         let out = dir.path().join("bad.png");
-        let o = run(hjrl_verify()
+        let o = run(hjrl_check()
             .arg(&cert)
             .args(["--quiet", "--sign-depth", "0", "--plot"])
             .arg(&out)

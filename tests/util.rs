@@ -10,9 +10,31 @@ pub fn hjrl() -> Command {
     Command::new(env!("CARGO_BIN_EXE_hjrl"))
 }
 
+/// `hjrl check`: the trusted checker with the producer's extras (LP duals, pictures).
+pub fn hjrl_check() -> Command {
+    let mut c = hjrl();
+    c.arg("check");
+    c
+}
+
+/// The `hjrl-verify` binary of this build. It belongs to the workspace member `hjrl-check`,
+/// so Cargo does not name it to this package's tests: it lies beside `hjrl`, in the same
+/// target folder, and `cargo test` of the workspace (the default members are all of it)
+/// builds it, since `hjrl-check` has integration tests of its own.
+pub fn hjrl_verify_bin() -> PathBuf {
+    let hjrl = PathBuf::from(env!("CARGO_BIN_EXE_hjrl"));
+    let bin = hjrl.with_file_name(format!("hjrl-verify{}", std::env::consts::EXE_SUFFIX));
+    assert!(
+        bin.is_file(),
+        "{} is not built: run the tests of the whole workspace (`cargo test --release`)",
+        bin.display()
+    );
+    bin
+}
+
 /// The `hjrl-verify` binary.
 pub fn hjrl_verify() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hjrl-verify"))
+    Command::new(hjrl_verify_bin())
 }
 
 /// The repository root.

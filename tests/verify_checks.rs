@@ -262,7 +262,7 @@ pub struct Out {
 
 /// Runs hjrl-verify and checks the verdict-line invariant.
 pub fn verify(args: &[&str]) -> Out {
-    let out = Command::new(env!("CARGO_BIN_EXE_hjrl-verify"))
+    let out = Command::new(crate::util::hjrl_verify_bin())
         .args(args)
         .output()
         .unwrap();
@@ -772,7 +772,7 @@ fn results_do_not_depend_on_the_thread_count() {
 #[test]
 fn show_problem_prints_the_validated_values() {
     let (case, _) = good_case(&Ref::canonical());
-    let o = Command::new(env!("CARGO_BIN_EXE_hjrl-verify"))
+    let o = Command::new(crate::util::hjrl_verify_bin())
         .args(["--show-problem", p(&case.cert)])
         .output()
         .unwrap();
@@ -784,7 +784,7 @@ fn show_problem_prints_the_validated_values() {
     );
     assert!(s.contains("canonical problem sha256"));
     edit_cert(&case, |c| c["problem"]["dt"] = json!("0"));
-    let o = Command::new(env!("CARGO_BIN_EXE_hjrl-verify"))
+    let o = Command::new(crate::util::hjrl_verify_bin())
         .args(["--show-problem", p(&case.cert)])
         .output()
         .unwrap();

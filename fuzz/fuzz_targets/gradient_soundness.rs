@@ -26,7 +26,8 @@ fuzz_target!(|data: &[u8]| {
     let with_lp = b.u8() % 4 == 0;
     let p = &problems()[usize::from(avoid)];
     let im = IntervalModel::new(p);
-    let g = Gradient::new(NetEval::new(&net, 2), Method::Lp);
+    let mut g = Gradient::new(NetEval::new(&net, 2), Method::Lp);
+    g.duals = Some(hjrl::search::lp::duals);
     let model = Bounder::bound_box(&g, &c, &[r, r]);
     let interval = g.norm(&g.backward(&c, &[r, r])).sup();
     let lp = if with_lp { g.lp_bound(&g.lp_boxes(&c, &[r, r])) } else { f64::INFINITY };

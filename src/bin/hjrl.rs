@@ -33,6 +33,10 @@ enum Cmd {
     /// state coordinate k) and the greedy policy as STEM.policy.npy (<u2 action indices), where
     /// STEM is the certificate's name without `.cert.json`. All files are written atomically.
     Solve(SolveArgs),
+    /// Run the trusted checker with what `hjrl-verify` does not link: LP dual vectors for
+    /// `--lipschitz-method lp|both` and the pictures of `--plot` / `--hjb-plot`. It takes
+    /// every `hjrl-verify` argument and gives the same exit codes.
+    Check(Box<hjrl_check::cli::Args>),
     /// Run one of the paper's experiments (solve, verify, compare, draw).
     Experiment {
         #[command(subcommand)]
@@ -419,6 +423,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.cmd {
         Cmd::Solve(a) => run_solve(a),
+        Cmd::Check(a) => return hjrl::check::run(&a),
         Cmd::Experiment {
             which:
                 ExperimentCmd::Stage1 {

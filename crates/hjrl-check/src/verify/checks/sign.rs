@@ -15,7 +15,7 @@ use crate::verify::sign::{CellClass, Classified, Classifier, Requirement, Unsupp
 use num_rational::BigRational;
 use std::collections::BTreeMap;
 
-#[doc = include_str!("../../../proofs-notes/sign.md")]
+#[doc = include_str!("../../../../../proofs-notes/sign.md")]
 pub mod note {}
 
 /// Default zero tolerance when the certificate claims none.

@@ -37,7 +37,7 @@ pub mod operator;
 pub mod report;
 pub mod sign;
 
-#[doc = include_str!("../../proofs-notes/README.md")]
+#[doc = include_str!("../../../../proofs-notes/README.md")]
 pub mod notes {}
 
 use crate::format::error::{InputError, InputErrorKind};
@@ -80,7 +80,7 @@ pub struct Options {
 
 /// `--residual-cells`, `--residual-depth`, `--residual-budget`: the branch and bound of a
 /// network's continuum residual (proofs-notes/network_residual.md).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct NetworkSearch {
     /// cells per axis of the starting partition; `None`: the problem grid's cells
     pub cells: Option<usize>,

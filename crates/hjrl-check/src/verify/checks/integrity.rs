@@ -15,7 +15,7 @@ use crate::verify::model::index_text;
 use crate::verify::report;
 use std::path::{Component, Path, PathBuf};
 
-#[doc = include_str!("../../../proofs-notes/integrity.md")]
+#[doc = include_str!("../../../../../proofs-notes/integrity.md")]
 pub mod note {}
 
 /// A certificate whose files have been read and verified.

@@ -1,13 +1,13 @@
 //! `hjrl/report/v1`: the checker's JSON report (`hjrl-verify --json`).
 
-use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// Schema identifier of this format.
 pub const REPORT_SCHEMA: &str = "hjrl/report/v1";
 
 /// The report of one verification run.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 pub struct Report {
     pub schema: String,
     /// `verified` (exit 0), `refuted` (exit 1) or `error` (exit 2).
@@ -23,7 +23,8 @@ pub struct Report {
 }
 
 /// The overall verdict.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Verdict {
     Verified,
@@ -32,7 +33,8 @@ pub enum Verdict {
 }
 
 /// One check.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 pub struct CheckReport {
     pub name: String,
     pub status: Status,
@@ -64,7 +66,8 @@ pub struct CheckReport {
 }
 
 /// Cells whose proved bound b lies in lo <= b < hi.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 pub struct HistogramBin {
     /// lower end (decimal string; "0" for the first bin)
     pub lo: String,
@@ -74,7 +77,8 @@ pub struct HistogramBin {
 }
 
 /// A piece of a cell whose proved classification contradicts the value's sign.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 pub struct Mismatch {
     /// Multi-index of the cell (its lowest node).
     pub cell: Vec<usize>,
@@ -87,7 +91,8 @@ pub struct Mismatch {
 }
 
 /// Pass or fail of one check.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Status {
     Pass,
@@ -95,7 +100,8 @@ pub enum Status {
 }
 
 /// The inputs the verdict is bound to.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq, Default)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 pub struct Inputs {
     pub certificate: String,
     pub certificate_sha256: String,
@@ -105,7 +111,8 @@ pub struct Inputs {
 }
 
 /// One referenced file.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 pub struct InputFile {
     pub role: String,
     pub path: String,

@@ -7,7 +7,7 @@ use crate::verify::ival;
 use crate::verify::model::IntervalModel;
 use crate::verify::report;
 
-#[doc = include_str!("../../../proofs-notes/fixed_point_distance.md")]
+#[doc = include_str!("../../../../../proofs-notes/fixed_point_distance.md")]
 pub mod note {}
 
 /// B >= eps_hi / (1 - gamma): the sup of the interval quotient point(eps_hi) / (1 - gamma),

@@ -18,7 +18,7 @@ use super::bnb::{Bounder, BoxBound};
 use super::forward::NetEval;
 use super::taylor::{self, ITm, Tms};
 use crate::verify::ival::{self, Ival};
-use crate::verify::lp::{safe_upper_bound, Lp, Row};
+use crate::verify::lp::{safe_upper_bound, DualSource, Lp, Row};
 
 /// How a box's gradient norm is bounded.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -64,6 +64,8 @@ pub struct Backward {
 pub struct Gradient {
     pub net: NetEval,
     pub method: Method,
+    /// where the LP bound's dual vectors come from (untrusted; `None`: the LP bound is +inf)
+    pub duals: Option<DualSource>,
     /// sigma_i = |s_out s_in_i|, enclosed
     sigma: Vec<Ival>,
     /// W_l^T per layer (cols x rows, row-major)
@@ -93,6 +95,7 @@ impl Gradient {
         Gradient {
             net,
             method,
+            duals: None,
             sigma,
             wt,
         }
@@ -294,7 +297,8 @@ impl Gradient {
         (p * s).sup()
     }
 
-    /// The LP bound on sup over the box of ||grad W||_1 (+inf when the LP solver fails).
+    /// The LP bound on sup over the box of ||grad W||_1 (+inf when there is no dual source or
+    /// it gives no vector).
     ///
     /// Guarantee: every x of the box gives a feasible point of each LP built here (the
     /// enclosures of `b` are its variable bounds, the linear backward steps its equality
@@ -309,8 +313,9 @@ impl Gradient {
         let solve = |c: Vec<f64>| -> f64 {
             let mut lp = base.clone();
             lp.c = c;
-            crate::search::lp::solve_max(&lp)
-                .map_or(f64::INFINITY, |(_, y)| safe_upper_bound(&lp, &y))
+            self.duals
+                .and_then(|source| source(&lp))
+                .map_or(f64::INFINITY, |y| safe_upper_bound(&lp, &y))
         };
         let mut total = ival::ZERO;
         if n <= 3 {
@@ -529,7 +534,9 @@ mod tests {
     }
 
     fn gradient(net: &NetworkModel, method: Method) -> Gradient {
-        Gradient::new(NetEval::new(net, 2), method)
+        let mut g = Gradient::new(NetEval::new(net, 2), method);
+        g.duals = Some(|lp| hjrl_lp::solve_max(&lp.c, &lp.row_refs(), &lp.lo, &lp.hi).map(|s| s.1));
+        g
     }
 
     /// A 2-3-3-1 SIREN: on a box and on the whole ROI, the LP bound is >= the largest

@@ -11,7 +11,7 @@ use crate::verify::model::{index_text, IntervalModel};
 use crate::verify::operator::{self, Structure};
 use crate::verify::report::{self, Progress};
 
-#[doc = include_str!("../../../proofs-notes/finite_horizon.md")]
+#[doc = include_str!("../../../../../proofs-notes/finite_horizon.md")]
 pub mod note {}
 
 /// What the recursion proved.

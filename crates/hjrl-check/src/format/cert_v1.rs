@@ -6,7 +6,6 @@
 
 use super::decimal::Dec;
 use super::problem_v1::Problem;
-use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -14,7 +13,8 @@ use std::collections::BTreeMap;
 pub const CERT_SCHEMA: &str = "hjrl/cert/v1";
 
 /// A certificate.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Certificate {
     /// Always `"hjrl/cert/v1"`.
@@ -34,7 +34,8 @@ pub struct Certificate {
 }
 
 /// A referenced file: a path relative to the certificate's folder and its sha256.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq, Eq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct FileRef {
     /// Relative path, inside the certificate's folder (no `..`, not absolute).
@@ -44,7 +45,8 @@ pub struct FileRef {
 }
 
 /// The value function of a certificate.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq, Eq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct ValueRef {
     /// `grid`: a `.npy` array of node values (float64 or float32, little-endian, C order,
@@ -65,7 +67,8 @@ pub struct ValueRef {
 }
 
 /// Kinds of value functions.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum ValueKind {
     Grid,
@@ -73,7 +76,8 @@ pub enum ValueKind {
 }
 
 /// The per-coordinate input affine map of a network (e.g. the ROI scaled to [-1, 1]).
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq, Eq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct InputMap {
     pub scale: Vec<Dec>,
@@ -81,7 +85,8 @@ pub struct InputMap {
 }
 
 /// The scalar output affine map of a network.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq, Eq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct OutputMap {
     pub scale: Dec,
@@ -90,7 +95,8 @@ pub struct OutputMap {
 
 /// One fully connected layer, PyTorch `nn.Linear` layout: the weight tensor has shape
 /// [out, in], the bias [out].
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq, Eq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Layer {
     /// Name of the weight tensor in the safetensors file.
@@ -105,7 +111,8 @@ pub struct Layer {
 }
 
 /// Activation functions.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Activation {
     /// sin(frequency * t)
@@ -115,7 +122,8 @@ pub enum Activation {
 }
 
 /// Untrusted hints.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq, Eq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Hints {
     /// The solver's greedy policy: a `.npy` of `<u2` action indices, one per node.
@@ -125,7 +133,8 @@ pub struct Hints {
 
 /// The claims. Known claims are typed; any other key is kept so that a checker can refuse
 /// it by name (`unchecked claim: NAME`) instead of silently ignoring it.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq, Default)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 pub struct Claims {
     /// An upper bound on gamma = e^{-lambda dt}.
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -15,7 +15,7 @@ use crate::verify::network::hjb::Hjb;
 use crate::verify::report;
 use std::time::Instant;
 
-#[doc = include_str!("../../../proofs-notes/hjb_residual.md")]
+#[doc = include_str!("../../../../../proofs-notes/hjb_residual.md")]
 pub mod note {}
 
 /// Starting cells per axis (lowered in higher dimensions to fit the budget).

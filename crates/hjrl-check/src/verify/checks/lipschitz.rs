@@ -25,7 +25,7 @@ use num_traits::{Signed, Zero};
 use rayon::prelude::*;
 use std::time::Instant;
 
-#[doc = include_str!("../../../proofs-notes/lipschitz.md")]
+#[doc = include_str!("../../../../../proofs-notes/lipschitz.md")]
 pub mod note {}
 
 /// Upper ends of the per-cell histogram's bins: 1, 2, 5 per decade from 1e-3 to 1e4.
@@ -335,9 +335,11 @@ pub enum LipschitzMethod {
 }
 
 /// How the network's constant is searched.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct NetworkOptions {
     pub method: LipschitzMethod,
+    /// the LP bound's dual vectors (untrusted; methods lp and both need one)
+    pub duals: Option<crate::verify::lp::DualSource>,
     /// cells per axis of the starting partition
     pub cells: usize,
     pub depth: u32,
@@ -351,6 +353,7 @@ impl Default for NetworkOptions {
     fn default() -> Self {
         NetworkOptions {
             method: LipschitzMethod::Interval,
+            duals: None,
             cells: NETWORK_CELLS,
             depth: 12,
             budget: 200_000,
@@ -411,7 +414,8 @@ pub fn compute_network(
     progress: &Progress,
 ) -> NetworkLipschitz {
     let n = p.dim;
-    let g = Gradient::new(NetEval::new(net, n), Method::Jacobian);
+    let mut g = Gradient::new(NetEval::new(net, n), Method::Jacobian);
+    g.duals = opts.duals;
     let naive = g.naive();
     let whole = Grid::new(p, &vec![1; n]);
     let (c, r) = whole.center_radius(&crate::verify::network::bnb::Piece {
@@ -434,7 +438,6 @@ pub fn compute_network(
         LipschitzMethod::Both => vec![Method::Jacobian, Method::Lp],
     };
     let mut runs = Vec::new();
-    let mut g = g;
     for method in methods {
         g.method = method;
         let settings = Settings {

@@ -287,6 +287,7 @@ pub(crate) mod tests {
 
     pub(crate) fn stage2(mode: &str) -> ProblemModel {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../..")
             .join("certificates/problems/di2d-stage2.json");
         let mut p = crate::format::read_problem(&path, 1 << 20).unwrap();
         if mode == "avoid" {

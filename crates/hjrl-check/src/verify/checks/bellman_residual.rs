@@ -8,7 +8,7 @@ use crate::verify::model::{index_text, IntervalModel};
 use crate::verify::operator::{self, Structure};
 use crate::verify::report::{self, Progress};
 
-#[doc = include_str!("../../../proofs-notes/bellman_residual.md")]
+#[doc = include_str!("../../../../../proofs-notes/bellman_residual.md")]
 pub mod note {}
 
 /// The proved residual.

@@ -68,7 +68,7 @@ impl Dec {
     }
 
     /// A decimal from a literal known to be valid (checked in debug builds).
-    pub(crate) fn literal(s: &'static str) -> Dec {
+    pub fn literal(s: &'static str) -> Dec {
         debug_assert!(Dec::parse(s).is_ok(), "invalid decimal literal {s}");
         Dec(s.to_string())
     }
@@ -222,6 +222,7 @@ impl<'de> Deserialize<'de> for Dec {
     }
 }
 
+#[cfg(feature = "schema")]
 impl schemars::JsonSchema for Dec {
     fn schema_name() -> std::borrow::Cow<'static, str> {
         "Decimal".into()

@@ -10,7 +10,7 @@
 //! float lint is lifted in `fp`, `taylor` and `residual` only): every f64 result is paired
 //! with a proved bound on its error (proofs-notes/network_residual.md, "Rounding").
 
-#[doc = include_str!("../../../proofs-notes/network_residual.md")]
+#[doc = include_str!("../../../../../proofs-notes/network_residual.md")]
 pub mod note {}
 
 pub mod bnb;

@@ -5,14 +5,14 @@
 //! divides `T`, limits) lives in [`crate::format::model`].
 
 use super::decimal::Dec;
-use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// Schema identifier of this format.
 pub const PROBLEM_SCHEMA: &str = "hjrl/problem/v1";
 
 /// A reachability problem: dynamics, controls, running cost, discount, horizon and grid.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Problem {
     /// Always `"hjrl/problem/v1"`.
@@ -45,7 +45,8 @@ pub struct Problem {
 }
 
 /// The dynamics x' = f(x, u).
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct System {
     pub kind: SystemKind,
@@ -59,7 +60,8 @@ pub struct System {
 
 /// The systems known by name. All are linear; a nonlinear system is a new variant here and
 /// a visible edit to the checker.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum SystemKind {
     /// 2D: x1' = x2, x2' = u (paper, eq. "double-int").
@@ -73,7 +75,8 @@ pub enum SystemKind {
 }
 
 /// The control box U (continuous semantics) and the finite action set of the scheme.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Controls {
     /// U = [lo_1, hi_1] x ... x [lo_m, hi_m].
@@ -84,7 +87,8 @@ pub struct Controls {
 }
 
 /// An axis-aligned box.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct ControlBox {
     pub lo: Vec<Dec>,
@@ -92,7 +96,8 @@ pub struct ControlBox {
 }
 
 /// The running cost.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Cost {
     pub kind: CostKind,
@@ -106,7 +111,8 @@ pub struct Cost {
 }
 
 /// Which running cost.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum CostKind {
     /// The paper's travel cost h(x) = alpha min(0, ||x_D|| - r) (eq. "travel-cost").
@@ -116,7 +122,8 @@ pub enum CostKind {
 }
 
 /// Optimization direction over actions.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Mode {
     Reach,
@@ -125,7 +132,8 @@ pub enum Mode {
 
 /// `"infinite"`: the stationary discounted fixed point (needs lambda > 0);
 /// `{"finite": "T"}`: K = T/dt steps of the recursion from V = 0.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum Horizon {
     Infinite,
@@ -133,7 +141,8 @@ pub enum Horizon {
 }
 
 /// A uniform Cartesian grid; node i of axis k at lo_k + i (hi_k - lo_k) / (n_k - 1).
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Grid {
     pub axes: Vec<Axis>,
@@ -142,7 +151,8 @@ pub struct Grid {
 }
 
 /// One grid axis.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Axis {
     pub lo: Dec,
@@ -152,7 +162,8 @@ pub struct Axis {
 }
 
 /// Boundary treatment of off-grid queries.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Boundary {
     /// Foot points are clamped coordinate-wise to the grid box.
@@ -161,7 +172,8 @@ pub enum Boundary {
 
 /// Discretization choices of the semi-Lagrangian scheme (proofs-notes/semantics.md,
 /// "Discretizations").
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq, Default)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Discretization {
     /// Foot points: `euler` (x + dt f(x, u), the paper's; the default) or `exact` (the exact
@@ -177,7 +189,8 @@ pub struct Discretization {
 }
 
 /// How foot points are computed.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Step {
     /// y = x + dt f(x, u) (paper).
@@ -188,7 +201,8 @@ pub enum Step {
 }
 
 /// Whether the travel-cost continuation is gated by the sign of a reach-cost companion.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum SignGate {
     /// No gate (paper).
@@ -199,7 +213,8 @@ pub enum SignGate {
 }
 
 /// Solver settings (how to solve, not what).
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Debug, PartialEq, Default)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct SolverSettings {
     /// Stop when the sup-norm change of one sweep is below this (paper: 1e-6).
@@ -215,7 +230,8 @@ pub struct SolverSettings {
 }
 
 /// Fixed-point method for infinite-horizon problems.
-#[derive(Serialize, Deserialize, JsonSchema, Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
     /// Synchronous value iteration V <- T V (the paper's method).

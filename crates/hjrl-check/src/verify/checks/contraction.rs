@@ -10,7 +10,7 @@ use crate::verify::model::{index_text, Horizon, IntervalModel};
 use crate::verify::operator::Structure;
 use crate::verify::report;
 
-#[doc = include_str!("../../../proofs-notes/contraction.md")]
+#[doc = include_str!("../../../../../proofs-notes/contraction.md")]
 pub mod note {}
 
 /// The check. `st` is what the sweeps saw (see [`crate::verify::interp::axis_pieces`]).

@@ -1,0 +1,200 @@
+//! `hjrl-verify` from parsed arguments to an exit code: options -> `verify::run` -> outputs
+//! -> table and verdict line. Exit 0: every check passed; 1: a check failed or a claim is
+//! unchecked; 2: the input could not be checked (bad file, bad field, over a limit) or the
+//! command line is wrong.
+
+mod args;
+pub mod output;
+
+pub use args::Args;
+
+use crate::format::decimal::Dec;
+use crate::format::error::{InputError, InputErrorKind};
+use crate::format::limits::Limits;
+use crate::verify::checks::lipschitz::{LipschitzMethod, NetworkOptions};
+use crate::verify::lp::DualSource;
+use crate::verify::{self, report, Options};
+use std::io::Write;
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// Draws `--plot` / `--hjb-plot` after the verdict; it sees the report, never a check.
+pub type Draw<'a> = &'a dyn Fn(&Args, &verify::Report, &Limits) -> Result<(), InputError>;
+
+/// What the untrusted `hjrl check` adds to the trusted command line: dual vectors for the LP
+/// bound and pictures. `hjrl-verify` runs with none and refuses the flags that need them.
+#[derive(Default)]
+pub struct Extras<'a> {
+    pub duals: Option<DualSource>,
+    pub draw: Option<Draw<'a>>,
+}
+
+/// The run's limits from the command line.
+pub fn limits(args: &Args) -> Limits {
+    Limits {
+        max_nodes: args.max_nodes,
+        max_bytes: args.max_bytes,
+        max_work: args.max_work,
+    }
+}
+
+/// Refuses the flags whose work the trusted binary does not link (exit 2, naming the flag).
+fn refuse_missing_extras(args: &Args, extras: &Extras) -> Result<(), InputError> {
+    let moved = |flag: &str, why: &str| {
+        Err(InputError::new(
+            flag,
+            InputErrorKind::Invalid(format!(
+                "{why}, which the trusted checker does not link: run `hjrl check` with the same arguments (it runs this checker with them)"
+            )),
+        ))
+    };
+    if extras.draw.is_none() {
+        if args.plot.is_some() {
+            return moved("--plot", "pictures are drawn by the producer binary");
+        }
+        if args.hjb_plot.is_some() {
+            return moved("--hjb-plot", "pictures are drawn by the producer binary");
+        }
+    }
+    if extras.duals.is_none() && args.lipschitz_method != "interval" {
+        return moved("--lipschitz-method", "the LP bound needs an LP solver");
+    }
+    Ok(())
+}
+
+fn dec(flag: &str, v: &Option<String>) -> Result<Option<Dec>, InputError> {
+    v.as_deref()
+        .map(|t| {
+            Dec::parse(t).map_err(|e| InputError::new(flag, InputErrorKind::Invalid(e.to_string())))
+        })
+        .transpose()
+}
+
+fn size(v: u64) -> usize {
+    usize::try_from(v).unwrap_or(usize::MAX)
+}
+
+/// The checker's options from the command line.
+fn options(args: &Args, extras: &Extras) -> Result<Options, InputError> {
+    let limits = limits(args);
+    let expected_problem = match &args.problem {
+        Some(p) => Some(verify::load_expected_problem(p, &limits)?),
+        None => None,
+    };
+    let method = match args.lipschitz_method.as_str() {
+        "interval" => LipschitzMethod::Interval,
+        "both" => LipschitzMethod::Both,
+        _ => LipschitzMethod::Lp,
+    };
+    Ok(Options {
+        limits,
+        threads: args.threads.and_then(|n| usize::try_from(n).ok()),
+        expected_problem,
+        progress: !args.quiet,
+        sign_depth: args.sign_depth,
+        thresholds: verify::Thresholds {
+            bellman_residual: dec("--max-residual", &args.max_residual)?,
+            zero_tolerance: dec("--zero-tolerance", &args.zero_tolerance)?,
+            max_sign_mismatches: args.max_sign_mismatches,
+        },
+        network: verify::NetworkSearch {
+            cells: args.residual_cells.and_then(|n| usize::try_from(n).ok()),
+            depth: args.residual_depth,
+            budget: size(args.residual_budget),
+            lipschitz: NetworkOptions {
+                method,
+                duals: extras.duals,
+                cells: size(args.lipschitz_cells).max(1),
+                budget: size(args.lipschitz_budget),
+                ..Default::default()
+            },
+            hjb_cells: size(args.hjb_cells).max(1),
+            hjb_budget: size(args.hjb_budget),
+            fallback: size(args.residual_fallback),
+        },
+        allow_undecided: args.allow_undecided,
+        classify_all: args.cells_out.is_some() || args.plot.is_some(),
+    })
+}
+
+/// Keeps the first error of the outputs written.
+fn keep_first(slot: &mut Option<InputError>, r: Result<(), InputError>) {
+    if let (Err(e), None) = (r, &slot) {
+        *slot = Some(e);
+    }
+}
+
+/// Writes every requested output of a checked run; the first failure is kept (exit 2).
+fn write_outputs(args: &Args, extras: &Extras, r: &verify::Report) -> Option<InputError> {
+    let limits = limits(args);
+    let mut first = None;
+    if let Some(path) = &args.cells_out {
+        keep_first(&mut first, output::write_cells(path, r));
+    }
+    if let Some(path) = &args.hjb_cells_out {
+        keep_first(&mut first, output::write_hjb_cells(path, r));
+    }
+    if let Some(draw) = extras.draw {
+        if args.plot.is_some() || args.hjb_plot.is_some() {
+            keep_first(&mut first, draw(args, r, &limits));
+        }
+    }
+    first
+}
+
+/// `hjrl-verify`'s whole run: check, write the outputs, print the table and the verdict.
+pub fn run(args: &Args, extras: &Extras) -> ExitCode {
+    let start = Instant::now();
+    let limits = limits(args);
+    let mut stdout = std::io::stdout().lock();
+    if args.show_problem {
+        return match verify::show_problem(&args.cert, &limits) {
+            Ok(text) => {
+                let _ = write!(stdout, "{text}");
+                ExitCode::from(0)
+            }
+            Err(e) => {
+                eprintln!("hjrl-verify: {e}");
+                ExitCode::from(2)
+            }
+        };
+    }
+    let result = refuse_missing_extras(args, extras)
+        .and_then(|()| options(args, extras))
+        .and_then(|opts| verify::run(&args.cert, &opts));
+    // Any requested output that could not be written turns the run into an input error
+    // (exit 2), whatever else was written: the first such error is the one reported.
+    let mut output_error = result
+        .as_ref()
+        .ok()
+        .and_then(|r| write_outputs(args, extras, r));
+    // the JSON and JUnit reports carry the first error so far (a later one still exits 2)
+    let wire = |err: Option<&InputError>| match (&result, err) {
+        (Ok(r), None) => r.to_wire(),
+        (Err(e), _) | (Ok(_), Some(e)) => report::error_wire(
+            verify::error_inputs(&args.cert, &limits),
+            e,
+            start.elapsed(),
+        ),
+    };
+    if let Some(path) = &args.json {
+        let w = wire(output_error.as_ref());
+        keep_first(&mut output_error, output::write_json(path, &w));
+    }
+    if let Some(path) = &args.junit {
+        let w = wire(output_error.as_ref());
+        keep_first(&mut output_error, output::write_junit(path, &args.cert, &w));
+    }
+    let outcome = match (&result, &output_error) {
+        (Err(e), _) | (Ok(_), Some(e)) => report::Outcome::Error(e),
+        (Ok(r), None) => report::Outcome::Checked(r),
+    };
+    if let (Ok(r), false) = (&result, args.quiet) {
+        let _ = report::print_table(&mut stdout, r);
+    }
+    if let report::Outcome::Error(e) = outcome {
+        eprintln!("hjrl-verify: {e}");
+    }
+    let _ = report::print_verdict(&mut stdout, outcome);
+    ExitCode::from(report::exit_code(outcome))
+}
