@@ -12,6 +12,8 @@
 //!   and their f64 evaluation.
 //! - [`search`] (untrusted): proof search (today the LP dual vectors of `hjrl check`);
 //!   its results are re-checked, never trusted.
+//! - [`prove`] (untrusted): `hjrl prove`, the searches whose results the checker reads as
+//!   hints (`hints.sign`).
 //! - [`check`] (untrusted): `hjrl check`, the trusted checker run with those extras and
 //!   the pictures (`--plot`, `--hjb-plot`).
 //!
@@ -21,6 +23,7 @@
 pub mod check;
 pub mod experiment;
 pub mod learn;
+pub mod prove;
 pub mod search;
 pub mod solve;
 

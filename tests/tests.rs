@@ -30,6 +30,10 @@ mod sign;
 /// the a-posteriori bound.
 mod properties;
 
+/// `hints.sign`: written by `hjrl solve`/`hjrl prove`, checked as given, mutations rejected
+/// or sound.
+mod sign_hints;
+
 /// The bad-input catalogue (certificates/bad/) and the golden certificate through the real
 /// binaries; --max-nodes / --max-bytes; determinism across --threads and runs.
 mod golden;

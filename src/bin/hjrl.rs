@@ -33,6 +33,23 @@ enum Cmd {
     /// state coordinate k) and the greedy policy as STEM.policy.npy (<u2 action indices), where
     /// STEM is the certificate's name without `.cert.json`. All files are written atomically.
     Solve(SolveArgs),
+    /// Search the proofs of a certificate's claims and write them as hint files beside it
+    /// (today `STEM.sign.hint`, named in `hints.sign`): `hjrl-verify` then checks them as
+    /// given. `hjrl solve` runs it unless `--no-prove`.
+    Prove {
+        cert: PathBuf,
+        /// Bisection depth of undecided cells in the `sign` search.
+        #[arg(long, default_value_t = hjrl::verify::DEFAULT_SIGN_DEPTH, value_parser = clap::value_parser!(u32).range(0..=8))]
+        sign_depth: u32,
+        /// Refuse input files larger than this many bytes.
+        #[arg(long, default_value_t = DEFAULT_MAX_BYTES)]
+        max_bytes: u64,
+        /// Most grid nodes accepted.
+        #[arg(long, default_value_t = DEFAULT_MAX_NODES)]
+        max_nodes: u64,
+        #[arg(short, long)]
+        quiet: bool,
+    },
     /// Run the trusted checker with what `hjrl-verify` does not link: LP dual vectors for
     /// `--lipschitz-method lp|both` and the pictures of `--plot` / `--hjb-plot`. It takes
     /// every `hjrl-verify` argument and gives the same exit codes.
@@ -192,6 +209,13 @@ struct SolveArgs {
     /// Refuse input files larger than this many bytes.
     #[arg(long, default_value_t = DEFAULT_MAX_BYTES)]
     max_bytes: u64,
+    /// Do not run `hjrl prove` on the certificate (no `hints.sign`: the checker then
+    /// searches the sign proofs itself, deprecated).
+    #[arg(long)]
+    no_prove: bool,
+    /// Bisection depth of the `sign` search `hjrl prove` runs.
+    #[arg(long, default_value_t = hjrl::verify::DEFAULT_SIGN_DEPTH, value_parser = clap::value_parser!(u32).range(0..=8))]
+    sign_depth: u32,
     /// No progress bar and no summary.
     #[arg(short, long)]
     quiet: bool,
@@ -297,6 +321,41 @@ fn cli_error(field: &str, msg: String) -> Failure {
     Failure::Input(InputError::invalid(field, msg))
 }
 
+fn run_prove(
+    cert: &std::path::Path,
+    depth: u32,
+    max_bytes: u64,
+    max_nodes: u64,
+    quiet: bool,
+) -> Result<(), Failure> {
+    let limits = Limits {
+        max_nodes,
+        max_bytes,
+        ..Default::default()
+    };
+    let proved = match hjrl::prove::prove(cert, depth, &limits) {
+        Ok(p) => p,
+        Err(hjrl::prove::ProveError::Input(e)) => return Err(Failure::Input(e)),
+        Err(e) => return Err(Failure::Other(anyhow::anyhow!(e))),
+    };
+    if !quiet {
+        match &proved.sign {
+            Some(path) => println!(
+                "proved: {} ({} tree tokens, {} witness words), {:.3} s",
+                path.display(),
+                proved.sign_tokens,
+                proved.sign_words,
+                proved.seconds
+            ),
+            None => println!(
+                "proved: no sign hint (the classification does not apply to this problem), {:.3} s",
+                proved.seconds
+            ),
+        }
+    }
+    Ok(())
+}
+
 fn run_solve(a: SolveArgs) -> Result<(), Failure> {
     let limits = Limits {
         max_nodes: a.max_nodes,
@@ -380,6 +439,9 @@ fn run_solve(a: SolveArgs) -> Result<(), Failure> {
     };
     let written = write_cert::write_certificate(&a.output, &problem, &sol, &claim_opts)
         .with_context(|| format!("cannot write {}", a.output.display()))?;
+    if !a.no_prove {
+        run_prove(&a.output, a.sign_depth, a.max_bytes, a.max_nodes, true)?;
+    }
     if !a.quiet {
         let claims = &written.claims;
         println!(
@@ -424,6 +486,13 @@ fn main() -> ExitCode {
     let result = match cli.cmd {
         Cmd::Solve(a) => run_solve(a),
         Cmd::Check(a) => return hjrl::check::run(&a),
+        Cmd::Prove {
+            cert,
+            sign_depth,
+            max_bytes,
+            max_nodes,
+            quiet,
+        } => run_prove(&cert, sign_depth, max_bytes, max_nodes, quiet),
         Cmd::Experiment {
             which:
                 ExperimentCmd::Stage1 {

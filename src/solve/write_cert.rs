@@ -79,7 +79,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 }
 
 /// `out/di2d.cert.json` -> `di2d`; `x.json` -> `x`.
-fn stem(cert: &Path) -> String {
+pub fn stem(cert: &Path) -> String {
     let name = cert
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -226,6 +226,7 @@ pub fn write_certificate(
                 path: policy_name.clone(),
                 sha256: sha256_hex(&policy_bytes),
             }),
+            sign: None,
         }),
         claims: claims.clone(),
         solver: Some(stats),

@@ -122,13 +122,17 @@ pub enum Activation {
 }
 
 /// Untrusted hints.
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Eq)]
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Hints {
     /// The solver's greedy policy: a `.npy` of `<u2` action indices, one per node.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub policy: Option<FileRef>,
+    /// The `sign` check's proof hints (`hjrl/sign-hint/v1`, format/sign_hint.rs): per cell,
+    /// its piece tree and each leaf's proof. Written by `hjrl prove` (and `hjrl solve`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sign: Option<FileRef>,
 }
 
 /// The claims. Known claims are typed; any other key is kept so that a checker can refuse

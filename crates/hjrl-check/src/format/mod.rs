@@ -13,6 +13,7 @@ pub mod network;
 pub mod npy;
 pub mod problem_v1;
 pub mod report_v1;
+pub mod sign_hint;
 
 use error::{InputError, InputErrorKind};
 use serde::de::DeserializeOwned;

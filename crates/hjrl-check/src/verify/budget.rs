@@ -243,7 +243,47 @@ pub fn sign(s: &SignSize) -> Cost {
                 0
             })
             .saturating_add(tables)
+            // run tables of hinted witnesses: Phi^s and one drift vector per action
+            .saturating_add(mul(&[
+                k.saturating_add(1),
+                u(n).saturating_mul(u(n).saturating_add(u(s.actions))),
+                IVAL,
+            ]))
             .saturating_add(mul(&[s.cells, 64])),
+    }
+}
+
+/// The sign check from a hint of `tokens` pieces whose witness records have `steps` steps
+/// at most: one pass over the hint, then per piece one box test, the outside proof's slabs
+/// and one value bound, and per witness step (an upper bound on its runs) one affine map;
+/// the tables (step maps, run tables) as [`sign`] builds them: K (n^2 + actions n) and
+/// their powers.
+pub fn sign_hinted(s: &SignSize, tokens: u64, steps: u64) -> Cost {
+    let n = s.dim;
+    let corners = if n <= CORNER_DIM { pow2(n) } else { u(n) };
+    let test = corners.saturating_mul(u(s.target_dim).max(1));
+    let outside = s.finite_steps.map_or(0, |k| {
+        mul(&[16, k.max(1), 64, u(n).saturating_mul(u(n)).max(1)])
+    });
+    let per_piece = test
+        .saturating_add(outside)
+        .saturating_add(s.piece_bound)
+        .saturating_add(1);
+    let step = u(n).saturating_mul(u(n)).saturating_add(u(n));
+    let searched = sign(s);
+    let k = witness_steps(s.finite_steps);
+    let run_tables = mul(&[
+        k.saturating_add(1),
+        u(n),
+        step.saturating_add(u(s.actions).saturating_mul(u(n))),
+    ]);
+    Cost {
+        what: "sign",
+        work: tokens
+            .saturating_mul(per_piece)
+            .saturating_add(steps.saturating_mul(step))
+            .saturating_add(run_tables),
+        bytes: searched.bytes,
     }
 }
 

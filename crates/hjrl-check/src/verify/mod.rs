@@ -45,6 +45,7 @@ use crate::format::limits::Limits;
 use crate::format::model::ProblemModel;
 use crate::format::problem_v1::Problem;
 use crate::format::report_v1::Inputs;
+use crate::format::sign_hint::SignHint;
 use model::{Horizon, IntervalModel};
 use report::Progress;
 pub use report::Report;
@@ -209,8 +210,8 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
         out.push(checks::problem_match(&loaded.cert.problem, p));
     }
     if let Some(net) = &loaded.network {
-        let work =
-            admit_network(&m, net, opts, &loaded.cert.claims).map_err(|e| e.in_file(cert_path))?;
+        let work = admit_network(&m, net, opts, &loaded.cert.claims, ok_hint(&loaded))
+            .map_err(|e| e.in_file(cert_path))?;
         let t0 = Instant::now();
         let mut hjb_cells = None;
         let cells = network_checks(
@@ -240,7 +241,8 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
         Horizon::Infinite => 1,
         Horizon::Finite { steps } => steps,
     };
-    let work = admit_grid(&m, opts, &loaded.cert.claims).map_err(|e| e.in_file(cert_path))?;
+    let work = admit_grid(&m, opts, &loaded.cert.claims, ok_hint(&loaded))
+        .map_err(|e| e.in_file(cert_path))?;
     let progress = Progress::new(opts.progress, nodes.saturating_mul(sweeps));
     let t0 = Instant::now();
     let modulus = ledger.contraction_modulus();
@@ -319,6 +321,7 @@ fn admit_grid(
     m: &IntervalModel,
     opts: &Options,
     claims: &crate::format::cert_v1::Claims,
+    hint: Option<&SignHint>,
 ) -> Result<budget::Admitted, InputError> {
     let mut a = budget::Admitted::new(&opts.limits);
     let (sweeps, finite) = match m.horizon {
@@ -336,11 +339,34 @@ fn admit_grid(
     let cells = cell_count(m);
     a.admit(budget::grid_lipschitz(m.dim, cells))?;
     if claims.zero_tolerance.is_some() || claims.max_sign_mismatches.is_some() {
-        let depth = sign::effective_depth(m.dim, opts.sign_depth);
-        let piece = budget::grid_piece_bound(m.dim, depth);
-        a.admit(budget::sign(&sign_size(m, opts, finite, piece)))?;
+        match hint {
+            Some(h) => {
+                let piece = budget::grid_piece_bound(m.dim, sign::effective_depth(m.dim, 8));
+                a.admit(hinted_sign_cost(&sign_size(m, opts, finite, piece), h))?;
+            }
+            None => {
+                let depth = sign::effective_depth(m.dim, opts.sign_depth);
+                let piece = budget::grid_piece_bound(m.dim, depth);
+                a.admit(budget::sign(&sign_size(m, opts, finite, piece)))?;
+            }
+        }
     }
     Ok(a)
+}
+
+/// The certificate's sign hint when it parsed (a malformed one fails the claim unchecked).
+fn ok_hint(loaded: &checks::integrity::Loaded) -> Option<&SignHint> {
+    loaded.sign_hint.as_ref().and_then(|h| h.as_ref().ok())
+}
+
+/// The sign check's cost from its hint's size: its tokens, and the witness steps bounded by
+/// the sum of the low 16 bits of every word (each run's steps, overcounting the length words).
+fn hinted_sign_cost(size: &budget::SignSize, h: &SignHint) -> budget::Cost {
+    let steps = h
+        .words
+        .iter()
+        .fold(0u64, |s, &w| s.saturating_add(u64::from(w & 0xffff)));
+    budget::sign_hinted(size, h.tokens.len() as u64, steps)
 }
 
 /// Admits the checks of a network value against the work budget before any of them starts.
@@ -349,6 +375,7 @@ fn admit_network(
     net: &crate::format::network::NetworkModel,
     opts: &Options,
     claims: &crate::format::cert_v1::Claims,
+    hint: Option<&SignHint>,
 ) -> Result<budget::Admitted, InputError> {
     let mut a = budget::Admitted::new(&opts.limits);
     let eval = budget::network_eval(&net.widths());
@@ -385,7 +412,11 @@ fn admit_network(
         let levels = checks::sign::network_refine(m.dim) as usize;
         let refine = budget::pow2_saturating(m.dim.saturating_mul(levels)).saturating_mul(2);
         let piece = eval.saturating_mul(refine);
-        a.admit(budget::sign(&sign_size(m, opts, None, piece)))?;
+        let size = sign_size(m, opts, None, piece);
+        a.admit(match hint {
+            Some(h) => hinted_sign_cost(&size, h),
+            None => budget::sign(&size),
+        })?;
     }
     Ok(a)
 }
@@ -511,9 +542,22 @@ fn network_checks(
         );
     }
     if let Some(sign) = ledger.sign() {
-        let r = checks::sign::compute_network(&loaded.problem, m, net, &sign, opts.sign_depth);
-        out.push(checks::sign::check(m, &sign, &r, opts.allow_undecided));
-        cells = Some((r.shape.clone(), r.classes()));
+        match &loaded.sign_hint {
+            Some(Err(why)) => out.push(checks::sign::malformed_hint_row(why)),
+            hint => {
+                let hint = hint.as_ref().and_then(|h| h.as_ref().ok());
+                let r = checks::sign::compute_network(
+                    &loaded.problem,
+                    m,
+                    net,
+                    &sign,
+                    opts.sign_depth,
+                    hint,
+                );
+                out.push(checks::sign::check(m, &sign, &r, opts.allow_undecided));
+                cells = Some((r.shape.clone(), r.classes()));
+            }
+        }
     }
     Ok(cells)
 }
@@ -547,6 +591,14 @@ fn grid_tail(
         );
     }
     let sign = ledger.sign()?;
+    let hint = match &loaded.sign_hint {
+        Some(Err(why)) => {
+            out.push(checks::sign::malformed_hint_row(why));
+            return None;
+        }
+        Some(Ok(h)) => Some(h),
+        None => None,
+    };
     let r = checks::sign::compute(
         &loaded.problem,
         m,
@@ -555,6 +607,7 @@ fn grid_tail(
         &sign,
         opts.sign_depth,
         (!opts.classify_all).then(|| sign.max_sign_mismatches.unwrap_or(0)),
+        hint,
     );
     out.push(checks::sign::check(m, &sign, &r, opts.allow_undecided));
     Some((r.shape.clone(), r.classes()))

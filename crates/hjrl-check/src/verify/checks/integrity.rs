@@ -10,6 +10,7 @@ use crate::format::model::ProblemModel;
 use crate::format::network::{self, NetworkModel};
 use crate::format::npy::{self, Dtype};
 use crate::format::report_v1::{CheckReport, InputFile, Inputs};
+use crate::format::sign_hint::{self, SignHint};
 use crate::format::{self as fmt, canonical_problem_json, sha256_hex};
 use crate::verify::model::index_text;
 use crate::verify::report;
@@ -28,6 +29,9 @@ pub struct Loaded {
     pub dtype: Dtype,
     /// A network value (then `values` is empty).
     pub network: Option<NetworkModel>,
+    /// `hints.sign`, hashed and parsed (a malformed one is kept as its error: the sign claim
+    /// then fails with it, exit 1)
+    pub sign_hint: Option<Result<SignHint, String>>,
     pub inputs: Inputs,
     pub check: CheckReport,
 }
@@ -169,12 +173,14 @@ pub fn load(cert_path: &Path, limits: &Limits) -> Result<Loaded, InputError> {
                 net.parameters()
             ),
         );
+        let sign_hint = load_hints(cert_path, &cert, limits, &mut inputs)?;
         return Ok(Loaded {
             cert,
             problem,
             values: Vec::new(),
             dtype: Dtype::F64,
             network: Some(net),
+            sign_hint,
             inputs,
             check,
         });
@@ -236,22 +242,7 @@ pub fn load(cert_path: &Path, limits: &Limits) -> Result<Loaded, InputError> {
         sha256: sha,
     });
 
-    // --- the policy hint: never used by a check, but hashed so the report binds it too
-    if let Some(policy) = cert.hints.as_ref().and_then(|h| h.policy.as_ref()) {
-        let (_, _, sha) = read_verified(
-            cert_path,
-            &policy.path,
-            &policy.sha256,
-            "hints.policy",
-            limits,
-        )?;
-        inputs.files.push(InputFile {
-            role: "hints.policy".into(),
-            path: policy.path.clone(),
-            sha256: sha,
-        });
-    }
-
+    let sign_hint = load_hints(cert_path, &cert, limits, &mut inputs)?;
     let check = report::check(
         "integrity",
         true,
@@ -270,9 +261,38 @@ pub fn load(cert_path: &Path, limits: &Limits) -> Result<Loaded, InputError> {
         values,
         dtype,
         network: None,
+        sign_hint,
         inputs,
         check,
     })
+}
+
+/// The hint files: each hashed so that the report binds it (a hash mismatch is exit 2, as for
+/// the value); `hints.policy` is never read further, `hints.sign` is parsed
+/// (format/sign_hint.rs).
+fn load_hints(
+    cert_path: &Path,
+    cert: &Certificate,
+    limits: &Limits,
+    inputs: &mut Inputs,
+) -> Result<Option<Result<SignHint, String>>, InputError> {
+    let Some(hints) = cert.hints.as_ref() else {
+        return Ok(None);
+    };
+    let mut sign = None;
+    for (role, file) in [("hints.policy", &hints.policy), ("hints.sign", &hints.sign)] {
+        let Some(file) = file else { continue };
+        let (_, bytes, sha) = read_verified(cert_path, &file.path, &file.sha256, role, limits)?;
+        inputs.files.push(InputFile {
+            role: role.into(),
+            path: file.path.clone(),
+            sha256: sha,
+        });
+        if role == "hints.sign" {
+            sign = Some(sign_hint::parse(&bytes));
+        }
+    }
+    Ok(sign)
 }
 
 fn multi_index(flat: usize, shape: &[usize]) -> Vec<usize> {

@@ -6,12 +6,15 @@ use crate::format::decimal::Dec;
 use crate::format::model::ProblemModel;
 use crate::format::problem_v1::Mode;
 use crate::format::report_v1::{CheckReport, Mismatch};
+use crate::format::sign_hint::SignHint;
 use crate::verify::claims::SignClaim;
 use crate::verify::exact::{print_lower, print_upper};
 use crate::verify::ival::{self, Ival};
 use crate::verify::model::{index_text, IntervalModel};
 use crate::verify::report;
-use crate::verify::sign::{CellClass, Classified, Classifier, Requirement, Unsupported, Verdict};
+use crate::verify::sign::{
+    CellClass, Classified, Classifier, HintError, HintSource, Requirement, Unsupported, Verdict,
+};
 use num_rational::BigRational;
 use std::collections::BTreeMap;
 
@@ -34,6 +37,10 @@ pub struct SignResult {
     /// the classification stopped once the mismatches decided the verdict: `cells` is a
     /// prefix (C order) of the cells
     pub stopped_early: bool,
+    /// whether the proofs came from `hints.sign` (else from the checker's own search)
+    pub hinted: bool,
+    /// the first cell whose hinted proof did not hold: the claim fails
+    pub rejected: Option<HintError>,
 }
 
 impl SignResult {
@@ -61,6 +68,7 @@ pub fn zero_tolerance(claim: &SignClaim) -> Dec {
 /// Classifies every cell and evaluates the value's sign on the decided pieces; with
 /// `stop_after = Some(k)` it stops after the chunk of cells that brings the mismatches above k
 /// (the verdict is then decided and `stopped_early` says so).
+#[allow(clippy::too_many_arguments)]
 pub fn compute(
     p: &ProblemModel,
     m: &IntervalModel,
@@ -69,40 +77,96 @@ pub fn compute(
     claim: &SignClaim,
     depth: u32,
     stop_after: Option<u64>,
+    hint: Option<&SignHint>,
 ) -> SignResult {
     let zeta: BigRational = zero_tolerance(claim).to_rational();
     let shape: Vec<usize> = m.shape.iter().map(|&s| s - 1).collect();
-    classified(Classifier::new(p, m, values, depth), shape, depth, |c| {
-        c.run(m, v, m.cost, &zeta, stop_after)
-    })
+    classified(
+        Classifier::new(p, m, values, depth),
+        shape,
+        depth,
+        hint,
+        |c, src| c.run(m, v, m.cost, &zeta, stop_after, src),
+    )
 }
 
-/// The result of running `run` with the classifier, or of its absence (with the reason).
+/// The result of running `run` with the classifier and the hint (indexed first: a hint of
+/// the wrong shape is rejected before any cell), or of the classifier's absence.
 fn classified(
     c: Result<Classifier, Unsupported>,
     shape: Vec<usize>,
     depth: u32,
-    run: impl FnOnce(&Classifier) -> Classified,
+    hint: Option<&SignHint>,
+    run: impl FnOnce(&Classifier, HintSource<'_>) -> Classified,
 ) -> SignResult {
-    match c {
-        Ok(c) => {
-            let r = run(&c);
-            SignResult {
-                cells: Ok(r.cells),
-                shape,
-                depth: c.depth,
-                outside_proved: c.proves_outside(),
-                stopped_early: !r.complete,
-            }
+    let mut out = SignResult {
+        cells: Ok(Vec::new()),
+        shape,
+        depth,
+        outside_proved: false,
+        stopped_early: false,
+        hinted: hint.is_some(),
+        rejected: None,
+    };
+    let c = match c {
+        Ok(c) => c,
+        Err(e) => {
+            out.cells = Err(e);
+            return out;
         }
-        Err(e) => SignResult {
-            cells: Err(e),
-            shape,
-            depth,
-            outside_proved: false,
-            stopped_early: false,
-        },
+    };
+    out.outside_proved = c.proves_outside();
+    let cells: usize = out.shape.iter().product();
+    let index = match hint.map(|h| c.index_hint(h, cells)).transpose() {
+        Ok(ix) => ix,
+        Err(e) => {
+            out.rejected = Some(e);
+            return out;
+        }
+    };
+    let src = match (hint, &index) {
+        (Some(h), Some(ix)) => HintSource::File(h, ix),
+        _ => HintSource::Search,
+    };
+    let r = run(&c, src);
+    out.cells = Ok(r.cells);
+    out.depth = r.depth;
+    out.stopped_early = !r.complete && r.rejected.is_none();
+    out.rejected = r.rejected;
+    out
+}
+
+/// The failed row of a `hints.sign` file that is not a valid `hjrl/sign-hint/v1` layout.
+pub fn malformed_hint_row(why: &str) -> CheckReport {
+    report::check(
+        "sign",
+        false,
+        None,
+        Some("hint rejected".into()),
+        format!("hints.sign is rejected: {why}; the checker checks the hint's proofs as given and never searches for others (`hjrl prove` writes hints)"),
+    )
+}
+
+/// The failed row of a rejected hint: which cell, and why.
+fn rejected_row(r: &SignResult, e: &HintError) -> CheckReport {
+    let mut cell = vec![0usize; r.shape.len()];
+    let mut rem = e.cell;
+    for k in (0..r.shape.len()).rev() {
+        cell[k] = rem % r.shape[k].max(1);
+        rem /= r.shape[k].max(1);
     }
+    report::check(
+        "sign",
+        false,
+        None,
+        Some("hint rejected".into()),
+        format!(
+            "hints.sign is rejected at cell {} (flat {}): {}; the checker checks the hint's proofs as given and never searches for others (`hjrl prove` writes hints)",
+            index_text(&cell),
+            e.cell,
+            e.why
+        ),
+    )
 }
 
 fn cell_coords(m: &IntervalModel, cell: &[usize], level: u32, local: &[u64]) -> Vec<[String; 2]> {
@@ -165,6 +229,9 @@ pub fn check(
     let allowed = claim.max_sign_mismatches.unwrap_or(0);
     let zeta = zero_tolerance(claim);
     let ncells = r.classes().len() as u64;
+    if let Some(e) = &r.rejected {
+        return rejected_row(r, e);
+    }
     let cells = match &r.cells {
         Ok(c) => c,
         Err(why) => {
@@ -282,6 +349,11 @@ pub fn check(
             "; {OUTSIDE_NOT_PROVED}, so only inside cells are decided"
         ));
     }
+    detail.push_str(if r.hinted {
+        "; proofs from hints.sign, each checked as given"
+    } else {
+        "; no hints.sign: the checker searched the proofs itself, then checked them (deprecated: `hjrl prove` writes the hint)"
+    });
     if r.stopped_early {
         detail.push_str(&format!("; the classification stopped once more than {allowed} cells were mismatched (the verdict is decided; the counts cover the cells classified until then)"));
     }
@@ -342,22 +414,18 @@ pub fn network_refine(n: usize) -> u32 {
     NETWORK_PIECE_REFINE.min(u32::try_from(8 / n.max(1)).unwrap_or(0))
 }
 
-/// Classifies every cell and bounds a network value on every decided piece with its Taylor
-/// models (proofs-notes/network_residual.md, "Sign"). The witness search is guided by the
-/// network's values at the grid nodes (any guidance is sound: witnesses are verified).
-pub fn compute_network(
+/// The classifier of a network value: its witness search is guided by the network's values at
+/// the grid nodes (f64 midpoints: any guidance is sound, witnesses are checked), and its
+/// witnesses are at most [`NETWORK_WITNESS_STEPS`] long (a network's values guide the greedy
+/// witness poorly where |V| is tiny).
+pub fn network_classifier(
     p: &ProblemModel,
     m: &IntervalModel,
     net: &crate::format::network::NetworkModel,
-    claim: &SignClaim,
     depth: u32,
-) -> SignResult {
-    use crate::verify::network::forward::NetEval;
-    use crate::verify::network::residual::{Grid, Piece};
+) -> Result<Classifier, Unsupported> {
     use rayon::prelude::*;
-    let zeta: BigRational = zero_tolerance(claim).to_rational();
-    let shape: Vec<usize> = m.shape.iter().map(|&s| s - 1).collect();
-    let eval = NetEval::new(net, m.dim);
+    let eval = crate::verify::network::forward::NetEval::new(net, m.dim);
     let values: Vec<f64> = (0..m.node_count)
         .into_par_iter()
         .map(|flat| {
@@ -370,6 +438,28 @@ pub fn compute_network(
             ival::mid(eval.at_point(&x))
         })
         .collect();
+    Classifier::new(p, m, &values, depth).map(|mut c| {
+        c.limit_witness_steps(NETWORK_WITNESS_STEPS);
+        c
+    })
+}
+
+/// Classifies every cell and bounds a network value on every decided piece with its Taylor
+/// models (proofs-notes/network_residual.md, "Sign"). The witness search is guided by the
+/// network's values at the grid nodes (any guidance is sound: witnesses are verified).
+pub fn compute_network(
+    p: &ProblemModel,
+    m: &IntervalModel,
+    net: &crate::format::network::NetworkModel,
+    claim: &SignClaim,
+    depth: u32,
+    hint: Option<&SignHint>,
+) -> SignResult {
+    use crate::verify::network::forward::NetEval;
+    use crate::verify::network::residual::{Grid, Piece};
+    let zeta: BigRational = zero_tolerance(claim).to_rational();
+    let shape: Vec<usize> = m.shape.iter().map(|&s| s - 1).collect();
+    let eval = NetEval::new(net, m.dim);
     let grid = Grid::new(p, &shape);
     let strides: Vec<usize> = {
         let mut s = vec![1usize; shape.len()];
@@ -432,13 +522,9 @@ pub fn compute_network(
         };
         range(&eval, &grid, &piece, refine, zeta_f)
     };
-    // a network's values guide the greedy witness poorly where |V| is tiny
-    let c = Classifier::new(p, m, &values, depth).map(|mut c| {
-        c.limit_witness_steps(NETWORK_WITNESS_STEPS);
-        c
-    });
-    classified(c, shape, depth, |c| {
-        c.run_with(m, m.cost, &zeta, &bound, None)
+    let c = network_classifier(p, m, net, depth);
+    classified(c, shape, depth, hint, |c, src| {
+        c.run_with(m, m.cost, &zeta, &bound, None, src)
     })
 }
 
@@ -494,7 +580,7 @@ mod tests {
                         zero_tolerance: Some(zeta.clone()),
                         max_sign_mismatches: Some(1000),
                     };
-                    let r = compute(&pm, &m, &values, &v, &claim, 1, None);
+                    let r = compute(&pm, &m, &values, &v, &claim, 1, None, None);
                     let row = check(&m, &claim, &r, true);
                     for verdict in [Verdict::Inside, Verdict::Outside] {
                         let req = Requirement::of(verdict, m.cost);

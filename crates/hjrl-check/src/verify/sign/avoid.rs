@@ -20,16 +20,17 @@ pub(super) struct Avoid {
 impl Classifier {
     /// Avoid mode: `Inside` = every control reaches the open target at a time < T (V < 0
     /// required), `Outside` = some control keeps out of it on [0, T] (V = 0 required).
-    pub(super) fn classify_avoid(&self, av: &Avoid, c: &[Ival], scale: Ival) -> Verdict {
-        // no control reaches the target at all: in particular one avoids it
+    pub(super) fn classify_avoid(&self, av: &Avoid, c: &[Ival], scale: Ival) -> Found {
+        // no control reaches the target at all: in particular one avoids it (an empty
+        // witness record says so)
         if self.outside(c, scale) {
-            Verdict::Outside
+            Found::new(Verdict::Outside, Some(Vec::new()))
         } else if self.every_control_reaches(av, c, scale) {
-            Verdict::Inside
-        } else if self.some_control_avoids(av, c, scale) {
-            Verdict::Outside
+            Found::new(Verdict::Inside, None)
+        } else if let Some(seq) = self.find_avoiding(av, c, scale) {
+            Found::new(Verdict::Outside, Some(seq))
         } else {
-            Verdict::Undecided
+            Found::new(Verdict::Undecided, None)
         }
     }
 
@@ -99,12 +100,10 @@ impl Classifier {
         false
     }
 
-    /// Whether a candidate control sequence (each constant action, the value-maximizing
-    /// greedy sequence) keeps every point of the box out of the open target on [0, T]:
-    /// on every sub-interval of every step, a direction d with d.x(t) >= r ||d|| for the
-    /// whole box.
-    pub(super) fn some_control_avoids(&self, av: &Avoid, c: &[Ival], scale: Ival) -> bool {
-        let hw: Vec<Ival> = self.half.iter().map(|&h| h * scale).collect();
+    /// A candidate control sequence (each constant action, the value-maximizing greedy
+    /// sequence) that keeps every point of the box out of the open target on [0, T] (the
+    /// prover's search).
+    pub(super) fn find_avoiding(&self, av: &Avoid, c: &[Ival], scale: Ival) -> Option<Vec<usize>> {
         let start: Vec<f64> = c.iter().map(|&x| ival::mid(x)).collect();
         let greedy = av.search.sequence(&start, self.steps);
         let candidates =
@@ -114,28 +113,34 @@ impl Classifier {
                     greedy.into_iter().map(usize::from).collect::<Vec<_>>(),
                 ));
         for seq in candidates {
-            let mut z = c.to_vec();
-            let mut ok = seq.len() >= self.steps;
-            for (k, &a) in seq.iter().enumerate().take(self.steps) {
-                let Some(u) = self.search_action(a) else {
-                    ok = false;
-                    break;
-                };
-                let Some(t0) = u64::try_from(k).ok().and_then(ival::point_u64) else {
-                    ok = false;
-                    break;
-                };
-                if !self.clear_on(&z, &u, &hw, t0 * self.dt, ival::ZERO, self.dt, 0) {
-                    ok = false;
-                    break;
-                }
-                z = affine(&self.phi, &z, &self.gamma_u[a]);
-            }
-            if ok {
-                return true;
+            if self.avoids_with(c, scale, &seq) {
+                return Some(seq[..self.steps].to_vec());
             }
         }
-        false
+        None
+    }
+
+    /// Whether `seq` keeps every point of the box out of the open target on [0, T]: on every
+    /// sub-interval of every step, a direction d with d.x(t) >= r ||d|| for the whole box.
+    pub(super) fn avoids_with(&self, c: &[Ival], scale: Ival, seq: &[usize]) -> bool {
+        let hw: Vec<Ival> = self.half.iter().map(|&h| h * scale).collect();
+        if seq.len() < self.steps {
+            return false;
+        }
+        let mut z = c.to_vec();
+        for (k, &a) in seq.iter().enumerate().take(self.steps) {
+            let Some(u) = self.search_action(a) else {
+                return false;
+            };
+            let Some(t0) = u64::try_from(k).ok().and_then(ival::point_u64) else {
+                return false;
+            };
+            if !self.clear_on(&z, &u, &hw, t0 * self.dt, ival::ZERO, self.dt, 0) {
+                return false;
+            }
+            z = affine(&self.phi, &z, &self.gamma_u[a]);
+        }
+        true
     }
 
     pub(super) fn search_action(&self, a: usize) -> Option<Vec<Ival>> {

@@ -23,22 +23,57 @@ pub(super) fn corner_offsets(gens: &[Vec<Ival>], n: usize) -> Vec<Vec<Ival>> {
         .collect()
 }
 
+/// `seq` as runs `(action << 16) | steps` of at most 65,535 steps (`None` when an action
+/// index does not fit 16 bits).
+pub(super) fn runs_of(seq: &[usize]) -> Option<Vec<u32>> {
+    let mut runs: Vec<u32> = Vec::new();
+    let mut last: Option<(u16, u16)> = None;
+    for &a in seq {
+        let a = u16::try_from(a).ok()?;
+        last = match last {
+            Some((b, n)) if b == a && n < u16::MAX => Some((b, n + 1)),
+            Some((b, n)) => {
+                runs.push(crate::format::sign_hint::run_word(b, n));
+                Some((a, 1))
+            }
+            None => Some((a, 1)),
+        };
+    }
+    if let Some((b, n)) = last {
+        runs.push(crate::format::sign_hint::run_word(b, n));
+    }
+    Some(runs)
+}
+
 impl Classifier {
-    /// Whether the box with center `c` and half widths `hw` (= level-0 half widths times
-    /// `scale`) is inside: some candidate control sequence puts every corner image in the
-    /// open target at a step k <= max_steps.
-    pub(super) fn inside(&self, c: &[Ival], scale: Ival, two_phase: &TwoPhase) -> bool {
+    /// A witness for the box with center `c` and half widths `hw` (= level-0 half widths
+    /// times `scale`): a candidate control sequence that puts every corner image in the open
+    /// target at a step k <= max_steps, cut after that step (the prover's search).
+    pub(super) fn find_inside(
+        &self,
+        c: &[Ival],
+        scale: Ival,
+        two_phase: &TwoPhase,
+    ) -> Option<Vec<usize>> {
+        // the sequence cut at its hitting step, kept only when the checker's own test of a
+        // hinted witness accepts it
+        let cut = |seq: Vec<usize>| {
+            let k = self.witness_steps(c, scale, seq.iter().copied())?;
+            let runs = runs_of(&seq[..k])?;
+            self.witness_ends_inside(c, scale, &runs)
+                .then(|| seq[..k].to_vec())
+        };
         // the greedy sequence of the grid first (it usually works), then constant actions
         let start: Vec<f64> = c.iter().map(|&x| ival::mid(x)).collect();
         let seq = self.search.sequence(&start, self.max_steps);
-        if self.witness_ok(c, scale, seq.into_iter().map(usize::from)) {
-            return true;
+        if let Some(w) = cut(seq.into_iter().map(usize::from).collect()) {
+            return Some(w);
         }
         let constant_steps = self.max_steps.min(400);
-        if (0..self.gamma_u.len())
-            .any(|a| self.witness_ok(c, scale, (0..constant_steps).map(|_| a)))
-        {
-            return true;
+        for a in 0..self.gamma_u.len() {
+            if let Some(w) = cut(vec![a; constant_steps]) {
+                return Some(w);
+            }
         }
         // short witness budgets: the deepest two-phase bang-bang sequence of the level-0
         // cell's center (searched once per cell, at its first piece that needs it)
@@ -48,31 +83,52 @@ impl Classifier {
                     .two_phase(&start, self.max_steps, TWO_PHASE_SWITCHES)
             });
             if let Some(seq) = seq {
-                return self.witness_ok(c, scale, seq.iter().map(|&a| usize::from(a)));
+                return cut(seq.iter().map(|&a| usize::from(a)).collect());
             }
         }
-        false
+        None
     }
 
-    pub(super) fn witness_ok(
+    /// Whether the hinted witness (`runs`: `(action << 16) | steps` words, at most max_steps
+    /// steps in all) ends with every point of the box in the open target: the proof
+    /// obligation of a hint, whose witness stops at its hitting step. Each run is one affine
+    /// map from the run tables (Phi^s, sum_{j<s} Phi^j Gamma u_a), then one box test.
+    pub(super) fn witness_ends_inside(&self, c: &[Ival], scale: Ival, runs: &[u32]) -> bool {
+        let mut x = c.to_vec();
+        let mut k = 0usize;
+        for &r in runs {
+            let (a, s) = ((r >> 16) as usize, (r & 0xffff) as usize);
+            k += s;
+            let (Some(p), Some(d)) = (self.pow.get(s), self.drift.get(a).and_then(|d| d.get(s)))
+            else {
+                return false;
+            };
+            if k > self.max_steps {
+                return false;
+            }
+            x = affine(p, &x, d);
+        }
+        self.box_in_target(&x, k, scale)
+    }
+
+    /// The first step k <= max_steps at which `seq` has put every point of the box in the
+    /// open target (by the exact step maps, in intervals), if any.
+    pub(super) fn witness_steps(
         &self,
         c: &[Ival],
         scale: Ival,
         seq: impl Iterator<Item = usize>,
-    ) -> bool {
+    ) -> Option<usize> {
         let mut x = c.to_vec();
         let mut seq = seq;
         for k in 0..=self.max_steps {
             if self.box_in_target(&x, k, scale) {
-                return true;
+                return Some(k);
             }
-            let Some(a) = seq.next() else { return false };
-            let Some(gu) = self.gamma_u.get(a) else {
-                return false;
-            };
+            let gu = self.gamma_u.get(seq.next()?)?;
             x = affine(&self.phi, &x, gu);
         }
-        false
+        None
     }
 
     pub(super) fn box_in_target(&self, center: &[Ival], k: usize, scale: Ival) -> bool {

@@ -36,14 +36,16 @@ use num_rational::BigRational;
 use rayon::prelude::*;
 
 mod avoid;
+mod hint;
 mod inside;
 mod outside;
 mod walk;
 
 use avoid::{build_avoid, Avoid};
+pub use hint::{CellHint, HintError, HintIndex};
 use inside::corner_offsets;
 use outside::{build_outside, Outside, TABLE_PER_STEP, TABLE_SUB};
-pub use walk::{Classified, Requirement, CHUNK};
+pub use walk::{Classified, HintSource, Requirement, CHUNK};
 
 /// Largest number of witness steps for an infinite horizon.
 pub const MAX_WITNESS_STEPS: usize = 4000;
@@ -51,7 +53,7 @@ pub const MAX_WITNESS_STEPS: usize = 4000;
 pub const TWO_PHASE_SWITCHES: usize = 32;
 
 /// The two-phase candidate of one level-0 cell, searched at most once.
-type TwoPhase = std::cell::OnceCell<Option<Vec<u16>>>;
+pub type TwoPhase = std::cell::OnceCell<Option<Vec<u16>>>;
 
 /// Up to this dimension a box is tested against the target corner by corner (2^n corners,
 /// exact for the box's image); above it through the interval hull of its image.
@@ -63,6 +65,21 @@ pub enum Verdict {
     Inside,
     Outside,
     Undecided,
+}
+
+/// What the search found for one box: its verdict and the witness record its proof uses
+/// (reach inside: the control sequence; avoid outside: the avoiding sequence, empty for a
+/// support-bound proof; otherwise none).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Found {
+    pub verdict: Verdict,
+    pub witness: Option<Vec<usize>>,
+}
+
+impl Found {
+    fn new(verdict: Verdict, witness: Option<Vec<usize>>) -> Found {
+        Found { verdict, witness }
+    }
 }
 
 /// Top-level cell categories, as written by `--cells-out`.
@@ -133,6 +150,10 @@ pub struct Classifier {
     /// offsets[k][corner] = gens[k] eps for the corner's sign pattern eps; only for
     /// n <= [`CORNER_DIM`] (memory (K + 1) 2^n |D|), else the box test uses `gens`
     offsets: Vec<Vec<Vec<Ival>>>,
+    /// run tables of hinted witnesses: pow[s] = Phi^s and drift[a][s] = sum_{j<s} Phi^j Gamma
+    /// u_a (s <= max_steps), so that a run of s steps of action a is one affine map
+    pow: Vec<IMatrix>,
+    drift: Vec<Vec<Vec<Ival>>>,
     /// level-0 half widths h_k / 2
     half: Vec<Ival>,
     lo: Vec<Ival>,
@@ -160,6 +181,48 @@ fn index_ival(i: usize) -> Ival {
         .ok()
         .and_then(ival::point_u64)
         .unwrap_or(ival::ENTIRE)
+}
+
+/// Phi^s and sum_{j<s} Phi^j g_a for s = 0..=steps, by the recurrences P_{s+1} = Phi P_s and
+/// S_{s+1} = Phi S_s + g_a in intervals (each an enclosure of the exact matrix or vector).
+fn run_tables(
+    phi: &IMatrix,
+    gamma_u: &[Vec<Ival>],
+    steps: usize,
+) -> (Vec<IMatrix>, Vec<Vec<Vec<Ival>>>) {
+    let n = phi.len();
+    let zero = vec![ival::ZERO; n];
+    let mut p: IMatrix = (0..n)
+        .map(|i| {
+            (0..n)
+                .map(|j| if i == j { ival::ONE } else { ival::ZERO })
+                .collect()
+        })
+        .collect();
+    let mut pow = Vec::with_capacity(steps + 1);
+    for _ in 0..=steps {
+        let next: IMatrix = (0..n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| (0..n).fold(ival::ZERO, |s, l| phi[i][l].mul_add(p[l][j], s)))
+                    .collect()
+            })
+            .collect();
+        pow.push(std::mem::replace(&mut p, next));
+    }
+    let drift = gamma_u
+        .iter()
+        .map(|g| {
+            let mut d = Vec::with_capacity(steps + 1);
+            let mut sum = zero.clone();
+            for _ in 0..=steps {
+                let next = affine(phi, &sum, g);
+                d.push(std::mem::replace(&mut sum, next));
+            }
+            d
+        })
+        .collect();
+    (pow, drift)
 }
 
 fn norm_sq_d(coords: &[usize], x: &[Ival]) -> Ival {
@@ -226,6 +289,7 @@ impl Classifier {
                 })
                 .collect();
         }
+        let (pow, drift) = run_tables(&phi, &gamma_u, max_steps);
         let outside = match &p.horizon {
             HorizonModel::Finite { t, steps } if p.cost.coords.len() <= 2 => {
                 Some(build_outside(&flow, p, m, t, *steps))
@@ -261,6 +325,8 @@ impl Classifier {
             max_steps,
             gens,
             offsets,
+            pow,
+            drift,
             half,
             lo: m.lo.clone(),
             h: m.h.clone(),
@@ -291,6 +357,10 @@ impl Classifier {
         self.max_steps = self.max_steps.min(k);
         self.gens.truncate(self.max_steps + 1);
         self.offsets.truncate(self.max_steps + 1);
+        self.pow.truncate(self.max_steps + 1);
+        for d in &mut self.drift {
+            d.truncate(self.max_steps + 1);
+        }
     }
 
     /// True when outside proofs are attempted (finite horizon, |D| <= 2).
@@ -314,10 +384,10 @@ impl Classifier {
             .collect()
     }
 
-    /// Classifies one box: level-0 cell with lowest node `idx`, piece `local` at `level`.
-    fn classify(&self, idx: &[usize], level: u32, local: &[u64], two_phase: &TwoPhase) -> Verdict {
+    /// The center and the scale of a box: level-0 cell with lowest node `idx`, piece `local`
+    /// at `level` (center = lo + h (idx + (local + 1/2) / 2^level), scale 2^-level).
+    fn box_center(&self, idx: &[usize], level: u32, local: &[u64]) -> (Vec<Ival>, Ival) {
         let scale = ival::ONE / ival::point_u64(1u64 << level).unwrap_or(ival::ONE);
-        // center = lo + h (idx + (local + 1/2) / 2^level)
         let c: Vec<Ival> = (0..self.n)
             .map(|k| {
                 let i = index_ival(idx[k]);
@@ -326,23 +396,29 @@ impl Classifier {
                 self.h[k].mul_add(i + (l + half) * scale, self.lo[k])
             })
             .collect();
-        self.decide(&c, scale, two_phase)
+        (c, scale)
     }
 
-    /// The verdict on the box with center `c` and half widths `scale` times the level-0 ones
-    /// (avoid mode's proofs, or outside then inside).
+    /// The verdict on the box with center `c`.
     fn decide(&self, c: &[Ival], scale: Ival, two_phase: &TwoPhase) -> Verdict {
+        self.search_box(c, scale, two_phase).verdict
+    }
+
+    /// Searches a proof for the box with center `c` and half widths `scale` times the
+    /// level-0 ones (avoid mode's proofs, or outside then inside). UNTRUSTED in spirit: the
+    /// prover's search; the checker only checks what it found ([`hint`]).
+    pub fn search_box(&self, c: &[Ival], scale: Ival, two_phase: &TwoPhase) -> Found {
         if let Some(av) = &self.avoid {
             return self.classify_avoid(av, c, scale);
         }
         // most cells of a finite-horizon grid are far from the tube: try the cheap outside
         // proof first there (the order changes only the work, not what is proved)
         if self.outside.is_some() && self.outside(c, scale) {
-            Verdict::Outside
-        } else if self.inside(c, scale, two_phase) {
-            Verdict::Inside
+            Found::new(Verdict::Outside, None)
+        } else if let Some(seq) = self.find_inside(c, scale, two_phase) {
+            Found::new(Verdict::Inside, Some(seq))
         } else {
-            Verdict::Undecided
+            Found::new(Verdict::Undecided, None)
         }
     }
 }

@@ -3,6 +3,7 @@
 //! requires.
 
 use super::*;
+use crate::format::sign_hint::{SignHint, INSIDE, OUTSIDE, SPLIT, UNDECIDED};
 
 /// The value bounds of the multilinear interpolant on a piece: [min, max] over the piece's
 /// corners (a multilinear function on a box attains its extremes at corners), each corner
@@ -61,10 +62,24 @@ pub(super) fn piece_bounds(
 pub const CHUNK: usize = 1024;
 
 /// The cells of a run, in C order: all of them when `complete`, else a prefix (the run
-/// stopped once the mismatches decided the verdict).
+/// stopped once the mismatches decided the verdict, or at a rejected hint).
 pub struct Classified {
     pub cells: Vec<CellResult>,
     pub complete: bool,
+    /// the area unit: pieces are counted in 2^(-n depth) cells
+    pub depth: u32,
+    /// the first cell whose hinted proof did not hold (the claim then fails)
+    pub rejected: Option<HintError>,
+}
+
+/// Where the cells' proofs come from.
+#[derive(Clone, Copy)]
+pub enum HintSource<'a> {
+    /// the certificate's `hints.sign`, indexed by [`Classifier::index_hint`]
+    File(&'a SignHint, &'a HintIndex),
+    /// no hint: the checker's own search writes each cell's hint, which is then checked like
+    /// a file's (interim until every producer writes hints; the row says so)
+    Search,
 }
 
 /// Bounds (lo, hi) of the value on a piece: (cell multi-index, its base node, level, local).
@@ -74,10 +89,12 @@ pub type PieceBound<'a> = dyn Fn(&[usize], usize, u32, &[u64]) -> (f64, f64) + S
 pub(super) struct Walk<'a> {
     cost: CostKind,
     zeta: &'a BigRational,
-    idx: &'a [usize],
+    pub(super) idx: &'a [usize],
     base: usize,
     bound: &'a PieceBound<'a>,
     two_phase: TwoPhase,
+    /// the area unit (and the deepest level a piece may have)
+    pub(super) depth: u32,
 }
 
 /// What a decided piece requires of the value: the one definition both the check and its
@@ -136,9 +153,18 @@ pub(super) fn violates(
     !Requirement::of(verdict, cost).holds(lo, hi, zeta)
 }
 
+/// A witness record: its length word, then its runs (`None` when an action index does not
+/// fit 16 bits).
+fn witness_words(seq: &[usize]) -> Option<Vec<u32>> {
+    let runs = inside::runs_of(seq)?;
+    let mut out = vec![u32::try_from(runs.len()).ok()?];
+    out.extend(runs);
+    Some(out)
+}
+
 impl Classifier {
-    /// Classifies every cell (bisecting undecided ones) and checks the value's sign on every
-    /// decided piece. Deterministic: cells are independent and collected in order.
+    /// Classifies every cell and checks the value's sign on every decided piece, from the
+    /// hint `source`. Deterministic: cells are independent and collected in order.
     pub fn run(
         &self,
         m: &IntervalModel,
@@ -146,19 +172,20 @@ impl Classifier {
         cost: CostKind,
         zeta: &BigRational,
         stop_after: Option<u64>,
+        source: HintSource<'_>,
     ) -> Classified {
         let bound = |_: &[usize], base: usize, level: u32, local: &[u64]| {
             piece_bounds(values, &m.strides, base, self.n, level, local)
         };
-        self.run_with(m, cost, zeta, &bound, stop_after)
+        self.run_with(m, cost, zeta, &bound, stop_after, source)
     }
 
     /// [`Classifier::run`] for any value: `bound(cell, base node, level, local)` returns
-    /// (lo, hi) with lo <= V <= hi on the piece. Cells are classified in C order, in chunks
-    /// of [`CHUNK`] cells; with `stop_after = Some(k)` the run stops after the first chunk
-    /// that brings the mismatched cells above k (the verdict is then decided), so a wrong
-    /// value costs no more than a right one. Deterministic: the chunks do not depend on
-    /// the number of threads.
+    /// (lo, hi) with lo <= V <= hi on the piece. Cells are checked in C order, in chunks of
+    /// [`CHUNK`] cells; with `stop_after = Some(k)` the run stops after the first chunk that
+    /// brings the mismatched cells above k (the verdict is then decided), and at the first
+    /// chunk with a rejected hint, so a wrong value or hint costs no more than a right one.
+    /// Deterministic: the chunks do not depend on the number of threads.
     pub fn run_with(
         &self,
         m: &IntervalModel,
@@ -166,31 +193,106 @@ impl Classifier {
         zeta: &BigRational,
         bound: &PieceBound<'_>,
         stop_after: Option<u64>,
+        source: HintSource<'_>,
     ) -> Classified {
         let cell_shape: Vec<usize> = m.shape.iter().map(|&s| s.saturating_sub(1)).collect();
         let cells: usize = cell_shape.iter().product();
-        let mut out: Vec<CellResult> = Vec::new();
+        let depth = match source {
+            HintSource::File(_, ix) => ix.depth,
+            HintSource::Search => self.depth,
+        };
+        let mut out = Classified {
+            cells: Vec::new(),
+            complete: false,
+            depth,
+            rejected: None,
+        };
         let mut mismatched = 0u64;
         let mut start = 0usize;
         while start < cells {
             let end = cells.min(start.saturating_add(CHUNK));
-            let chunk = self.run_cells(&cell_shape, m, cost, zeta, bound, start..end);
-            mismatched += chunk.iter().filter(|c| !c.mismatches.is_empty()).count() as u64;
-            out.extend(chunk);
+            let chunk =
+                self.run_cells(&cell_shape, m, cost, zeta, bound, start..end, source, depth);
+            for (flat, r) in (start..end).zip(chunk) {
+                match r {
+                    Ok(c) => {
+                        mismatched += u64::from(!c.mismatches.is_empty());
+                        out.cells.push(c);
+                    }
+                    Err(why) => {
+                        out.rejected = Some(HintError { cell: flat, why });
+                        return out;
+                    }
+                }
+            }
             start = end;
             if stop_after.is_some_and(|k| mismatched > k) && start < cells {
-                return Classified {
-                    cells: out,
-                    complete: false,
-                };
+                return out;
             }
         }
-        Classified {
-            cells: out,
-            complete: true,
+        out.complete = true;
+        out
+    }
+
+    /// Every cell's hint from the search (the prover: `hjrl prove` writes it).
+    pub fn prove(&self, m: &IntervalModel) -> SignHint {
+        let cell_shape: Vec<usize> = m.shape.iter().map(|&s| s.saturating_sub(1)).collect();
+        let cells: usize = cell_shape.iter().product();
+        let zeta = BigRational::from_integer(0.into());
+        let bound = |_: &[usize], _: usize, _: u32, _: &[u64]| (0.0, 0.0);
+        let per_cell: Vec<(Vec<u8>, Vec<u32>)> = (0..cells)
+            .into_par_iter()
+            .map(|flat| {
+                let (idx, base) = self.cell_at(&cell_shape, m, flat);
+                let w = self.walk(CostKind::Travel, &zeta, &idx, base, &bound, self.depth);
+                self.prove_cell(&w)
+            })
+            .collect();
+        let mut h = SignHint {
+            dim: u32::try_from(self.n).unwrap_or(u32::MAX),
+            cells: cells as u64,
+            ..SignHint::default()
+        };
+        for (t, w) in per_cell {
+            h.tokens.extend(t);
+            h.words.extend(w);
+        }
+        h
+    }
+
+    fn cell_at(&self, cell_shape: &[usize], m: &IntervalModel, flat: usize) -> (Vec<usize>, usize) {
+        let mut idx = vec![0usize; self.n];
+        let mut r = flat;
+        for k in (0..self.n).rev() {
+            idx[k] = r % cell_shape[k];
+            r /= cell_shape[k];
+        }
+        let base: usize = idx.iter().zip(&m.strides).map(|(i, s)| i * s).sum();
+        (idx, base)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn walk<'a>(
+        &self,
+        cost: CostKind,
+        zeta: &'a BigRational,
+        idx: &'a [usize],
+        base: usize,
+        bound: &'a PieceBound<'a>,
+        depth: u32,
+    ) -> Walk<'a> {
+        Walk {
+            cost,
+            zeta,
+            idx,
+            base,
+            bound,
+            two_phase: TwoPhase::new(),
+            depth,
         }
     }
 
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn run_cells(
         &self,
         cell_shape: &[usize],
@@ -199,62 +301,84 @@ impl Classifier {
         zeta: &BigRational,
         bound: &PieceBound<'_>,
         range: std::ops::Range<usize>,
-    ) -> Vec<CellResult> {
+        source: HintSource<'_>,
+        depth: u32,
+    ) -> Vec<Result<CellResult, String>> {
         range
             .into_par_iter()
             .map(|flat| {
-                let mut idx = vec![0usize; self.n];
-                let mut r = flat;
-                for k in (0..self.n).rev() {
-                    idx[k] = r % cell_shape[k];
-                    r /= cell_shape[k];
+                let (idx, base) = self.cell_at(cell_shape, m, flat);
+                let w = self.walk(cost, zeta, &idx, base, bound, depth);
+                match source {
+                    HintSource::File(h, ix) => self.check_cell(&w, ix.cell(h, flat)),
+                    HintSource::Search => {
+                        let (tokens, words) = self.prove_cell(&w);
+                        let hint = CellHint {
+                            tokens: &tokens,
+                            words: &words,
+                        };
+                        self.check_cell(&w, hint)
+                    }
                 }
-                let base: usize = idx.iter().zip(&m.strides).map(|(i, s)| i * s).sum();
-                let mut res = CellResult {
-                    class: CellClass::Undecided,
-                    area: [0; 3],
-                    mismatches: Vec::new(),
-                };
-                let mut seen = [false; 3];
-                let walk = Walk {
-                    cost,
-                    zeta,
-                    idx: &idx,
-                    base,
-                    bound,
-                    two_phase: TwoPhase::new(),
-                };
-                self.descend(&walk, 0, &vec![0; self.n], &mut res, &mut seen);
-                res.class = match seen {
-                    [true, false, false] => CellClass::Inside,
-                    [false, true, false] => CellClass::Outside,
-                    [false, false, true] => CellClass::Undecided,
-                    _ => CellClass::Mixed,
-                };
-                res
             })
             .collect()
     }
 
-    pub(super) fn descend(
+    /// One cell's hint from the search: each box's proof, undecided boxes bisected up to
+    /// the depth.
+    fn prove_cell(&self, w: &Walk<'_>) -> (Vec<u8>, Vec<u32>) {
+        let (mut tokens, mut words) = (Vec::new(), Vec::new());
+        self.prove_piece(w, 0, &vec![0; self.n], &mut tokens, &mut words);
+        (tokens, words)
+    }
+
+    fn prove_piece(
         &self,
         w: &Walk<'_>,
+        level: u32,
+        local: &[u64],
+        tokens: &mut Vec<u8>,
+        words: &mut Vec<u32>,
+    ) {
+        let (c, scale) = self.box_center(w.idx, level, local);
+        let found = self.search_box(&c, scale, &w.two_phase);
+        let record = found.witness.as_deref().map(witness_words);
+        let verdict = match record {
+            Some(None) => Verdict::Undecided,
+            _ => found.verdict,
+        };
+        if verdict == Verdict::Undecided && level < w.depth {
+            tokens.push(SPLIT);
+            for child in 0..(1u64 << self.n) {
+                let l: Vec<u64> = (0..self.n)
+                    .map(|k| 2 * local[k] + (child >> k & 1))
+                    .collect();
+                self.prove_piece(w, level + 1, &l, tokens, words);
+            }
+            return;
+        }
+        tokens.push(match verdict {
+            Verdict::Inside => INSIDE,
+            Verdict::Outside => OUTSIDE,
+            Verdict::Undecided => UNDECIDED,
+        });
+        if let (Some(Some(r)), false) = (record, verdict == Verdict::Undecided) {
+            words.extend(r);
+        }
+    }
+
+    /// Counts a checked leaf: its area, its class, and a mismatch when the value's bounds
+    /// on it contradict what its verdict requires.
+    pub(super) fn record(
+        &self,
+        w: &Walk<'_>,
+        v: Verdict,
         level: u32,
         local: &[u64],
         res: &mut CellResult,
         seen: &mut [bool; 3],
     ) {
-        let v = self.classify(w.idx, level, local, &w.two_phase);
-        if v == Verdict::Undecided && level < self.depth {
-            for child in 0..(1u64 << self.n) {
-                let l: Vec<u64> = (0..self.n)
-                    .map(|k| 2 * local[k] + (child >> k & 1))
-                    .collect();
-                self.descend(w, level + 1, &l, res, seen);
-            }
-            return;
-        }
-        let area = piece_area(self.n, self.depth, level);
+        let area = piece_area(self.n, w.depth, level);
         let slot = match v {
             Verdict::Inside => 0,
             Verdict::Outside => 1,

@@ -1,0 +1,250 @@
+//! The hint walk: every level-0 cell's piece tree as `hints.sign` gives it, each leaf's proof
+//! checked as given (never searched, extended or replaced), the value bounded on every decided
+//! piece. A leaf whose proof does not hold rejects the hint (proofs-notes/sign_hints.md).
+
+use super::walk::Walk;
+use super::*;
+use crate::format::sign_hint::{SignHint, INSIDE, OUTSIDE, SPLIT, UNDECIDED};
+
+/// A rejected hint: the level-0 cell (flat, C order) and why.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct HintError {
+    pub cell: usize,
+    pub why: String,
+}
+
+/// One cell's slice of the hint.
+#[derive(Clone, Copy, Debug)]
+pub struct CellHint<'a> {
+    pub tokens: &'a [u8],
+    pub words: &'a [u32],
+}
+
+/// Where every cell's tokens and witness words start (cells + 1 entries), and the deepest
+/// leaf level.
+pub struct HintIndex {
+    starts: Vec<(usize, usize)>,
+    pub depth: u32,
+}
+
+impl HintIndex {
+    /// Cell `flat`'s slice of `h`.
+    pub fn cell<'a>(&self, h: &'a SignHint, flat: usize) -> CellHint<'a> {
+        let ((t0, w0), (t1, w1)) = (self.starts[flat], self.starts[flat + 1]);
+        CellHint {
+            tokens: &h.tokens[t0..t1],
+            words: &h.words[w0..w1],
+        }
+    }
+}
+
+/// The witness runs expanded into one action per step.
+fn actions(runs: &[u32]) -> impl Iterator<Item = usize> + '_ {
+    runs.iter()
+        .flat_map(|&r| std::iter::repeat_n((r >> 16) as usize, (r & 0xffff) as usize))
+}
+
+/// A cursor over one cell's hint.
+struct Cursor<'a> {
+    hint: CellHint<'a>,
+    t: usize,
+    w: usize,
+}
+
+impl<'a> Cursor<'a> {
+    fn token(&mut self) -> Result<u8, String> {
+        let tok = self.hint.tokens.get(self.t).copied();
+        self.t += 1;
+        tok.ok_or_else(|| "the tokens end inside the cell's tree".into())
+    }
+
+    /// The next witness record's runs.
+    fn witness(&mut self) -> Result<&'a [u32], String> {
+        let words = self.hint.words;
+        let r = words
+            .get(self.w)
+            .map(|&r| r as usize)
+            .ok_or("the witness words end before this leaf's record")?;
+        let runs = words
+            .get(self.w + 1..self.w + 1 + r)
+            .ok_or("a witness record runs past the words")?;
+        if runs.iter().any(|&x| x & 0xffff == 0) {
+            return Err("a witness run of 0 steps".into());
+        }
+        self.w += 1 + r;
+        Ok(runs)
+    }
+}
+
+impl Classifier {
+    /// Whether a leaf with `token` owns a witness record (reach: inside; avoid: outside).
+    pub fn carries_witness(&self, token: u8) -> bool {
+        match self.avoid {
+            Some(_) => token == OUTSIDE,
+            None => token == INSIDE,
+        }
+    }
+
+    /// The deepest level a hint may split to: the cap of [`effective_depth`].
+    pub fn max_hint_depth(&self) -> u32 {
+        effective_depth(self.n, 8)
+    }
+
+    /// Checks the hint's shape against this problem in one pass (O(tokens + words)): the
+    /// dimension, the cell count, every tree complete and no deeper than
+    /// [`Classifier::max_hint_depth`], every witness record inside the words, no step count
+    /// of 0, at most `max(max_steps, steps)` steps, nothing left over.
+    pub fn index_hint(&self, h: &SignHint, cells: usize) -> Result<HintIndex, HintError> {
+        let top = |why: String| HintError { cell: 0, why };
+        if usize::try_from(h.dim).ok() != Some(self.n) {
+            return Err(top(format!(
+                "the hint is {}-dimensional, the problem {}",
+                h.dim, self.n
+            )));
+        }
+        if usize::try_from(h.cells).ok() != Some(cells) {
+            return Err(top(format!(
+                "the hint has {} cells, the grid {cells}",
+                h.cells
+            )));
+        }
+        let cap = self.max_hint_depth();
+        let step_cap = self.max_steps.max(self.steps);
+        let mut starts = Vec::with_capacity(cells.min(h.tokens.len()) + 1);
+        let mut depth = 0;
+        let mut cur = Cursor {
+            hint: CellHint {
+                tokens: &h.tokens,
+                words: &h.words,
+            },
+            t: 0,
+            w: 0,
+        };
+        for cell in 0..cells {
+            let err = |why: String| HintError { cell, why };
+            starts.push((cur.t, cur.w));
+            let mut pending: Vec<u64> = vec![1];
+            while let Some(left) = pending.last_mut() {
+                if *left == 0 {
+                    pending.pop();
+                    continue;
+                }
+                *left -= 1;
+                let level = u32::try_from(pending.len() - 1).unwrap_or(u32::MAX);
+                let tok = cur.token().map_err(err)?;
+                if tok == SPLIT {
+                    if level >= cap {
+                        return Err(err(format!(
+                            "a split below level {cap}, the deepest a {}-dimensional hint may go",
+                            self.n
+                        )));
+                    }
+                    pending.push(1u64 << self.n);
+                    continue;
+                }
+                depth = depth.max(level);
+                if self.carries_witness(tok) {
+                    let steps: usize = actions(cur.witness().map_err(err)?).count();
+                    if steps > step_cap {
+                        return Err(err(format!("a witness of {steps} steps, more than the {step_cap} this problem allows")));
+                    }
+                }
+            }
+        }
+        starts.push((cur.t, cur.w));
+        if cur.t != h.tokens.len() || cur.w != h.words.len() {
+            return Err(top(format!(
+                "{} tokens and {} witness words are left after the last cell",
+                h.tokens.len() - cur.t.min(h.tokens.len()),
+                h.words.len() - cur.w.min(h.words.len())
+            )));
+        }
+        Ok(HintIndex { starts, depth })
+    }
+
+    /// Checks one cell's hinted tree (`w.depth`: the area unit) into its result, or says
+    /// which piece's proof does not hold.
+    pub(super) fn check_cell(
+        &self,
+        w: &Walk<'_>,
+        hint: CellHint<'_>,
+    ) -> Result<CellResult, String> {
+        let mut res = CellResult {
+            class: CellClass::Undecided,
+            area: [0; 3],
+            mismatches: Vec::new(),
+        };
+        let mut seen = [false; 3];
+        let mut cur = Cursor { hint, t: 0, w: 0 };
+        self.check_piece(w, &mut cur, 0, &vec![0; self.n], &mut res, &mut seen)?;
+        if cur.t != hint.tokens.len() || cur.w != hint.words.len() {
+            return Err("the cell's hint has tokens or words left over".into());
+        }
+        res.class = match seen {
+            [true, false, false] => CellClass::Inside,
+            [false, true, false] => CellClass::Outside,
+            [false, false, true] => CellClass::Undecided,
+            _ => CellClass::Mixed,
+        };
+        Ok(res)
+    }
+
+    fn check_piece(
+        &self,
+        w: &Walk<'_>,
+        cur: &mut Cursor<'_>,
+        level: u32,
+        local: &[u64],
+        res: &mut CellResult,
+        seen: &mut [bool; 3],
+    ) -> Result<(), String> {
+        let tok = cur.token()?;
+        if tok == SPLIT {
+            if level >= w.depth {
+                return Err(format!("a split below level {}", w.depth));
+            }
+            for child in 0..(1u64 << self.n) {
+                let l: Vec<u64> = (0..self.n)
+                    .map(|k| 2 * local[k] + (child >> k & 1))
+                    .collect();
+                self.check_piece(w, cur, level + 1, &l, res, seen)?;
+            }
+            return Ok(());
+        }
+        let (c, scale) = self.box_center(w.idx, level, local);
+        let at = || format!("level {level}, piece {local:?}");
+        let v = match tok {
+            UNDECIDED => Verdict::Undecided,
+            INSIDE => {
+                let ok = match &self.avoid {
+                    Some(av) => self.every_control_reaches(av, &c, scale),
+                    None => self.witness_ends_inside(&c, scale, cur.witness()?),
+                };
+                if !ok {
+                    return Err(format!("{}: the inside proof does not hold", at()));
+                }
+                Verdict::Inside
+            }
+            _ => {
+                let ok = match &self.avoid {
+                    Some(_) => {
+                        let runs = cur.witness()?;
+                        if runs.is_empty() {
+                            self.outside(&c, scale)
+                        } else {
+                            let seq: Vec<usize> = actions(runs).collect();
+                            self.avoids_with(&c, scale, &seq)
+                        }
+                    }
+                    None => self.outside(&c, scale),
+                };
+                if !ok {
+                    return Err(format!("{}: the outside proof does not hold", at()));
+                }
+                Verdict::Outside
+            }
+        };
+        self.record(w, v, level, local, res, seen);
+        Ok(())
+    }
+}
