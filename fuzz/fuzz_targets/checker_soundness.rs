@@ -10,13 +10,16 @@
 //! actions, axes, node counts, mode, coordinates, the system), the value path replaced
 //! (`./`, `..`, absolute, symlinks in and out of the folder, a missing file, the policy file,
 //! a folder), the grid re-encoded as float32, an unknown claim added, bytes of the JSON or of
-//! the `.npy` flipped, the JSON truncated. Then `hjrl::verify::run` is called.
+//! the `.npy` flipped, the JSON truncated, bytes of the sign hint (`hjrl prove`'s, rehashed)
+//! flipped. Then `hjrl::verify::run` is called.
 //!
 //! Properties:
 //! - never a panic (a panic is a finding); the other claims (`zero_tolerance`,
 //!   `max_sign_mismatches`, `lipschitz`, `hjb_residual`) are set too, true or false;
 //! - bounded cost: a checked run takes at most 1 us per unit of its stated work plus 2 s
 //!   (proofs-notes/budget.md);
+//! - a mutated sign hint never proves a cell inside that the checker's own search proves
+//!   outside, or the reverse (the hint may only reject or weaken);
 //! - mutations that must be refused are refused (when no JSON byte was flipped, which could
 //!   undo them): a flipped `.npy` byte without a new sha256, a truncated JSON, an escaping or
 //!   broken path give `Err`; an unknown claim is never verified;
@@ -62,6 +65,8 @@ struct Base {
     values: Vec<f64>,
     shape: Vec<usize>,
     policy: Vec<u8>,
+    /// the sign hint `hjrl prove` wrote (empty when the classification does not apply)
+    sign_hint: Vec<u8>,
     /// the solver's f64 residual (0 for a finite horizon) and gamma: mutations aim near them
     residual: f64,
     gamma: f64,
@@ -182,6 +187,11 @@ fn world() -> &'static World {
             let cert_path = dir.join("base.cert.json");
             write_cert::write_certificate(&cert_path, &problem, &sol, &Default::default())
                 .expect("base written");
+            let proved = hjrl::prove::prove(&cert_path, 1, &limits()).expect("base proved");
+            let sign_hint = proved
+                .sign
+                .map(|p| std::fs::read(p).expect("hint"))
+                .unwrap_or_default();
             // only the claims checked here (the solver may add others, e.g. for `sign`)
             let mut cert: Value =
                 serde_json::from_slice(&std::fs::read(&cert_path).expect("read")).expect("json");
@@ -199,6 +209,7 @@ fn world() -> &'static World {
                 values: sol.values.clone(),
                 shape: sol.shape.clone(),
                 policy,
+                sign_hint,
                 residual: sol.residual.unwrap_or(0.0),
                 gamma: sol.gamma,
             });
@@ -258,6 +269,8 @@ struct Done {
     /// the value path replaced by one that must be refused
     bad_path: bool,
     unknown_claim: bool,
+    /// byte flips of the sign hint (with a new sha256)
+    hint_flips: Vec<(usize, u8)>,
     log: Vec<String>,
 }
 
@@ -315,7 +328,7 @@ fn mutate(
     path_variant: &mut usize,
     done: &mut Done,
 ) -> AResult<()> {
-    let op: u8 = u.int_in_range(0..=12)?;
+    let op: u8 = u.int_in_range(0..=13)?;
     match op {
         0 => {
             // nudge one value by k 2^-e
@@ -487,6 +500,17 @@ fn mutate(
             done.log.push(format!("{name} = {v}"));
             cert["claims"][name] = v;
         }
+        13 => {
+            // the sign hint: bytes flipped (rehashed), with a sign claim that counts every
+            // mismatch, so the run classifies every cell
+            for _ in 0..u.int_in_range(1..=4)? {
+                let pos: usize = u.arbitrary()?;
+                let x: u8 = u.int_in_range(1..=255)?;
+                done.hint_flips.push((pos, x));
+            }
+            cert["claims"]["max_sign_mismatches"] = json!(1_000_000u64);
+            done.log.push(format!("sign hint flips {:?}", done.hint_flips));
+        }
         // 9..=11: byte-level mutations are applied after serialization (see `bytes_ops`)
         _ => {}
     }
@@ -595,8 +619,19 @@ fuzz_target!(|data: &[u8]| {
     let dir = &w.dir;
     write(&dir.join("c.npy"), &on_disk);
     write(&dir.join("c.policy.npy"), &b.policy);
+    let mut hint = b.sign_hint.clone();
+    for &(pos, x) in &done.hint_flips {
+        if !hint.is_empty() {
+            let n = hint.len();
+            hint[pos % n] ^= x;
+        }
+    }
+    write(&dir.join("c.sign.hint"), &hint);
     if let Some(h) = cert.get_mut("hints") {
         h["policy"]["path"] = json!("c.policy.npy");
+        if h.get("sign").is_some() {
+            h["sign"] = json!({"path": "c.sign.hint", "sha256": sha256_hex(&hint)});
+        }
     }
     let value_path = match path_variant {
         0 => "c.npy".to_string(),
@@ -647,6 +682,9 @@ fuzz_target!(|data: &[u8]| {
 
     let started = std::time::Instant::now();
     let result = verify::run(&cert_path, &options());
+    if !done.hint_flips.is_empty() && !done.json_bytes {
+        hint_agrees_with_search(&cert_path, &text, &result, &done);
+    }
     // bounded cost: within 1 us per unit of the stated work, plus 2 s (budget.md)
     if let Ok(r) = &result {
         let work: u64 = r
@@ -710,6 +748,44 @@ fuzz_target!(|data: &[u8]| {
         );
     }
 });
+
+/// A mutated sign hint never proves a cell the checker's own search proves the opposite of:
+/// the true tube is one set, so an inside / outside disagreement would expose an unsound
+/// proof path. (Both runs classify every cell of the same value.)
+fn hint_agrees_with_search(
+    cert_path: &Path,
+    text: &[u8],
+    hinted: &Result<verify::Report, hjrl::format::error::InputError>,
+    done: &Done,
+) {
+    let Ok(hinted) = hinted else { return };
+    let Some((_, with_hint)) = &hinted.cells else {
+        return;
+    };
+    let Ok(mut cert) = serde_json::from_slice::<Value>(text) else {
+        return;
+    };
+    if let Some(h) = cert.get_mut("hints").and_then(|h| h.as_object_mut()) {
+        h.remove("sign");
+    }
+    let plain = cert_path.with_file_name("c.nohint.cert.json");
+    write(&plain, &serde_json::to_vec_pretty(&cert).expect("json"));
+    let mut opts = options();
+    opts.classify_all = true;
+    let Ok(searched) = verify::run(&plain, &opts) else {
+        return;
+    };
+    let Some((_, by_search)) = &searched.cells else {
+        return;
+    };
+    for (i, (&a, &b)) in with_hint.iter().zip(by_search).enumerate() {
+        assert!(
+            !matches!((a, b), (1, 2) | (2, 1)),
+            "cell {i}: the mutated hint proves class {a}, the search class {b}: {:?}",
+            done.log
+        );
+    }
+}
 
 // ------------------------------------------------------------------ independent reading
 
