@@ -8,12 +8,7 @@ use std::path::{Path, PathBuf};
 /// A Stage I-like problem on a coarse grid: [-10,10]^2 with 41 nodes per axis (h = 0.5),
 /// target disc of radius 1.5, T = 2, dt 0.05, u in [-1, 1].
 fn coarse(dir: &Path) -> PathBuf {
-    let mut p = di_problem(41, "10", "0", json!({"finite": "2"}));
-    p["cost"]["radius"] = json!("1.5");
-    p.as_object_mut().unwrap().remove("solver");
-    let path = dir.join("coarse.json");
-    write_json(&path, &p);
-    path
+    coarse_di(dir)
 }
 
 const N: usize = 41;

@@ -7,14 +7,9 @@ use hjrl::format::sign_hint::{self, SignHint, INSIDE, SPLIT, UNDECIDED};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
-/// A coarse finite-horizon double integrator (inside and outside cells, 40 x 40 cells).
+/// The coarse finite-horizon double integrator of the sign tests (40 x 40 cells).
 fn problem(dir: &Path) -> PathBuf {
-    let mut p = di_problem(41, "10", "0", json!({"finite": "2"}));
-    p["cost"]["radius"] = json!("1.5");
-    p.as_object_mut().unwrap().remove("solver");
-    let path = dir.join("p.json");
-    write_json(&path, &p);
-    path
+    coarse_di(dir)
 }
 
 /// The coarse grid's value is not zero on every outside cell (numerical diffusion): the claim
@@ -114,6 +109,19 @@ fn a_solved_certificate_is_checked_from_its_hint_with_the_searchs_counts() {
         .unwrap()
         .contains("proofs from hints.sign"));
     assert!(r2["detail"].as_str().unwrap().contains("no hints.sign"));
+    // the verdict and the numbers do not depend on the threads
+    let report = |threads: &str| {
+        let path = dir.path().join(format!("t{threads}.json"));
+        let o = run(hjrl_verify()
+            .arg(&hinted)
+            .args(["--quiet", "--threads", threads, "--json"])
+            .arg(&path));
+        assert_eq!(code(&o), 0, "{}", text(&o));
+        let mut r = read_json(&path);
+        r.as_object_mut().unwrap().remove("elapsed_s");
+        r
+    };
+    assert_eq!(report("1"), report("2"), "--threads 1 and 2 differ");
     // `hjrl prove` on the unhinted certificate writes the same hint bytes
     let o = run(hjrl().arg("prove").arg(&searched));
     assert_eq!(code(&o), 0, "{}", text(&o));

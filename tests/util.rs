@@ -171,6 +171,17 @@ pub fn di_problem(
     })
 }
 
+/// A coarse finite-horizon double integrator (41 x 41 nodes over [-10, 10]^2, T = 2,
+/// lambda = 0, target radius 1.5): inside and outside cells, solved in a fraction of a second.
+pub fn coarse_di(dir: &Path) -> PathBuf {
+    let mut p = di_problem(41, "10", "0", serde_json::json!({"finite": "2"}));
+    p["cost"]["radius"] = serde_json::json!("1.5");
+    p.as_object_mut().unwrap().remove("solver");
+    let path = dir.join("coarse.json");
+    write_json(&path, &p);
+    path
+}
+
 /// A seeded random SIREN of the given widths in the DeepReach key layout, saved as .npz by
 /// numpy at `npz`.
 pub fn siren_npz(npz: &Path, widths: &[usize], seed: u64) {
