@@ -6,6 +6,7 @@
 //! hint can only make a claim fail (proofs-notes/sign_hints.md).
 
 use crate::format::cert_v1::{FileRef, Hints};
+use crate::format::decimal::Dec;
 use crate::format::error::InputError;
 use crate::format::limits::Limits;
 use crate::format::{sha256_hex, sign_hint};
@@ -22,6 +23,8 @@ pub struct Proved {
     pub sign: Option<PathBuf>,
     pub sign_tokens: usize,
     pub sign_words: usize,
+    /// the inside and outside areas the hint decides, in grid cells (exact decimals)
+    pub sign_cells: Option<[Dec; 2]>,
     pub seconds: f64,
 }
 
@@ -35,6 +38,39 @@ pub enum ProveError {
         path: PathBuf,
         source: std::io::Error,
     },
+}
+
+/// The inside and outside areas a sign hint decides, in grid cells: every leaf at level l
+/// counts 2^(-n l) (levels at most `cap`, so the sum is a dyadic number with an exact
+/// decimal). A malformed tree counts what it holds up to where it breaks.
+pub fn decided_cells(hint: &sign_hint::SignHint, n: usize, cap: u32) -> [Dec; 2] {
+    let bits = n.saturating_mul(cap as usize).min(60);
+    let mut area = [0u64; 2];
+    let mut pending: Vec<u64> = Vec::new();
+    for &tok in &hint.tokens {
+        let level = pending.len();
+        if tok == sign_hint::SPLIT {
+            pending.push(1u64 << n.min(16));
+        } else {
+            let unit = 1u64 << bits.saturating_sub(n.saturating_mul(level));
+            match tok {
+                sign_hint::INSIDE => area[0] += unit,
+                sign_hint::OUTSIDE => area[1] += unit,
+                _ => {}
+            }
+        }
+        if tok != sign_hint::SPLIT {
+            // close every finished level
+            while let Some(left) = pending.last_mut() {
+                *left -= 1;
+                if *left > 0 {
+                    break;
+                }
+                pending.pop();
+            }
+        }
+    }
+    area.map(|a| Dec::parse(&sign::cells_text(a, bits)).unwrap_or_else(|_| Dec::literal("0")))
 }
 
 /// The hint file's name beside a certificate `DIR/STEM.cert.json`: `STEM.sign.hint`.
@@ -59,6 +95,7 @@ pub fn prove(cert_path: &Path, depth: u32, limits: &Limits) -> Result<Proved, Pr
         sign: None,
         sign_tokens: 0,
         sign_words: 0,
+        sign_cells: None,
         seconds: 0.0,
     };
     let mut cert = loaded.cert.clone();
@@ -76,6 +113,13 @@ pub fn prove(cert_path: &Path, depth: u32, limits: &Limits) -> Result<Proved, Pr
             path: name,
             sha256: sha256_hex(&bytes),
         });
+        let cells = decided_cells(&hint, c.n, c.max_hint_depth());
+        if cert.claims.has_sign() {
+            // the claims state what the hint decides: a hint changed to decide less fails
+            cert.claims.min_sign_inside_cells = Some(cells[0].clone());
+            cert.claims.min_sign_outside_cells = Some(cells[1].clone());
+        }
+        out.sign_cells = Some(cells);
         out.sign = Some(path);
         out.sign_tokens = hint.tokens.len();
         out.sign_words = hint.words.len();
@@ -93,4 +137,32 @@ pub fn prove(cert_path: &Path, depth: u32, limits: &Limits) -> Result<Proved, Pr
     })?;
     out.seconds = start.elapsed().as_secs_f64();
     Ok(out)
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use crate::format::sign_hint::{SignHint, INSIDE, OUTSIDE, SPLIT, UNDECIDED};
+
+    #[test]
+    fn decided_cells_counts_leaves_by_level() {
+        // 2-D, cap 2: cell 0 inside; cell 1 split into inside, outside, undecided and a split
+        // of four (inside, inside, outside, undecided); cell 2 outside
+        let tokens = vec![
+            INSIDE, SPLIT, INSIDE, OUTSIDE, UNDECIDED, SPLIT, INSIDE, INSIDE, OUTSIDE, UNDECIDED,
+            OUTSIDE,
+        ];
+        let h = SignHint {
+            dim: 2,
+            cells: 3,
+            tokens,
+            words: Vec::new(),
+        };
+        let [i, o] = decided_cells(&h, 2, 2);
+        // inside 1 + 1/4 + 2/16, outside 1/4 + 1/16 + 1
+        let q = |s: &str| Dec::parse(s).unwrap().to_rational();
+        assert_eq!(i.to_rational(), q("1.375"));
+        assert_eq!(o.to_rational(), q("1.3125"));
+    }
 }

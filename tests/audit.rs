@@ -147,6 +147,8 @@ fn a_false_value_of_every_claim_never_verifies() {
             "max_sign_mismatches" => json!(0),
             "lipschitz" => json!("0"),
             "zero_tolerance" => json!("-1"),
+            // more cells than the grid has
+            "min_sign_inside_cells" | "min_sign_outside_cells" => json!("1000000"),
             _ => json!("-1"),
         }
     };

@@ -176,18 +176,31 @@ fn a_mutated_hint_is_rejected_or_only_weakens_the_proof() {
         m.tokens[u] = INSIDE;
         rejected("undecided relabelled inside", sign_hint::encode(&m));
     }
-    // sound weakening: the inside leaf made undecided (its record removed) verifies with
-    // one inside cell fewer
+    // weakening: the inside leaf made undecided (its record removed) decides one cell less
+    // than the claimed min_sign_inside_cells that `hjrl prove` wrote: the claim fails
     let mut m = h.clone();
     m.tokens[t] = UNDECIDED;
     let r = m.words[w] as usize;
     m.words.drain(w..w + 1 + r);
     replace_hint(&cert, &sign_hint::encode(&m));
     let (code, row) = sign_row(&cert);
+    assert_eq!(code, 1, "{}", short(&row));
+    let d = row["detail"].as_str().unwrap();
+    assert!(d.contains("below the claimed min_sign_inside_cells"), "{d}");
+    // without that claim the weaker hint verifies, with one inside cell fewer
+    let original = read_json(&cert);
+    let mut j = original.clone();
+    j["claims"]
+        .as_object_mut()
+        .unwrap()
+        .remove("min_sign_inside_cells");
+    write_json(&cert, &j);
+    let (code, row) = sign_row(&cert);
     assert_eq!(code, 0, "{}", short(&row));
     let inside = row["cells"]["inside"].as_u64().unwrap();
     assert_eq!(inside, base_inside - 1, "cell {cell}: {}", short(&row));
-    // the good hint again: verified as at first
+    // the good hint and claims again: verified as at first
+    write_json(&cert, &original);
     replace_hint(&cert, &good);
     assert_eq!(sign_row(&cert).0, 0);
 }

@@ -9,7 +9,6 @@ use hjrl::format::npy;
 use hjrl::format::report_v1::{Report, Status, Verdict};
 use hjrl::format::sha256_hex;
 use serde_json::{json, Value};
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -199,11 +198,7 @@ pub fn claims(modulus: &str, residual: &str) -> Claims {
     Claims {
         contraction_modulus: dec(modulus),
         bellman_residual: dec(residual),
-        zero_tolerance: None,
-        max_sign_mismatches: None,
-        lipschitz: None,
-        hjb_residual: None,
-        other: BTreeMap::new(),
+        ..Default::default()
     }
 }
 

@@ -340,13 +340,20 @@ fn run_prove(
     };
     if !quiet {
         match &proved.sign {
-            Some(path) => println!(
-                "proved: {} ({} tree tokens, {} witness words), {:.3} s",
-                path.display(),
-                proved.sign_tokens,
-                proved.sign_words,
-                proved.seconds
-            ),
+            Some(path) => {
+                let [inside, outside] = proved
+                    .sign_cells
+                    .clone()
+                    .map(|c| c.map(|d| d.as_str().to_string()))
+                    .unwrap_or_default();
+                println!(
+                    "proved: {} ({} tree tokens, {} witness words; decided: inside {inside} cells, outside {outside} cells), {:.3} s",
+                    path.display(),
+                    proved.sign_tokens,
+                    proved.sign_words,
+                    proved.seconds
+                )
+            }
             None => println!(
                 "proved: no sign hint (the classification does not apply to this problem), {:.3} s",
                 proved.seconds

@@ -712,7 +712,7 @@ pub fn write_certificate(
             max_sign_mismatches: claims.max_sign_mismatches,
             lipschitz: claims.lipschitz.clone(),
             hjb_residual: claims.hjb_residual.clone(),
-            other: Default::default(),
+            ..Default::default()
         },
         solver: Some(stats),
     };

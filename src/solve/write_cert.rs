@@ -148,7 +148,7 @@ pub fn claims_for(sol: &Solution, opts: &ClaimOptions, lipschitz: Option<f64>) -
         max_sign_mismatches: Some(opts.max_sign_mismatches),
         lipschitz: lipschitz.map(|l| dec_above(l * (1.0 + 1e-9))),
         hjb_residual: None,
-        other: Default::default(),
+        ..Default::default()
     }
 }
 

@@ -154,6 +154,15 @@ pub struct Claims {
     /// At most this many cells whose proved classification contradicts the value's sign.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_sign_mismatches: Option<u64>,
+    /// `sign`: at least this area, in grid cells (a piece at bisection level l counts
+    /// 2^(-n l)), is proved inside the tube. A lower bound on what the proofs decide, so
+    /// that a hint that leaves pieces undecided cannot pass unnoticed. `hjrl prove` writes
+    /// the area its hint proves.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_sign_inside_cells: Option<Dec>,
+    /// `sign`: at least this area, in grid cells, is proved outside the tube.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_sign_outside_cells: Option<Dec>,
     /// An upper bound on the value's Lipschitz constant for the inf-norm on states (grid:
     /// of its multilinear interpolant; network: sup over the ROI of ||grad W||_1).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -165,4 +174,14 @@ pub struct Claims {
     /// Claims this version does not know.
     #[serde(flatten)]
     pub other: BTreeMap<String, serde_json::Value>,
+}
+
+impl Claims {
+    /// Whether any of the claims the `sign` check verifies is made.
+    pub fn has_sign(&self) -> bool {
+        self.zero_tolerance.is_some()
+            || self.max_sign_mismatches.is_some()
+            || self.min_sign_inside_cells.is_some()
+            || self.min_sign_outside_cells.is_some()
+    }
 }

@@ -10,11 +10,33 @@ use crate::format::decimal::Dec;
 use crate::format::report_v1::CheckReport;
 use crate::verify::checks::unchecked_claim;
 
-/// The two claims the `sign` check verifies together.
+/// The claims the `sign` check verifies together.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SignClaim {
     pub zero_tolerance: Option<Dec>,
     pub max_sign_mismatches: Option<u64>,
+    /// lower bounds on the proved inside and outside areas, in grid cells
+    pub min_inside_cells: Option<Dec>,
+    pub min_outside_cells: Option<Dec>,
+}
+
+impl SignClaim {
+    /// The names of the claims made, in the certificate's spelling.
+    pub fn names(&self) -> Vec<&'static str> {
+        [
+            self.zero_tolerance.as_ref().map(|_| "zero_tolerance"),
+            self.max_sign_mismatches.map(|_| "max_sign_mismatches"),
+            self.min_inside_cells
+                .as_ref()
+                .map(|_| "min_sign_inside_cells"),
+            self.min_outside_cells
+                .as_ref()
+                .map(|_| "min_sign_outside_cells"),
+        ]
+        .into_iter()
+        .flatten()
+        .collect()
+    }
 }
 
 /// The claims not yet taken by a check, and the rows of those declined on the way.
@@ -53,12 +75,15 @@ impl Ledger {
         self.left.hjb_residual.take()
     }
 
-    /// Takes the sign claims (`zero_tolerance`, `max_sign_mismatches`); `None` when the
-    /// certificate makes neither.
+    /// Takes the sign claims (`zero_tolerance`, `max_sign_mismatches`,
+    /// `min_sign_inside_cells`, `min_sign_outside_cells`); `None` when the certificate makes
+    /// none of them.
     pub fn sign(&mut self) -> Option<SignClaim> {
         let s = SignClaim {
             zero_tolerance: self.left.zero_tolerance.take(),
             max_sign_mismatches: self.left.max_sign_mismatches.take(),
+            min_inside_cells: self.left.min_sign_inside_cells.take(),
+            min_outside_cells: self.left.min_sign_outside_cells.take(),
         };
         (s != SignClaim::default()).then_some(s)
     }
@@ -73,6 +98,8 @@ impl Ledger {
             "hjb_residual" => self.hjb_residual().is_some(),
             "zero_tolerance" => self.left.zero_tolerance.take().is_some(),
             "max_sign_mismatches" => self.left.max_sign_mismatches.take().is_some(),
+            "min_sign_inside_cells" => self.left.min_sign_inside_cells.take().is_some(),
+            "min_sign_outside_cells" => self.left.min_sign_outside_cells.take().is_some(),
             other => self.left.other.remove(other).is_some(),
         };
         if present {
@@ -87,6 +114,8 @@ impl Ledger {
             bellman_residual,
             zero_tolerance,
             max_sign_mismatches,
+            min_sign_inside_cells,
+            min_sign_outside_cells,
             lipschitz,
             hjb_residual,
             other,
@@ -97,6 +126,8 @@ impl Ledger {
             ("bellman_residual", bellman_residual.is_some()),
             ("zero_tolerance", zero_tolerance.is_some()),
             ("max_sign_mismatches", max_sign_mismatches.is_some()),
+            ("min_sign_inside_cells", min_sign_inside_cells.is_some()),
+            ("min_sign_outside_cells", min_sign_outside_cells.is_some()),
             ("lipschitz", lipschitz.is_some()),
             ("hjb_residual", hjb_residual.is_some()),
         ];
@@ -128,6 +159,8 @@ mod tests {
             bellman_residual: d("1"),
             zero_tolerance: d("0"),
             max_sign_mismatches: Some(0),
+            min_sign_inside_cells: d("1"),
+            min_sign_outside_cells: d("1"),
             lipschitz: d("1"),
             hjb_residual: d("1"),
             ..Default::default()
@@ -139,7 +172,7 @@ mod tests {
     #[test]
     fn every_claim_left_fails() {
         let rows = Ledger::new(all()).finish();
-        assert_eq!(rows.len(), 7);
+        assert_eq!(rows.len(), 9);
         assert!(rows.iter().all(|r| r.status == Status::Fail));
     }
 

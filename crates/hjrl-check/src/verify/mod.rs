@@ -338,7 +338,7 @@ fn admit_grid(
     ))?;
     let cells = cell_count(m);
     a.admit(budget::grid_lipschitz(m.dim, cells))?;
-    if claims.zero_tolerance.is_some() || claims.max_sign_mismatches.is_some() {
+    if claims.has_sign() {
         match hint {
             Some(h) => {
                 let piece = budget::grid_piece_bound(m.dim, sign::effective_depth(m.dim, 8));
@@ -408,7 +408,7 @@ fn admit_network(
             a.admit(budget::search(what, boxes, per_box, m.dim))?;
         }
     }
-    if claims.zero_tolerance.is_some() || claims.max_sign_mismatches.is_some() {
+    if claims.has_sign() {
         let levels = checks::sign::network_refine(m.dim) as usize;
         let refine = budget::pow2_saturating(m.dim.saturating_mul(levels)).saturating_mul(2);
         let piece = eval.saturating_mul(refine);

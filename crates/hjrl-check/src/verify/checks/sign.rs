@@ -204,11 +204,7 @@ fn nothing_decided(claim: &SignClaim, why: &str, cells: u64, allow_undecided: bo
             format!("every cell undecided ({why}); nothing was checked: the claim holds only vacuously (--allow-undecided)"),
         )
     } else {
-        let names = [
-            claim.zero_tolerance.as_ref().map(|_| "zero_tolerance"),
-            claim.max_sign_mismatches.map(|_| "max_sign_mismatches"),
-        ];
-        let names: Vec<&str> = names.into_iter().flatten().collect();
+        let names = claim.names();
         crate::verify::checks::unchecked_claim(
             &names.join(", "),
             &format!("the sign check decided no cell: {why}; --allow-undecided accepts the vacuous statement"),
@@ -306,7 +302,9 @@ pub fn check(
         ("undecided".to_string(), frac(area[2])),
         ("mismatched".to_string(), frac(mismatched_area)),
     ]);
-    let pass = mismatched <= allowed;
+    let unit = r.shape.len().saturating_mul(r.depth as usize);
+    let short = area_shortfalls(claim, [area[0], area[1]], unit);
+    let pass = mismatched <= allowed && short.is_empty();
     let listed: Vec<String> = mismatches
         .iter()
         .take(LISTED)
@@ -341,6 +339,14 @@ pub fn check(
         mismatched,
         if pass { String::new() } else { format!(" > claimed {allowed}") }
     );
+    detail.push_str(&format!(
+        "; proved area in cells: inside {}, outside {}",
+        cells_text(area[0], unit),
+        cells_text(area[1], unit)
+    ));
+    for s in &short {
+        detail.push_str(&format!("; {s}"));
+    }
     if m.mode == Mode::Avoid {
         detail.push_str("; avoid mode: inside = every control in U reaches the open target before T (the reachable set at a step time lies in it), outside = some control keeps out of it on [0, T] (a witness, or no control reaches it at all)");
     }
@@ -367,9 +373,7 @@ pub fn check(
     let mut c = report::check(
         "sign",
         pass,
-        Some(format!(
-            "<= {allowed} mismatched cells, zero_tolerance {zeta}"
-        )),
+        Some(expected_text(claim, allowed, &zeta)),
         Some(format!("{mismatched} mismatched cells")),
         detail,
     );
@@ -377,6 +381,79 @@ pub fn check(
     c.area_fraction = Some(area_fraction);
     c.mismatches = Some(mismatches);
     c
+}
+
+/// The row's expected column: the mismatch bound, the tolerance and any area bounds.
+fn expected_text(claim: &SignClaim, allowed: u64, zeta: &Dec) -> String {
+    let mut e = format!("<= {allowed} mismatched cells, zero_tolerance {zeta}");
+    if let Some(a) = &claim.min_inside_cells {
+        e.push_str(&format!(", inside >= {a} cells"));
+    }
+    if let Some(a) = &claim.min_outside_cells {
+        e.push_str(&format!(", outside >= {a} cells"));
+    }
+    e
+}
+
+/// `units` pieces of 2^-`bits` cells as an exact rational number of cells.
+fn cells_rational(units: u64, bits: usize) -> BigRational {
+    let den = num_bigint::BigInt::from(1u8) << bits;
+    BigRational::new(num_bigint::BigInt::from(units), den)
+}
+
+/// The exact decimal of `units` pieces of 2^-`bits` cells (units 5^bits / 10^bits), plain
+/// positional notation with no trailing zeros.
+pub fn cells_text(units: u64, bits: usize) -> String {
+    let scaled =
+        num_bigint::BigInt::from(units) * num_traits::pow(num_bigint::BigInt::from(5u8), bits);
+    let digits = scaled.to_string();
+    let digits = format!(
+        "{}{digits}",
+        "0".repeat((bits + 1).saturating_sub(digits.len()))
+    );
+    let (int, frac) = digits.split_at(digits.len() - bits);
+    let frac = frac.trim_end_matches('0');
+    if frac.is_empty() {
+        int.to_string()
+    } else {
+        format!("{int}.{frac}")
+    }
+}
+
+/// The claimed minimum areas (`min_sign_inside_cells`, `min_sign_outside_cells`) the proved
+/// areas fall short of, compared exactly; one sentence each.
+fn area_shortfalls(claim: &SignClaim, proved: [u64; 2], bits: usize) -> Vec<String> {
+    let claimed = [
+        ("inside", "min_sign_inside_cells", &claim.min_inside_cells),
+        (
+            "outside",
+            "min_sign_outside_cells",
+            &claim.min_outside_cells,
+        ),
+    ];
+    claimed
+        .iter()
+        .zip(proved)
+        .filter_map(|((what, name, c), units)| {
+            let c = c.as_ref()?;
+            (cells_rational(units, bits) < c.to_rational()).then(|| {
+                format!(
+                    "the proved {what} area {} cells is below the claimed {name} {c}",
+                    cells_text(units, bits)
+                )
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+#[test]
+fn cells_text_is_exact() {
+    assert_eq!(cells_text(0, 4), "0");
+    assert_eq!(cells_text(16, 4), "1");
+    assert_eq!(cells_text(1, 4), "0.0625");
+    assert_eq!(cells_text(37, 2), "9.25");
+    assert_eq!(cells_text(5, 0), "5");
 }
 
 /// Why outside cells are not proved for some problems.
@@ -579,6 +656,7 @@ mod tests {
                     let claim = SignClaim {
                         zero_tolerance: Some(zeta.clone()),
                         max_sign_mismatches: Some(1000),
+                        ..Default::default()
                     };
                     let r = compute(&pm, &m, &values, &v, &claim, 1, None, None);
                     let row = check(&m, &claim, &r, true);

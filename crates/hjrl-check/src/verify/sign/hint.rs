@@ -38,6 +38,12 @@ impl HintIndex {
     }
 }
 
+/// The number of steps of a witness record (checked: `None` if it overflows).
+fn step_count(runs: &[u32]) -> Option<usize> {
+    runs.iter()
+        .try_fold(0usize, |s, &r| s.checked_add((r & 0xffff) as usize))
+}
+
 /// The witness runs expanded into one action per step.
 fn actions(runs: &[u32]) -> impl Iterator<Item = usize> + '_ {
     runs.iter()
@@ -65,13 +71,14 @@ impl<'a> Cursor<'a> {
             .get(self.w)
             .map(|&r| r as usize)
             .ok_or("the witness words end before this leaf's record")?;
-        let runs = words
-            .get(self.w + 1..self.w + 1 + r)
-            .ok_or("a witness record runs past the words")?;
+        let past = "a witness record runs past the words";
+        let start = self.w.checked_add(1).ok_or(past)?;
+        let end = start.checked_add(r).ok_or(past)?;
+        let runs = words.get(start..end).ok_or(past)?;
         if runs.iter().any(|&x| x & 0xffff == 0) {
             return Err("a witness run of 0 steps".into());
         }
-        self.w += 1 + r;
+        self.w = end;
         Ok(runs)
     }
 }
@@ -144,7 +151,8 @@ impl Classifier {
                 }
                 depth = depth.max(level);
                 if self.carries_witness(tok) {
-                    let steps: usize = actions(cur.witness().map_err(err)?).count();
+                    let runs = cur.witness().map_err(err)?;
+                    let steps = step_count(runs).unwrap_or(usize::MAX);
                     if steps > step_cap {
                         return Err(err(format!("a witness of {steps} steps, more than the {step_cap} this problem allows")));
                     }

@@ -98,7 +98,10 @@ impl Classifier {
         let mut k = 0usize;
         for &r in runs {
             let (a, s) = ((r >> 16) as usize, (r & 0xffff) as usize);
-            k += s;
+            k = match k.checked_add(s) {
+                Some(k) => k,
+                None => return false,
+            };
             let (Some(p), Some(d)) = (self.pow.get(s), self.drift.get(a).and_then(|d| d.get(s)))
             else {
                 return false;

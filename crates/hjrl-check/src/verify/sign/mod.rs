@@ -49,6 +49,8 @@ pub use walk::{Classified, HintSource, Requirement, CHUNK};
 
 /// Largest number of witness steps for an infinite horizon.
 pub const MAX_WITNESS_STEPS: usize = 4000;
+/// The most steps one witness run can carry (its low 16 bits).
+pub const RUN_MAX_STEPS: usize = 0xffff;
 /// Switch steps the two-phase bang-bang search tries (evenly spaced).
 pub const TWO_PHASE_SWITCHES: usize = 32;
 
@@ -289,7 +291,8 @@ impl Classifier {
                 })
                 .collect();
         }
-        let (pow, drift) = run_tables(&phi, &gamma_u, max_steps);
+        // one witness run has at most 65,535 steps (format/sign_hint.rs)
+        let (pow, drift) = run_tables(&phi, &gamma_u, max_steps.min(RUN_MAX_STEPS));
         let outside = match &p.horizon {
             HorizonModel::Finite { t, steps } if p.cost.coords.len() <= 2 => {
                 Some(build_outside(&flow, p, m, t, *steps))
@@ -357,9 +360,10 @@ impl Classifier {
         self.max_steps = self.max_steps.min(k);
         self.gens.truncate(self.max_steps + 1);
         self.offsets.truncate(self.max_steps + 1);
-        self.pow.truncate(self.max_steps + 1);
+        let runs = self.max_steps.min(RUN_MAX_STEPS) + 1;
+        self.pow.truncate(runs);
         for d in &mut self.drift {
-            d.truncate(self.max_steps + 1);
+            d.truncate(runs);
         }
     }
 
