@@ -78,14 +78,29 @@ pub fn sign_hint_name(cert: &Path) -> String {
     format!("{}.sign.hint", crate::solve::write_cert::stem(cert))
 }
 
-/// Searches the sign proofs of the certificate at `cert_path` (bisection depth `depth`),
+/// The sign search's default bisection depth in dimension n: 3 up to 3 dimensions, 0 above.
+/// Each level splits an undecided box into 2^n children, each searched again: on `pdi4d`
+/// (31^4) depth 1 decided 452,418 cells inside instead of 139,636 but took 711 s instead of
+/// 65 s and wrote a 514 MB hint that takes 87 s to check instead of 3 s (proofs-notes/
+/// sign_hints.md, "Cost"); `--sign-depth` asks for more.
+pub fn default_depth(n: usize) -> u32 {
+    if n <= 3 {
+        crate::verify::DEFAULT_SIGN_DEPTH
+    } else {
+        0
+    }
+}
+
+/// Searches the sign proofs of the certificate at `cert_path` (bisection depth `depth`,
+/// `None`: [`default_depth`]),
 /// writes them as `STEM.sign.hint` and names the file in the certificate's `hints.sign`
 /// (both files atomically, the certificate last). A problem outside the classifier's scope
 /// gets no hint (the checker then says why no cell was decided).
-pub fn prove(cert_path: &Path, depth: u32, limits: &Limits) -> Result<Proved, ProveError> {
+pub fn prove(cert_path: &Path, depth: Option<u32>, limits: &Limits) -> Result<Proved, ProveError> {
     let start = Instant::now();
     let loaded = integrity::load(cert_path, limits)?;
     let p = &loaded.problem;
+    let depth = depth.unwrap_or_else(|| default_depth(p.dim));
     let m = IntervalModel::new(p);
     let classifier = match &loaded.network {
         Some(net) => sign::network_classifier(p, &m, net, depth),

@@ -187,7 +187,7 @@ fn world() -> &'static World {
             let cert_path = dir.join("base.cert.json");
             write_cert::write_certificate(&cert_path, &problem, &sol, &Default::default())
                 .expect("base written");
-            let proved = hjrl::prove::prove(&cert_path, 0, &limits()).expect("base proved");
+            let proved = hjrl::prove::prove(&cert_path, Some(0), &limits()).expect("base proved");
             let sign_hint = proved
                 .sign
                 .map(|p| std::fs::read(p).expect("hint"))

@@ -38,9 +38,10 @@ enum Cmd {
     /// given. `hjrl solve` runs it unless `--no-prove`.
     Prove {
         cert: PathBuf,
-        /// Bisection depth of undecided cells in the `sign` search.
-        #[arg(long, default_value_t = hjrl::verify::DEFAULT_SIGN_DEPTH, value_parser = clap::value_parser!(u32).range(0..=8))]
-        sign_depth: u32,
+        /// Bisection depth of undecided cells in the `sign` search (default: 3 up to 3
+        /// dimensions, 0 above, where each level costs 2^n children; see `hjrl prove --help`).
+        #[arg(long, value_parser = clap::value_parser!(u32).range(0..=8))]
+        sign_depth: Option<u32>,
         /// Refuse input files larger than this many bytes.
         #[arg(long, default_value_t = DEFAULT_MAX_BYTES)]
         max_bytes: u64,
@@ -213,9 +214,10 @@ struct SolveArgs {
     /// searches the sign proofs itself, deprecated).
     #[arg(long)]
     no_prove: bool,
-    /// Bisection depth of the `sign` search `hjrl prove` runs.
-    #[arg(long, default_value_t = hjrl::verify::DEFAULT_SIGN_DEPTH, value_parser = clap::value_parser!(u32).range(0..=8))]
-    sign_depth: u32,
+    /// Bisection depth of the `sign` search `hjrl prove` runs (default: 3 up to 3
+    /// dimensions, 0 above).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=8))]
+    sign_depth: Option<u32>,
     /// No progress bar and no summary.
     #[arg(short, long)]
     quiet: bool,
@@ -323,7 +325,7 @@ fn cli_error(field: &str, msg: String) -> Failure {
 
 fn run_prove(
     cert: &std::path::Path,
-    depth: u32,
+    depth: Option<u32>,
     max_bytes: u64,
     max_nodes: u64,
     quiet: bool,

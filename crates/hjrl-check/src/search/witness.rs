@@ -103,6 +103,51 @@ impl Greedy {
 }
 
 impl Greedy {
+    /// The first step k <= seq.len() at which the f64 images of the box with center `start`
+    /// and half widths `half` lie in the open target: every corner's when `corners`, else
+    /// the center's only (a necessary condition). A filter for the prover: the interval test
+    /// decides, this only saves it on sequences that cannot work.
+    pub fn entry_step(
+        &self,
+        start: &[f64],
+        half: &[f64],
+        seq: &[usize],
+        corners: bool,
+    ) -> Option<usize> {
+        let n = self.n;
+        let count = if corners { 1usize << n } else { 1 };
+        let mut pts: Vec<Vec<f64>> = (0..count)
+            .map(|c| {
+                (0..n)
+                    .map(|j| {
+                        if !corners {
+                            start[j]
+                        } else if c >> j & 1 == 1 {
+                            start[j] + half[j]
+                        } else {
+                            start[j] - half[j]
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let r_sq = self.radius * self.radius;
+        let inside = |x: &[f64]| self.coords.iter().map(|&k| x[k] * x[k]).sum::<f64>() < r_sq;
+        let mut next = vec![0.0; n];
+        for k in 0..=seq.len() {
+            if pts.iter().all(|x| inside(x)) {
+                return Some(k);
+            }
+            let a = *seq.get(k)?;
+            // the center decides first whether the corners are worth stepping
+            for x in pts.iter_mut() {
+                self.step(x, a, &mut next);
+                x.copy_from_slice(&next);
+            }
+        }
+        None
+    }
+
     /// Two-phase bang-bang candidates: action `a` for `s` steps, then action `b` to the end
     /// (time-optimal controls of integrator chains to a convex target switch rarely), for
     /// about `switches` switch steps s evenly spaced in [0, max_steps]. Returns the sequence

@@ -48,31 +48,51 @@ pub(super) fn runs_of(seq: &[usize]) -> Option<Vec<u32>> {
 impl Classifier {
     /// A witness for the box with center `c` and half widths `hw` (= level-0 half widths
     /// times `scale`): a candidate control sequence that puts every corner image in the open
-    /// target at a step k <= max_steps, cut after that step (the prover's search).
+    /// target at a step k <= max_steps, cut after that step (the prover's search). Without
+    /// one, `Err(near)`: whether some candidate brought the box's center into the target (in
+    /// f64), the prover's sign that bisecting the box may pay.
     pub(super) fn find_inside(
         &self,
         c: &[Ival],
         scale: Ival,
         two_phase: &TwoPhase,
-    ) -> Option<Vec<usize>> {
+    ) -> Result<Vec<usize>, bool> {
+        let near = std::cell::Cell::new(false);
+        let start: Vec<f64> = c.iter().map(|&x| ival::mid(x)).collect();
+        let half: Vec<f64> = self
+            .half
+            .iter()
+            .map(|&h| ival::mid(h * scale))
+            .collect();
         // the sequence cut at its hitting step, kept only when the checker's own test of a
-        // hinted witness accepts it
+        // hinted witness accepts it; an f64 simulation first skips sequences that do not
+        // bring the center in, and finds where the corners enter
         let cut = |seq: Vec<usize>| {
-            let k = self.witness_steps(c, scale, seq.iter().copied())?;
-            let runs = runs_of(&seq[..k])?;
-            self.witness_ends_inside(c, scale, &runs)
-                .then(|| seq[..k].to_vec())
+            let k0 = self.search.entry_step(&start, &half, &seq, false)?;
+            near.set(true);
+            let checked = |k: usize| {
+                let runs = runs_of(seq.get(..k)?)?;
+                self.witness_ends_inside(c, scale, &runs)
+                    .then(|| seq[..k].to_vec())
+            };
+            if self.n <= CORNER_DIM {
+                // where the f64 corners enter, and a few steps on (rounding)
+                let k1 = self.search.entry_step(&start, &half, &seq, true)?.max(k0);
+                if let Some(w) = (k1..=k1 + 8).find_map(checked) {
+                    return Some(w);
+                }
+            }
+            checked(self.witness_steps(c, scale, seq.iter().copied())?)
         };
         // the greedy sequence of the grid first (it usually works), then constant actions
-        let start: Vec<f64> = c.iter().map(|&x| ival::mid(x)).collect();
         let seq = self.search.sequence(&start, self.max_steps);
         if let Some(w) = cut(seq.into_iter().map(usize::from).collect()) {
-            return Some(w);
+            return Ok(w);
         }
         let constant_steps = self.max_steps.min(400);
         for a in 0..self.gamma_u.len() {
             if let Some(w) = cut(vec![a; constant_steps]) {
-                return Some(w);
+                return Ok(w);
             }
         }
         // short witness budgets: the deepest two-phase bang-bang sequence of the level-0
@@ -82,11 +102,14 @@ impl Classifier {
                 self.search
                     .two_phase(&start, self.max_steps, TWO_PHASE_SWITCHES)
             });
-            if let Some(seq) = seq {
-                return cut(seq.iter().map(|&a| usize::from(a)).collect());
+            if let Some(w) = seq
+                .as_ref()
+                .and_then(|seq| cut(seq.iter().map(|&a| usize::from(a)).collect()))
+            {
+                return Ok(w);
             }
         }
-        None
+        Err(near.get())
     }
 
     /// Whether the hinted witness (`runs`: `(action << 16) | steps` words, at most max_steps

@@ -76,11 +76,18 @@ pub enum Verdict {
 pub struct Found {
     pub verdict: Verdict,
     pub witness: Option<Vec<usize>>,
+    /// undecided only: whether bisecting may pay (the prover's heuristic: some candidate
+    /// brought the box's center into the target)
+    pub near: bool,
 }
 
 impl Found {
     fn new(verdict: Verdict, witness: Option<Vec<usize>>) -> Found {
-        Found { verdict, witness }
+        Found {
+            verdict,
+            witness,
+            near: true,
+        }
     }
 }
 
@@ -419,10 +426,16 @@ impl Classifier {
         // proof first there (the order changes only the work, not what is proved)
         if self.outside.is_some() && self.outside(c, scale) {
             Found::new(Verdict::Outside, None)
-        } else if let Some(seq) = self.find_inside(c, scale, two_phase) {
-            Found::new(Verdict::Inside, Some(seq))
         } else {
-            Found::new(Verdict::Undecided, None)
+            match self.find_inside(c, scale, two_phase) {
+                Ok(seq) => Found::new(Verdict::Inside, Some(seq)),
+                Err(near) => Found {
+                    // bisect every undecided box where it is cheap (2^n children) or
+                    // where outside proofs may decide the children
+                    near: near || self.n <= 3 || self.outside.is_some(),
+                    ..Found::new(Verdict::Undecided, None)
+                },
+            }
         }
     }
 }

@@ -347,7 +347,7 @@ impl Classifier {
             Some(None) => Verdict::Undecided,
             _ => found.verdict,
         };
-        if verdict == Verdict::Undecided && level < w.depth {
+        if verdict == Verdict::Undecided && found.near && level < w.depth {
             tokens.push(SPLIT);
             for child in 0..(1u64 << self.n) {
                 let l: Vec<u64> = (0..self.n)
