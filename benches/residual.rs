@@ -43,7 +43,6 @@ fn main() -> anyhow::Result<()> {
             threads: None,
             expected_problem: None,
             progress: false,
-            sign_depth: hjrl::verify::DEFAULT_SIGN_DEPTH,
             thresholds: Default::default(),
             network: Default::default(),
             allow_undecided: false,

@@ -135,7 +135,7 @@ pub fn plot_cells(
     let fail = |msg: String| InputError::new("--plot", InputErrorKind::Invalid(msg)).in_file(path);
     let Some((shape, classes)) = &r.cells else {
         return Err(fail(
-            "the certificate makes no sign claim, so no cells were classified".into(),
+            "no cells were classified (the certificate makes no sign claim, or its hints.sign is missing or malformed: see the sign row)".into(),
         ));
     };
     let sl = parse_slice(slice, shape)

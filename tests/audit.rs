@@ -94,7 +94,8 @@ fn set_claim(cert: &Path, key: &str, v: Option<Value>) {
 }
 
 /// Gives a certificate a value grid of its own, `f(flat index, shape, old values)` node by
-/// node, in a new file beside it (hashed; the old file is left alone).
+/// node, in a new file beside it (hashed; the old file is left alone), then proved again
+/// (`hjrl prove`: the sign hint of the new value).
 fn rewrite_grid(cert: &Path, f: impl Fn(usize, &[usize], &[f64]) -> f64) {
     let mut c = read_json(cert);
     let dir = cert.parent().unwrap();
@@ -111,6 +112,7 @@ fn rewrite_grid(cert: &Path, f: impl Fn(usize, &[usize], &[f64]) -> f64) {
     c["value"]["sha256"] = json!(hjrl::format::sha256_hex(&npy));
     c.as_object_mut().unwrap().remove("hints");
     write_json(cert, &c);
+    prove(cert);
 }
 
 fn verify(cert: &Path, extra: &[&str]) -> std::process::Output {

@@ -237,7 +237,12 @@ fn golden_certificate_verifies() {
 /// A copy of the golden certificate's folder in `dir`, with the certificate as JSON.
 fn copy_good(dir: &Path) -> (PathBuf, Value) {
     std::fs::create_dir_all(dir).unwrap();
-    for f in ["di2d-51.cert.json", "di2d-51.npy", "di2d-51.policy.npy"] {
+    for f in [
+        "di2d-51.cert.json",
+        "di2d-51.npy",
+        "di2d-51.policy.npy",
+        "di2d-51.sign.hint",
+    ] {
         std::fs::copy(certificates().join("good").join(f), dir.join(f)).unwrap();
     }
     let cert = dir.join("di2d-51.cert.json");

@@ -343,6 +343,8 @@ fn network_sign_and_residual_report() {
         .arg(tiny_config(dir.path()))
         .arg("--quiet"));
     assert_eq!(code(&o), 0, "{}", text(&o));
+    // the sign threshold below needs the hint (`hjrl train` writes one only for sign claims)
+    prove(&cert);
     let report = dir.path().join("r.json");
     let junit = dir.path().join("j.xml");
     let o = run(hjrl_verify()

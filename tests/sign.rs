@@ -441,6 +441,7 @@ fn avoid_mode_classification() {
     c.as_object_mut().unwrap().remove("hints");
     let zero = dir.path().join("zero.cert.json");
     write_json(&zero, &c);
+    prove(&zero);
     let (code, r0, _) = classify(&zero, &[]);
     assert_eq!(code, 1, "{r0}");
     assert!(sign_check(&r0)["cells"]["mismatched"].as_u64().unwrap() >= inside as u64);

@@ -91,9 +91,14 @@ fn a_solved_certificate_is_checked_from_its_hint_with_the_searchs_counts() {
     );
     assert!(read_json(&searched)["hints"].get("sign").is_none());
     let (c1, r1) = sign_row(&hinted);
+    // without the hint the sign claims fail: the checker never searches
     let (c2, r2) = sign_row(&searched);
-    assert_eq!((c1, c2), (0, 0), "{} {}", short(&r1), short(&r2));
-    assert_eq!(r1["cells"], r2["cells"]);
+    assert_eq!((c1, c2), (0, 1), "{} {}", short(&r1), short(&r2));
+    assert!(
+        r2["detail"].as_str().unwrap().contains("has no hints.sign"),
+        "{}",
+        short(&r2)
+    );
     assert!(
         r1["cells"]["inside"].as_u64().unwrap() > 0,
         "{}",
@@ -108,7 +113,6 @@ fn a_solved_certificate_is_checked_from_its_hint_with_the_searchs_counts() {
         .as_str()
         .unwrap()
         .contains("proofs from hints.sign"));
-    assert!(r2["detail"].as_str().unwrap().contains("no hints.sign"));
     // the verdict and the numbers do not depend on the threads
     let report = |threads: &str| {
         let path = dir.path().join(format!("t{threads}.json"));
@@ -122,13 +126,17 @@ fn a_solved_certificate_is_checked_from_its_hint_with_the_searchs_counts() {
         r
     };
     assert_eq!(report("1"), report("2"), "--threads 1 and 2 differ");
-    // `hjrl prove` on the unhinted certificate writes the same hint bytes
+    // `hjrl prove` on the unhinted certificate writes the same hint bytes, which verify
+    // with the same counts
     let o = run(hjrl().arg("prove").arg(&searched));
     assert_eq!(code(&o), 0, "{}", text(&o));
     assert_eq!(
         std::fs::read(hint_path(&searched)).unwrap(),
         std::fs::read(hint_path(&hinted)).unwrap()
     );
+    let (c2, r2) = sign_row(&searched);
+    assert_eq!(c2, 0, "{}", short(&r2));
+    assert_eq!(r1["cells"], r2["cells"]);
 }
 
 #[test]

@@ -200,3 +200,22 @@ pub fn siren_npz(npz: &Path, widths: &[usize], seed: u64) {
     let o = run(python().arg("-c").arg(script));
     assert_eq!(code(&o), 0, "{}", text(&o));
 }
+
+/// Runs `hjrl prove CERT` (the sign hint, and the claims of its decided areas when the
+/// certificate makes sign claims); the checker never searches, so a certificate built by hand
+/// needs it before its sign claims can be checked.
+pub fn prove(cert: &Path) {
+    let o = hjrl()
+        .arg("prove")
+        .arg(cert)
+        .arg("--quiet")
+        .output()
+        .expect("hjrl runs");
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "hjrl prove {}: {}",
+        cert.display(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}

@@ -18,8 +18,8 @@
 //!   `max_sign_mismatches`, `lipschitz`, `hjb_residual`) are set too, true or false;
 //! - bounded cost: a checked run takes at most 1 us per unit of its stated work plus 2 s
 //!   (proofs-notes/budget.md);
-//! - a mutated sign hint never proves a cell inside that the checker's own search proves
-//!   outside, or the reverse (the hint may only reject or weaken);
+//! - a mutated sign hint never proves a cell inside that the prover's search (`hjrl prove`
+//!   on the same value) proves outside, or the reverse (the hint may only reject or weaken);
 //! - mutations that must be refused are refused (when no JSON byte was flipped, which could
 //!   undo them): a flipped `.npy` byte without a new sha256, a truncated JSON, an escaping or
 //!   broken path give `Err`; an unknown claim is never verified;
@@ -248,7 +248,6 @@ fn options() -> Options {
         threads: None,
         expected_problem: None,
         progress: false,
-        sign_depth: verify::DEFAULT_SIGN_DEPTH,
         thresholds: Default::default(),
         network: Default::default(),
         allow_undecided: false,
@@ -749,7 +748,8 @@ fuzz_target!(|data: &[u8]| {
     }
 });
 
-/// A mutated sign hint never proves a cell the checker's own search proves the opposite of:
+/// A mutated sign hint never proves a cell the prover's search (`hjrl prove` on the same
+/// value) proves the opposite of:
 /// the true tube is one set, so an inside / outside disagreement would expose an unsound
 /// proof path. (Both runs classify every cell of the same value.)
 fn hint_agrees_with_search(
@@ -770,6 +770,10 @@ fn hint_agrees_with_search(
     }
     let plain = cert_path.with_file_name("c.nohint.cert.json");
     write(&plain, &serde_json::to_vec_pretty(&cert).expect("json"));
+    // the prover's own search of the same value (the checker never searches)
+    if hjrl::prove::prove(&plain, None, &limits()).is_err() {
+        return;
+    }
     let mut opts = options();
     opts.classify_all = true;
     let Ok(searched) = verify::run(&plain, &opts) else {

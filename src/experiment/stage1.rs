@@ -7,10 +7,10 @@ use crate::format::model::ProblemModel;
 use crate::format::problem_v1::{Horizon, Problem};
 use crate::format::report_v1::Report as WireReport;
 use crate::format::{decimal::Dec, parse_json};
+use crate::prove::sign::{SignProver, Verdict};
 use crate::solve::{self, write_cert, SolveOptions};
 use crate::verify;
 use crate::verify::model::IntervalModel;
-use crate::verify::sign::{Classifier, Verdict};
 use anyhow::Context;
 use serde_json::json;
 use std::path::PathBuf;
@@ -51,13 +51,14 @@ fn solve_and_verify(name: &str, text: &str, o: &Options) -> anyhow::Result<(Prob
     let cert = o.out.join(format!("{name}.cert.json"));
     write_cert::write_certificate(&cert, &problem, &sol, &write_cert::ClaimOptions::default())
         .with_context(|| format!("cannot write {}", cert.display()))?;
+    crate::prove::prove(&cert, Some(o.sign_depth), &Limits::default())
+        .map_err(|e| anyhow::anyhow!("hjrl prove {}: {e}", cert.display()))?;
     let t = std::time::Instant::now();
     let opts = verify::Options {
         limits: Limits::default(),
         threads: None,
         expected_problem: None,
         progress: false,
-        sign_depth: o.sign_depth,
         thresholds: Default::default(),
         network: Default::default(),
         allow_undecided: false,
@@ -178,7 +179,7 @@ pub fn run(o: &Options) -> anyhow::Result<PathBuf> {
         Horizon::Finite(t) => t.to_string(),
         Horizon::Infinite => "inf".into(),
     };
-    // the true BRT at the nodes, proved by the checker's classifier (points, not cells)
+    // the true BRT at the nodes, proved by the prover with the checker's proof obligations (points, not cells)
     let t0 = std::time::Instant::now();
     let truth = {
         // the truth does not depend on the scheme's dt: a finer step gives the witnesses
@@ -188,7 +189,7 @@ pub fn run(o: &Options) -> anyhow::Result<PathBuf> {
         let pm = ProblemModel::from_format(&fine, &Limits::default())
             .map_err(|e| anyhow::anyhow!("{e}"))?;
         let im = IntervalModel::new(&pm);
-        let c = Classifier::new(&pm, &im, &sharp.values, 0)
+        let c = SignProver::new(&pm, &im, &sharp.values, 0, None)
             .map_err(|e| anyhow::anyhow!("node classification: {e:?}"))?;
         c.classify_nodes(&im)
     };

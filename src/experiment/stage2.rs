@@ -23,12 +23,13 @@ pub struct Options {
 }
 
 fn verify_to(cert: &std::path::Path, report: &std::path::Path) -> anyhow::Result<String> {
+    crate::prove::prove(cert, None, &Limits::default())
+        .map_err(|e| anyhow::anyhow!("hjrl prove {}: {e}", cert.display()))?;
     let opts = verify::Options {
         limits: Limits::default(),
         threads: None,
         expected_problem: None,
         progress: false,
-        sign_depth: verify::DEFAULT_SIGN_DEPTH,
         thresholds: Default::default(),
         network: Default::default(),
         allow_undecided: false,

@@ -26,9 +26,10 @@ pub struct Args {
     /// No progress bar and no table: only the verdict line.
     #[arg(long)]
     pub quiet: bool,
-    /// Bisection depth of undecided cells in the `sign` check.
-    #[arg(long, value_name = "N", default_value_t = verify::DEFAULT_SIGN_DEPTH, value_parser = clap::value_parser!(u32).range(0..=8))]
-    pub sign_depth: u32,
+    /// Ignored (kept for one version so that old command lines still parse): the pieces
+    /// come from `hints.sign`, whose depth `hjrl prove --sign-depth` chooses.
+    #[arg(long, value_name = "N", hide = true)]
+    pub sign_depth: Option<u32>,
     /// Write the `sign` check's top-level verdict of every cell as an int8 `.npy` of shape
     /// (n_1 - 1, ..., n_d - 1): 0 undecided, 1 inside, 2 outside, 3 mixed.
     #[arg(long, value_name = "FILE.npy")]

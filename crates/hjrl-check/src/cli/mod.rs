@@ -91,7 +91,6 @@ fn options(args: &Args, extras: &Extras) -> Result<Options, InputError> {
         threads: args.threads.and_then(|n| usize::try_from(n).ok()),
         expected_problem,
         progress: !args.quiet,
-        sign_depth: args.sign_depth,
         thresholds: verify::Thresholds {
             bellman_residual: dec("--max-residual", &args.max_residual)?,
             zero_tolerance: dec("--zero-tolerance", &args.zero_tolerance)?,

@@ -95,7 +95,7 @@ pub fn write_cells(path: &Path, r: &verify::Report) -> Result<(), InputError> {
         |msg: String| InputError::new("--cells-out", InputErrorKind::Invalid(msg)).in_file(path);
     let Some((shape, classes)) = &r.cells else {
         return Err(fail(
-            "the certificate makes no sign claim, so no cells were classified".into(),
+            "no cells were classified (the certificate makes no sign claim, or its hints.sign is missing or malformed: see the sign row)".into(),
         ));
     };
     let payload: Vec<u8> = classes.iter().map(|&c| c.to_le_bytes()[0]).collect();

@@ -1,9 +1,9 @@
-//! UNTRUSTED search heuristics the checker still uses to *find* candidate sign proofs
-//! (interim: issue 14 moves them to `hjrl prove`, and the checker then reads them as hints).
+//! The one heuristic left in the checker: the outside proof's first guess of a separating
+//! direction (a fixed, bounded procedure per box; proofs-notes/sign_hints.md, "The remaining
+//! search inside a check"). The searches for witnesses and pieces live in the producer
+//! (`hjrl prove`).
 //!
-//! Nothing here decides a verdict: every result (a control sequence, a direction) is only a
-//! candidate that `verify` re-checks in interval arithmetic. A wrong or useless candidate
-//! can only leave a cell undecided. Plain f64.
+//! Nothing here decides a verdict: a direction is only a candidate that `verify` re-checks
+//! in interval arithmetic. Plain f64.
 
 pub mod direction;
-pub mod witness;

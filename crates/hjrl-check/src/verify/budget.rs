@@ -192,71 +192,35 @@ pub struct SignSize {
     pub piece_bound: u64,
 }
 
-/// The sign check: every cell bisected to the depth at most, every piece classified by
-/// at most (actions + 3) candidate sequences of K steps (greedy, constants, two-phase),
-/// the greedy search itself (K x actions value look-ups), the outside proof's slabs, and
-/// one value bound per piece.
-pub fn sign(s: &SignSize) -> Cost {
+/// The memory of the sign check's tables: the box generators per step (and their corner
+/// offsets up to [`CORNER_DIM`]), the outside proof's support tables and e^{At}, the run
+/// tables of hinted witnesses (Phi^s and one drift vector per action), and the cell results.
+fn sign_bytes(s: &SignSize) -> u64 {
     let n = s.dim;
     let k = witness_steps(s.finite_steps);
-    // pieces per cell: sum over levels l <= depth of 2^(n l) <= 2 * 2^(n depth)
-    let pieces =
-        pow2(n.saturating_mul(usize::try_from(s.depth).unwrap_or(usize::MAX))).saturating_mul(2);
-    let corners = if n <= CORNER_DIM { pow2(n) } else { u(n) };
-    let step = u(n)
-        .saturating_mul(u(n))
-        .saturating_add(corners.saturating_mul(u(s.target_dim).max(1)));
-    let witness = mul(&[u(s.actions).saturating_add(3), k.saturating_add(1), step]);
-    let greedy = mul(&[k, u(s.actions), node_action(n)]);
-    // two-phase candidates, once per cell: actions^2 pairs x (switches + 1) x K steps
-    let two_phase = if k > 400 {
-        0
-    } else {
-        mul(&[
-            u(s.actions),
-            u(s.actions),
-            u(crate::verify::sign::TWO_PHASE_SWITCHES).saturating_add(1),
-            k.saturating_add(1),
-            u(n).saturating_mul(u(n)).saturating_add(u(n)),
-        ])
-    };
-    // outside slabs: at most 2 (8 K) slabs x 64 directions x n^2 (finite horizon only)
-    let outside = s.finite_steps.map_or(0, |steps| {
-        mul(&[16, steps.max(1), 64, u(n).saturating_mul(u(n)).max(1)])
-    });
-    let per_piece = witness
-        .saturating_add(greedy)
-        .saturating_add(outside)
-        .saturating_add(s.piece_bound);
-    let per_cell = pieces.saturating_mul(per_piece).saturating_add(two_phase);
     let tables = s.finite_steps.map_or(0, |steps| {
         // support tables (64 directions x 8 K + 1 f64) and e^{At} at 8 K times
         mul(&[steps.max(1), 8, 64, 8]).saturating_add(mul(&[steps.max(1), 8, u(n), u(n), IVAL]))
     });
-    Cost {
-        what: "sign",
-        work: s.cells.saturating_mul(per_cell),
-        bytes: mul(&[k.saturating_add(1), u(s.target_dim).max(1), u(n), IVAL])
-            .saturating_add(if n <= CORNER_DIM {
-                mul(&[k.saturating_add(1), pow2(n), u(s.target_dim).max(1), IVAL])
-            } else {
-                0
-            })
-            .saturating_add(tables)
-            // run tables of hinted witnesses: Phi^s and one drift vector per action
-            .saturating_add(mul(&[
-                k.saturating_add(1),
-                u(n).saturating_mul(u(n).saturating_add(u(s.actions))),
-                IVAL,
-            ]))
-            .saturating_add(mul(&[s.cells, 64])),
-    }
+    mul(&[k.saturating_add(1), u(s.target_dim).max(1), u(n), IVAL])
+        .saturating_add(if n <= CORNER_DIM {
+            mul(&[k.saturating_add(1), pow2(n), u(s.target_dim).max(1), IVAL])
+        } else {
+            0
+        })
+        .saturating_add(tables)
+        .saturating_add(mul(&[
+            k.saturating_add(1),
+            u(n).saturating_mul(u(n).saturating_add(u(s.actions))),
+            IVAL,
+        ]))
+        .saturating_add(mul(&[s.cells, 64]))
 }
 
 /// The sign check from a hint of `tokens` pieces whose witness records have `steps` steps
 /// at most: one pass over the hint, then per piece one box test, the outside proof's slabs
 /// and one value bound, and per witness step (an upper bound on its runs) one affine map;
-/// the tables (step maps, run tables) as [`sign`] builds them: K (n^2 + actions n) and
+/// the tables (step maps, run tables) as `sign_bytes` counts them: K (n^2 + actions n) and
 /// their powers.
 pub fn sign_hinted(s: &SignSize, tokens: u64, steps: u64) -> Cost {
     let n = s.dim;
@@ -270,7 +234,6 @@ pub fn sign_hinted(s: &SignSize, tokens: u64, steps: u64) -> Cost {
         .saturating_add(s.piece_bound)
         .saturating_add(1);
     let step = u(n).saturating_mul(u(n)).saturating_add(u(n));
-    let searched = sign(s);
     let k = witness_steps(s.finite_steps);
     let run_tables = mul(&[
         k.saturating_add(1),
@@ -283,7 +246,7 @@ pub fn sign_hinted(s: &SignSize, tokens: u64, steps: u64) -> Cost {
             .saturating_mul(per_piece)
             .saturating_add(steps.saturating_mul(step))
             .saturating_add(run_tables),
-        bytes: searched.bytes,
+        bytes: sign_bytes(s),
     }
 }
 
@@ -338,7 +301,7 @@ mod tests {
         assert_eq!(pow2(200), u64::MAX);
         let c = grid_sweeps(40, usize::MAX, 1000, u64::MAX, true);
         assert_eq!(c.work, u64::MAX);
-        let s = sign(&SignSize {
+        let size = SignSize {
             dim: 16,
             cells: 1,
             depth: 0,
@@ -346,8 +309,10 @@ mod tests {
             target_dim: 2,
             finite_steps: None,
             piece_bound: grid_piece_bound(16, 0),
-        });
+        };
+        let s = sign_hinted(&size, 1, 10);
         assert!(s.work > 0 && s.work < u64::MAX);
+        assert_eq!(sign_hinted(&size, u64::MAX, u64::MAX).work, u64::MAX);
     }
 
     #[test]

@@ -64,8 +64,6 @@ pub struct Options {
     pub expected_problem: Option<Problem>,
     /// Draw a progress bar on stderr (only when stderr is a terminal).
     pub progress: bool,
-    /// `--sign-depth`: bisection depth of undecided cells in the `sign` check.
-    pub sign_depth: u32,
     /// CI-gate thresholds from flags: each replaces (or supplies) the certificate's claim.
     pub thresholds: Thresholds,
     /// How far the continuum residual of a network value is searched.
@@ -299,16 +297,11 @@ fn cell_count(m: &IntervalModel) -> u64 {
 }
 
 /// The size of the sign check of `m` (`piece_bound`: the work of one bound of the value).
-fn sign_size(
-    m: &IntervalModel,
-    opts: &Options,
-    finite_steps: Option<u64>,
-    piece_bound: u64,
-) -> budget::SignSize {
+fn sign_size(m: &IntervalModel, finite_steps: Option<u64>, piece_bound: u64) -> budget::SignSize {
     budget::SignSize {
         dim: m.dim,
         cells: cell_count(m),
-        depth: sign::effective_depth(m.dim, opts.sign_depth),
+        depth: sign::effective_depth(m.dim, 8),
         actions: m.actions.len(),
         target_dim: m.coords.len(),
         finite_steps,
@@ -338,18 +331,9 @@ fn admit_grid(
     ))?;
     let cells = cell_count(m);
     a.admit(budget::grid_lipschitz(m.dim, cells))?;
-    if claims.has_sign() {
-        match hint {
-            Some(h) => {
-                let piece = budget::grid_piece_bound(m.dim, sign::effective_depth(m.dim, 8));
-                a.admit(hinted_sign_cost(&sign_size(m, opts, finite, piece), h))?;
-            }
-            None => {
-                let depth = sign::effective_depth(m.dim, opts.sign_depth);
-                let piece = budget::grid_piece_bound(m.dim, depth);
-                a.admit(budget::sign(&sign_size(m, opts, finite, piece)))?;
-            }
-        }
+    if let (true, Some(h)) = (claims.has_sign(), hint) {
+        let piece = budget::grid_piece_bound(m.dim, sign::effective_depth(m.dim, 8));
+        a.admit(hinted_sign_cost(&sign_size(m, finite, piece), h))?;
     }
     Ok(a)
 }
@@ -408,15 +392,11 @@ fn admit_network(
             a.admit(budget::search(what, boxes, per_box, m.dim))?;
         }
     }
-    if claims.has_sign() {
+    if let (true, Some(h)) = (claims.has_sign(), hint) {
         let levels = checks::sign::network_refine(m.dim) as usize;
         let refine = budget::pow2_saturating(m.dim.saturating_mul(levels)).saturating_mul(2);
         let piece = eval.saturating_mul(refine);
-        let size = sign_size(m, opts, None, piece);
-        a.admit(match hint {
-            Some(h) => hinted_sign_cost(&size, h),
-            None => budget::sign(&size),
-        })?;
+        a.admit(hinted_sign_cost(&sign_size(m, None, piece), h))?;
     }
     Ok(a)
 }
@@ -544,16 +524,14 @@ fn network_checks(
     if let Some(sign) = ledger.sign() {
         match &loaded.sign_hint {
             Some(Err(why)) => out.push(checks::sign::malformed_hint_row(why)),
-            hint => {
-                let hint = hint.as_ref().and_then(|h| h.as_ref().ok());
-                let r = checks::sign::compute_network(
-                    &loaded.problem,
-                    m,
-                    net,
-                    &sign,
-                    opts.sign_depth,
-                    hint,
-                );
+            None => out.push(checks::sign::missing_hint_row(
+                &loaded.problem,
+                m,
+                &sign,
+                opts.allow_undecided,
+            )),
+            Some(Ok(hint)) => {
+                let r = checks::sign::compute_network(&loaded.problem, m, net, &sign, hint);
                 out.push(checks::sign::check(m, &sign, &r, opts.allow_undecided));
                 cells = Some((r.shape.clone(), r.classes()));
             }
@@ -596,16 +574,22 @@ fn grid_tail(
             out.push(checks::sign::malformed_hint_row(why));
             return None;
         }
-        Some(Ok(h)) => Some(h),
-        None => None,
+        None => {
+            out.push(checks::sign::missing_hint_row(
+                &loaded.problem,
+                m,
+                &sign,
+                opts.allow_undecided,
+            ));
+            return None;
+        }
+        Some(Ok(h)) => h,
     };
     let r = checks::sign::compute(
         &loaded.problem,
         m,
-        &loaded.values,
         v,
         &sign,
-        opts.sign_depth,
         (!opts.classify_all).then(|| sign.max_sign_mismatches.unwrap_or(0)),
         hint,
     );

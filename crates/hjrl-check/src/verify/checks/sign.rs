@@ -13,7 +13,7 @@ use crate::verify::ival::{self, Ival};
 use crate::verify::model::{index_text, IntervalModel};
 use crate::verify::report;
 use crate::verify::sign::{
-    CellClass, Classified, Classifier, HintError, HintSource, Requirement, Unsupported, Verdict,
+    CellClass, Classified, Classifier, HintError, HintIndex, Requirement, Unsupported, Verdict,
 };
 use num_rational::BigRational;
 use std::collections::BTreeMap;
@@ -37,8 +37,6 @@ pub struct SignResult {
     /// the classification stopped once the mismatches decided the verdict: `cells` is a
     /// prefix (C order) of the cells
     pub stopped_early: bool,
-    /// whether the proofs came from `hints.sign` (else from the checker's own search)
-    pub hinted: bool,
     /// the first cell whose hinted proof did not hold: the claim fails
     pub rejected: Option<HintError>,
 }
@@ -65,29 +63,22 @@ pub fn zero_tolerance(claim: &SignClaim) -> Dec {
         .unwrap_or_else(|| Dec::literal(DEFAULT_ZERO_TOLERANCE))
 }
 
-/// Classifies every cell and evaluates the value's sign on the decided pieces; with
-/// `stop_after = Some(k)` it stops after the chunk of cells that brings the mismatches above k
-/// (the verdict is then decided and `stopped_early` says so).
-#[allow(clippy::too_many_arguments)]
+/// Checks every cell's hinted proofs and evaluates the value's sign on the decided pieces;
+/// with `stop_after = Some(k)` it stops after the chunk of cells that brings the mismatches
+/// above k (the verdict is then decided and `stopped_early` says so).
 pub fn compute(
     p: &ProblemModel,
     m: &IntervalModel,
-    values: &[f64],
     v: &[Ival],
     claim: &SignClaim,
-    depth: u32,
     stop_after: Option<u64>,
-    hint: Option<&SignHint>,
+    hint: &SignHint,
 ) -> SignResult {
     let zeta: BigRational = zero_tolerance(claim).to_rational();
     let shape: Vec<usize> = m.shape.iter().map(|&s| s - 1).collect();
-    classified(
-        Classifier::new(p, m, values, depth),
-        shape,
-        depth,
-        hint,
-        |c, src| c.run(m, v, m.cost, &zeta, stop_after, src),
-    )
+    classified(Classifier::new(p, m), shape, hint, |c, src| {
+        c.run(m, v, m.cost, &zeta, stop_after, src)
+    })
 }
 
 /// The result of running `run` with the classifier and the hint (indexed first: a hint of
@@ -95,17 +86,15 @@ pub fn compute(
 fn classified(
     c: Result<Classifier, Unsupported>,
     shape: Vec<usize>,
-    depth: u32,
-    hint: Option<&SignHint>,
-    run: impl FnOnce(&Classifier, HintSource<'_>) -> Classified,
+    hint: &SignHint,
+    run: impl FnOnce(&Classifier, (&SignHint, &HintIndex)) -> Classified,
 ) -> SignResult {
     let mut out = SignResult {
         cells: Ok(Vec::new()),
         shape,
-        depth,
+        depth: 0,
         outside_proved: false,
         stopped_early: false,
-        hinted: hint.is_some(),
         rejected: None,
     };
     let c = match c {
@@ -117,23 +106,49 @@ fn classified(
     };
     out.outside_proved = c.proves_outside();
     let cells: usize = out.shape.iter().product();
-    let index = match hint.map(|h| c.index_hint(h, cells)).transpose() {
+    let index = match c.index_hint(hint, cells) {
         Ok(ix) => ix,
         Err(e) => {
             out.rejected = Some(e);
             return out;
         }
     };
-    let src = match (hint, &index) {
-        (Some(h), Some(ix)) => HintSource::File(h, ix),
-        _ => HintSource::Search,
-    };
-    let r = run(&c, src);
+    let r = run(&c, (hint, &index));
     out.cells = Ok(r.cells);
     out.depth = r.depth;
     out.stopped_early = !r.complete && r.rejected.is_none();
     out.rejected = r.rejected;
     out
+}
+
+/// The row of sign claims without `hints.sign`: for a problem out of the classifier's scope
+/// the row of a check that decided nothing (no hint could help), else a failure saying the
+/// hint is missing (the checker never searches).
+pub fn missing_hint_row(
+    p: &ProblemModel,
+    m: &IntervalModel,
+    claim: &SignClaim,
+    allow_undecided: bool,
+) -> CheckReport {
+    if let Err(why) = Classifier::scope(p) {
+        let cells: usize = m.shape.iter().map(|&s| s.saturating_sub(1)).product();
+        return nothing_decided(
+            claim,
+            unsupported_reason(&why),
+            cells as u64,
+            allow_undecided,
+        );
+    }
+    report::check(
+        "sign",
+        false,
+        None,
+        Some("no hint".into()),
+        format!(
+            "the certificate claims {} but has no hints.sign: the checker checks the pieces and witnesses a hint gives and never searches for them; `hjrl prove CERT` writes the hint (`hjrl solve` does by default)",
+            claim.names().join(", ")
+        ),
+    )
 }
 
 /// The failed row of a `hints.sign` file that is not a valid `hjrl/sign-hint/v1` layout.
@@ -355,11 +370,7 @@ pub fn check(
             "; {OUTSIDE_NOT_PROVED}, so only inside cells are decided"
         ));
     }
-    detail.push_str(if r.hinted {
-        "; proofs from hints.sign, each checked as given"
-    } else {
-        "; no hints.sign: the checker searched the proofs itself, then checked them (deprecated: `hjrl prove` writes the hint)"
-    });
+    detail.push_str("; proofs from hints.sign, each checked as given");
     if r.stopped_early {
         detail.push_str(&format!("; the classification stopped once more than {allowed} cells were mismatched (the verdict is decided; the counts cover the cells classified until then)"));
     }
@@ -477,10 +488,6 @@ pub fn supported_mode(mode: Mode) -> bool {
     mode == Mode::Reach
 }
 
-/// Longest inside witness tried for a network value (then the cell stays undecided); at
-/// most 400 steps also enables the two-phase bang-bang candidates, which need no value.
-const NETWORK_WITNESS_STEPS: usize = 160;
-
 /// Most extra bisections of a decided piece when the network's bound on it does not settle
 /// its sign requirement (a tighter bound, never a different requirement).
 const NETWORK_PIECE_REFINE: u32 = 2;
@@ -491,46 +498,14 @@ pub fn network_refine(n: usize) -> u32 {
     NETWORK_PIECE_REFINE.min(u32::try_from(8 / n.max(1)).unwrap_or(0))
 }
 
-/// The classifier of a network value: its witness search is guided by the network's values at
-/// the grid nodes (f64 midpoints: any guidance is sound, witnesses are checked), and its
-/// witnesses are at most [`NETWORK_WITNESS_STEPS`] long (a network's values guide the greedy
-/// witness poorly where |V| is tiny).
-pub fn network_classifier(
-    p: &ProblemModel,
-    m: &IntervalModel,
-    net: &crate::format::network::NetworkModel,
-    depth: u32,
-) -> Result<Classifier, Unsupported> {
-    use rayon::prelude::*;
-    let eval = crate::verify::network::forward::NetEval::new(net, m.dim);
-    let values: Vec<f64> = (0..m.node_count)
-        .into_par_iter()
-        .map(|flat| {
-            let idx = m.multi_index(flat);
-            let x: Vec<f64> = idx
-                .iter()
-                .enumerate()
-                .map(|(k, &i)| m.x[k].get(i).map_or(0.0, |&v| ival::mid(v)))
-                .collect();
-            ival::mid(eval.at_point(&x))
-        })
-        .collect();
-    Classifier::new(p, m, &values, depth).map(|mut c| {
-        c.limit_witness_steps(NETWORK_WITNESS_STEPS);
-        c
-    })
-}
-
-/// Classifies every cell and bounds a network value on every decided piece with its Taylor
-/// models (proofs-notes/network_residual.md, "Sign"). The witness search is guided by the
-/// network's values at the grid nodes (any guidance is sound: witnesses are verified).
+/// Checks every cell's hinted proofs and bounds a network value on every decided piece with
+/// its Taylor models (proofs-notes/network_residual.md, "Sign").
 pub fn compute_network(
     p: &ProblemModel,
     m: &IntervalModel,
     net: &crate::format::network::NetworkModel,
     claim: &SignClaim,
-    depth: u32,
-    hint: Option<&SignHint>,
+    hint: &SignHint,
 ) -> SignResult {
     use crate::verify::network::forward::NetEval;
     use crate::verify::network::residual::{Grid, Piece};
@@ -599,8 +574,7 @@ pub fn compute_network(
         };
         range(&eval, &grid, &piece, refine, zeta_f)
     };
-    let c = network_classifier(p, m, net, depth);
-    classified(c, shape, depth, hint, |c, src| {
+    classified(Classifier::new(p, m), shape, hint, |c, src| {
         c.run_with(m, m.cost, &zeta, &bound, None, src)
     })
 }
@@ -642,7 +616,7 @@ mod tests {
                         "controls":{{"box":{{"lo":["-1"],"hi":["1"]}},"actions":[["-1"],["1"]]}},
                         "cost":{{"kind":"{cost}",{alpha}"radius":"0.5","coords":[0,1]}},
                         "mode":"{mode}","lambda":"1","dt":"0.05","horizon":{horizon},
-                        "grid":{{"axes":[{{"lo":"-1","hi":"1","nodes":5}},{{"lo":"-1","hi":"1","nodes":5}}],"boundary":"clamp"}}}}"#
+                        "grid":{{"axes":[{{"lo":"-1","hi":"1","nodes":9}},{{"lo":"-1","hi":"1","nodes":9}}],"boundary":"clamp"}}}}"#
                     );
                     let p: crate::format::problem_v1::Problem =
                         serde_json::from_str(&text).unwrap();
@@ -651,15 +625,38 @@ mod tests {
                     };
                     seen += 1;
                     let m = IntervalModel::new(&pm);
-                    let values = vec![-1.0; m.node_count];
-                    let v: Vec<Ival> = values.iter().map(|&x| ival::point(x).unwrap()).collect();
+                    let v = vec![ival::point(-1.0).unwrap(); m.node_count];
                     let claim = SignClaim {
                         zero_tolerance: Some(zeta.clone()),
                         max_sign_mismatches: Some(1000),
                         ..Default::default()
                     };
-                    let r = compute(&pm, &m, &values, &v, &claim, 1, None, None);
+                    // the four central cells lie in the target (inside at step 0: an empty
+                    // witness in reach mode, every control reaches in avoid mode)
+                    let mut hint = SignHint {
+                        dim: 2,
+                        cells: 64,
+                        ..SignHint::default()
+                    };
+                    for cell in 0..64 {
+                        let central = [cell / 8, cell % 8].iter().all(|&i| i == 3 || i == 4);
+                        hint.tokens.push(u8::from(central));
+                        if central && mode == "reach" {
+                            hint.words.push(0);
+                        }
+                    }
+                    let r = compute(&pm, &m, &v, &claim, None, &hint);
+                    assert!(
+                        r.rejected.is_none(),
+                        "{cost}/{mode}/{horizon}: {:?}",
+                        r.rejected
+                    );
                     let row = check(&m, &claim, &r, true);
+                    assert!(
+                        r.cells.is_err() || row.detail.starts_with("cells:"),
+                        "{cost}/{mode}/{horizon}: {}",
+                        row.detail
+                    );
                     for verdict in [Verdict::Inside, Verdict::Outside] {
                         let req = Requirement::of(verdict, m.cost);
                         let words = req.text(&zeta);

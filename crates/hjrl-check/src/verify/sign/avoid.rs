@@ -13,27 +13,9 @@ pub(super) struct Avoid {
     /// theta_j the angle between them (|D| = 2); `None` when the directions do not turn
     /// strictly counterclockwise by less than pi (then containment is not attempted)
     pub(super) inv_half_cos: Option<Vec<Ival>>,
-    /// the greedy candidate maximizes the value
-    pub(super) search: Greedy,
 }
 
 impl Classifier {
-    /// Avoid mode: `Inside` = every control reaches the open target at a time < T (V < 0
-    /// required), `Outside` = some control keeps out of it on [0, T] (V = 0 required).
-    pub(super) fn classify_avoid(&self, av: &Avoid, c: &[Ival], scale: Ival) -> Found {
-        // no control reaches the target at all: in particular one avoids it (an empty
-        // witness record says so)
-        if self.outside(c, scale) {
-            Found::new(Verdict::Outside, Some(Vec::new()))
-        } else if self.every_control_reaches(av, c, scale) {
-            Found::new(Verdict::Inside, None)
-        } else if let Some(seq) = self.find_avoiding(av, c, scale) {
-            Found::new(Verdict::Outside, Some(seq))
-        } else {
-            Found::new(Verdict::Undecided, None)
-        }
-    }
-
     /// Whether at some step time k dt < T the set reachable from the box under all controls
     /// in U lies in the open target: for every direction d, d.x(t) <= sup over the box of
     /// (e^{A^T t} d).x0 + int_0^t rho_U(B^T e^{A^T s} d) ds, and these half-planes bound a
@@ -98,26 +80,6 @@ impl Classifier {
             }
         }
         false
-    }
-
-    /// A candidate control sequence (each constant action, the value-maximizing greedy
-    /// sequence) that keeps every point of the box out of the open target on [0, T] (the
-    /// prover's search).
-    pub(super) fn find_avoiding(&self, av: &Avoid, c: &[Ival], scale: Ival) -> Option<Vec<usize>> {
-        let start: Vec<f64> = c.iter().map(|&x| ival::mid(x)).collect();
-        let greedy = av.search.sequence(&start, self.steps);
-        let candidates =
-            (0..self.gamma_u.len())
-                .map(|a| vec![a; self.steps])
-                .chain(std::iter::once(
-                    greedy.into_iter().map(usize::from).collect::<Vec<_>>(),
-                ));
-        for seq in candidates {
-            if self.avoids_with(c, scale, &seq) {
-                return Some(seq[..self.steps].to_vec());
-            }
-        }
-        None
     }
 
     /// Whether `seq` keeps every point of the box out of the open target on [0, T]: on every
@@ -197,13 +159,7 @@ impl Classifier {
 
 /// The avoid-mode tables: the upper support integrals per direction and the half-angle
 /// cosines of consecutive directions.
-pub(super) fn build_avoid(
-    flow: &Flow,
-    p: &ProblemModel,
-    m: &IntervalModel,
-    o: &Outside,
-    search: &Greedy,
-) -> Avoid {
+pub(super) fn build_avoid(flow: &Flow, p: &ProblemModel, o: &Outside) -> Avoid {
     let ulo: Vec<Ival> = p.u_lo.iter().map(enclose).collect();
     let uhi: Vec<Ival> = p.u_hi.iter().map(enclose).collect();
     let per = o.points - 1;
@@ -235,12 +191,8 @@ pub(super) fn build_avoid(
     } else {
         None
     };
-    let mut search = search.clone();
-    search.maximize = true;
-    let _ = m;
     Avoid {
         upper,
         inv_half_cos,
-        search,
     }
 }

@@ -25,7 +25,7 @@ pub(super) fn corner_offsets(gens: &[Vec<Ival>], n: usize) -> Vec<Vec<Ival>> {
 
 /// `seq` as runs `(action << 16) | steps` of at most 65,535 steps (`None` when an action
 /// index does not fit 16 bits).
-pub(super) fn runs_of(seq: &[usize]) -> Option<Vec<u32>> {
+pub fn runs_of(seq: &[usize]) -> Option<Vec<u32>> {
     let mut runs: Vec<u32> = Vec::new();
     let mut last: Option<(u16, u16)> = None;
     for &a in seq {
@@ -46,72 +46,6 @@ pub(super) fn runs_of(seq: &[usize]) -> Option<Vec<u32>> {
 }
 
 impl Classifier {
-    /// A witness for the box with center `c` and half widths `hw` (= level-0 half widths
-    /// times `scale`): a candidate control sequence that puts every corner image in the open
-    /// target at a step k <= max_steps, cut after that step (the prover's search). Without
-    /// one, `Err(near)`: whether some candidate brought the box's center into the target (in
-    /// f64), the prover's sign that bisecting the box may pay.
-    pub(super) fn find_inside(
-        &self,
-        c: &[Ival],
-        scale: Ival,
-        two_phase: &TwoPhase,
-    ) -> Result<Vec<usize>, bool> {
-        let near = std::cell::Cell::new(false);
-        let start: Vec<f64> = c.iter().map(|&x| ival::mid(x)).collect();
-        let half: Vec<f64> = self
-            .half
-            .iter()
-            .map(|&h| ival::mid(h * scale))
-            .collect();
-        // the sequence cut at its hitting step, kept only when the checker's own test of a
-        // hinted witness accepts it; an f64 simulation first skips sequences that do not
-        // bring the center in, and finds where the corners enter
-        let cut = |seq: Vec<usize>| {
-            let k0 = self.search.entry_step(&start, &half, &seq, false)?;
-            near.set(true);
-            let checked = |k: usize| {
-                let runs = runs_of(seq.get(..k)?)?;
-                self.witness_ends_inside(c, scale, &runs)
-                    .then(|| seq[..k].to_vec())
-            };
-            if self.n <= CORNER_DIM {
-                // where the f64 corners enter, and a few steps on (rounding)
-                let k1 = self.search.entry_step(&start, &half, &seq, true)?.max(k0);
-                if let Some(w) = (k1..=k1 + 8).find_map(checked) {
-                    return Some(w);
-                }
-            }
-            checked(self.witness_steps(c, scale, seq.iter().copied())?)
-        };
-        // the greedy sequence of the grid first (it usually works), then constant actions
-        let seq = self.search.sequence(&start, self.max_steps);
-        if let Some(w) = cut(seq.into_iter().map(usize::from).collect()) {
-            return Ok(w);
-        }
-        let constant_steps = self.max_steps.min(400);
-        for a in 0..self.gamma_u.len() {
-            if let Some(w) = cut(vec![a; constant_steps]) {
-                return Ok(w);
-            }
-        }
-        // short witness budgets: the deepest two-phase bang-bang sequence of the level-0
-        // cell's center (searched once per cell, at its first piece that needs it)
-        if self.max_steps <= 400 {
-            let seq = two_phase.get_or_init(|| {
-                self.search
-                    .two_phase(&start, self.max_steps, TWO_PHASE_SWITCHES)
-            });
-            if let Some(w) = seq
-                .as_ref()
-                .and_then(|seq| cut(seq.iter().map(|&a| usize::from(a)).collect()))
-            {
-                return Ok(w);
-            }
-        }
-        Err(near.get())
-    }
-
     /// Whether the hinted witness (`runs`: `(action << 16) | steps` words, at most max_steps
     /// steps in all) ends with every point of the box in the open target: the proof
     /// obligation of a hint, whose witness stops at its hitting step. Each run is one affine

@@ -15,14 +15,16 @@
 //!   (support functions of the linear flow); when this lower bound is >= r ||d|| the
 //!   slab's reachable states satisfy ||x_D|| >= r (Cauchy-Schwarz), outside the open target.
 //!   Slabs covering [0, T] are split in halves when no direction works.
-//! - **undecided** otherwise; undecided boxes are bisected (all axes) up to a depth.
+//! - **undecided** otherwise.
 //!
-//! Candidates (control sequences, directions) come from untrusted heuristics
-//! ([`crate::search`]); only their interval checks count.
+//! The pieces (a bisection tree per cell) and the witness controls come from `hints.sign`
+//! (`hint.rs`); the checker never searches for them. `hjrl prove` (the producer crate's
+//! `prove::sign`) finds them with the public proof tests below ("The proof obligations").
 //!
 //! One file per proof: `inside.rs` (witness controls), `outside.rs` (support bounds),
-//! `avoid.rs` (avoid mode), `walk.rs` (the cell walk, bisection, piece value bounds); this file
-//! holds the classifier's data, its construction and the dispatch of one box.
+//! `avoid.rs` (avoid mode), `hint.rs` (the hint's index and tree walk), `walk.rs` (the cell
+//! walk in chunks, piece value bounds); this file holds the classifier's data, its
+//! construction and the proof obligations the prover calls.
 
 use super::exact::{enclose, ge_f64_rat, le_f64_rat};
 use super::flow::{affine, eval_poly, Flow, IMatrix};
@@ -30,7 +32,6 @@ use super::ival::{self, Ival};
 use super::model::IntervalModel;
 use crate::format::model::{HorizonModel, ProblemModel};
 use crate::format::problem_v1::{CostKind, Mode};
-use crate::search::witness::Greedy;
 use num_bigint::BigInt;
 use num_rational::BigRational;
 use rayon::prelude::*;
@@ -44,18 +45,14 @@ mod walk;
 use avoid::{build_avoid, Avoid};
 pub use hint::{CellHint, HintError, HintIndex};
 use inside::corner_offsets;
+pub use inside::runs_of;
 use outside::{build_outside, Outside, TABLE_PER_STEP, TABLE_SUB};
-pub use walk::{Classified, HintSource, Requirement, CHUNK};
+pub use walk::{Classified, Requirement, CHUNK};
 
 /// Largest number of witness steps for an infinite horizon.
 pub const MAX_WITNESS_STEPS: usize = 4000;
 /// The most steps one witness run can carry (its low 16 bits).
 pub const RUN_MAX_STEPS: usize = 0xffff;
-/// Switch steps the two-phase bang-bang search tries (evenly spaced).
-pub const TWO_PHASE_SWITCHES: usize = 32;
-
-/// The two-phase candidate of one level-0 cell, searched at most once.
-pub type TwoPhase = std::cell::OnceCell<Option<Vec<u16>>>;
 
 /// Up to this dimension a box is tested against the target corner by corner (2^n corners,
 /// exact for the box's image); above it through the interval hull of its image.
@@ -67,28 +64,6 @@ pub enum Verdict {
     Inside,
     Outside,
     Undecided,
-}
-
-/// What the search found for one box: its verdict and the witness record its proof uses
-/// (reach inside: the control sequence; avoid outside: the avoiding sequence, empty for a
-/// support-bound proof; otherwise none).
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Found {
-    pub verdict: Verdict,
-    pub witness: Option<Vec<usize>>,
-    /// undecided only: whether bisecting may pay (the prover's heuristic: some candidate
-    /// brought the box's center into the target)
-    pub near: bool,
-}
-
-impl Found {
-    fn new(verdict: Verdict, witness: Option<Vec<usize>>) -> Found {
-        Found {
-            verdict,
-            witness,
-            near: true,
-        }
-    }
 }
 
 /// Top-level cell categories, as written by `--cells-out`.
@@ -168,8 +143,6 @@ pub struct Classifier {
     lo: Vec<Ival>,
     h: Vec<Ival>,
     outside: Option<Outside>,
-    search: Greedy,
-    pub depth: u32,
     /// `avoid`: the two machines with roles flipped (module docs of `checks/sign.rs`)
     avoid: Option<Avoid>,
     flow: Flow,
@@ -239,19 +212,20 @@ fn norm_sq_d(coords: &[usize], x: &[Ival]) -> Ival {
 }
 
 impl Classifier {
-    /// Builds the classifier, or says why the problem is out of scope.
-    pub fn new(
-        p: &ProblemModel,
-        m: &IntervalModel,
-        values: &[f64],
-        depth: u32,
-    ) -> Result<Classifier, Unsupported> {
+    /// The exact flow of `p`, or why the problem is out of the classifier's scope (cheap:
+    /// no table is built).
+    pub fn scope(p: &ProblemModel) -> Result<Flow, Unsupported> {
         if p.mode == Mode::Avoid && (p.horizon == HorizonModel::Infinite || p.cost.coords.len() > 2)
         {
             return Err(Unsupported::Avoid);
         }
         let (a, b) = p.linear();
-        let flow = Flow::new(a, b).ok_or(Unsupported::NotNilpotent)?;
+        Flow::new(a, b).ok_or(Unsupported::NotNilpotent)
+    }
+
+    /// Builds the classifier, or says why the problem is out of scope.
+    pub fn new(p: &ProblemModel, m: &IntervalModel) -> Result<Classifier, Unsupported> {
+        let flow = Classifier::scope(p)?;
         let n = p.dim;
         let (phi, gamma) = flow.step(&p.dt);
         let gamma_u: Vec<Vec<Ival>> = m
@@ -306,26 +280,6 @@ impl Classifier {
             }
             _ => None,
         };
-        let mids =
-            |v: &IMatrix| -> Vec<f64> { v.iter().flatten().map(|&x| ival::mid(x)).collect() };
-        let search = Greedy {
-            n,
-            phi: mids(&phi),
-            gamma: mids(&gamma),
-            actions: m
-                .actions
-                .iter()
-                .map(|u| u.iter().map(|&x| ival::mid(x)).collect())
-                .collect(),
-            lo: m.lo.iter().map(|&x| ival::mid(x)).collect(),
-            h: m.h.iter().map(|&x| ival::mid(x)).collect(),
-            nodes: m.shape.clone(),
-            strides: m.strides.clone(),
-            values: values.to_vec(),
-            coords: p.cost.coords.clone(),
-            radius: ival::mid(m.radius),
-            maximize: false,
-        };
         Ok(Classifier {
             n,
             coords: p.cost.coords.clone(),
@@ -341,9 +295,7 @@ impl Classifier {
             lo: m.lo.clone(),
             h: m.h.clone(),
             avoid: if p.mode == Mode::Avoid {
-                outside
-                    .as_ref()
-                    .map(|o| build_avoid(&flow, p, m, o, &search))
+                outside.as_ref().map(|o| build_avoid(&flow, p, o))
             } else {
                 None
             },
@@ -356,43 +308,12 @@ impl Classifier {
             },
             flow,
             outside,
-            search,
-            depth: effective_depth(n, depth),
         })
-    }
-
-    /// Caps the witness length at `k` steps (a cell that needs longer stays undecided).
-    /// With at most 400 steps the two-phase bang-bang candidates are tried too.
-    pub fn limit_witness_steps(&mut self, k: usize) {
-        self.max_steps = self.max_steps.min(k);
-        self.gens.truncate(self.max_steps + 1);
-        self.offsets.truncate(self.max_steps + 1);
-        let runs = self.max_steps.min(RUN_MAX_STEPS) + 1;
-        self.pow.truncate(runs);
-        for d in &mut self.drift {
-            d.truncate(runs);
-        }
     }
 
     /// True when outside proofs are attempted (finite horizon, |D| <= 2).
     pub fn proves_outside(&self) -> bool {
         self.outside.is_some()
-    }
-
-    /// Classifies every grid node as a point (a box of width 0): `Inside` when some
-    /// candidate control sequence takes it into the open target before T, `Outside` when no
-    /// control reaches the target on [0, T]; the same proofs as for cells. C order.
-    pub fn classify_nodes(&self, m: &IntervalModel) -> Vec<Verdict> {
-        (0..m.node_count)
-            .into_par_iter()
-            .map(|flat| {
-                let idx = m.multi_index(flat);
-                let c: Vec<Ival> = (0..self.n)
-                    .map(|k| self.h[k].mul_add(index_ival(idx[k]), self.lo[k]))
-                    .collect();
-                self.decide(&c, ival::ZERO, &TwoPhase::new())
-            })
-            .collect()
     }
 
     /// The center and the scale of a box: level-0 cell with lowest node `idx`, piece `local`
@@ -410,32 +331,70 @@ impl Classifier {
         (c, scale)
     }
 
-    /// The verdict on the box with center `c`.
-    fn decide(&self, c: &[Ival], scale: Ival, two_phase: &TwoPhase) -> Verdict {
-        self.search_box(c, scale, two_phase).verdict
+    /// The proof obligations, public for the prover (`hjrl prove` tests its candidates
+    /// with exactly the checks the hint walk applies, so a hint it writes passes).
+    /// Whether this is avoid mode (inside: every control reaches; outside: a witness avoids).
+    pub fn is_avoid(&self) -> bool {
+        self.avoid.is_some()
     }
 
-    /// Searches a proof for the box with center `c` and half widths `scale` times the
-    /// level-0 ones (avoid mode's proofs, or outside then inside). UNTRUSTED in spirit: the
-    /// prover's search; the checker only checks what it found ([`hint`]).
-    pub fn search_box(&self, c: &[Ival], scale: Ival, two_phase: &TwoPhase) -> Found {
-        if let Some(av) = &self.avoid {
-            return self.classify_avoid(av, c, scale);
-        }
-        // most cells of a finite-horizon grid are far from the tube: try the cheap outside
-        // proof first there (the order changes only the work, not what is proved)
-        if self.outside.is_some() && self.outside(c, scale) {
-            Found::new(Verdict::Outside, None)
-        } else {
-            match self.find_inside(c, scale, two_phase) {
-                Ok(seq) => Found::new(Verdict::Inside, Some(seq)),
-                Err(near) => Found {
-                    // bisect every undecided box where it is cheap (2^n children) or
-                    // where outside proofs may decide the children
-                    near: near || self.n <= 3 || self.outside.is_some(),
-                    ..Found::new(Verdict::Undecided, None)
-                },
-            }
-        }
+    /// The box of a piece: center and scale (see [`Classifier::box_center`]).
+    pub fn piece_box(&self, idx: &[usize], level: u32, local: &[u64]) -> (Vec<Ival>, Ival) {
+        self.box_center(idx, level, local)
+    }
+
+    /// Outside: no control reaches the target from the box (support bounds; finite horizon).
+    pub fn outside_holds(&self, c: &[Ival], scale: Ival) -> bool {
+        self.outside.is_some() && self.outside(c, scale)
+    }
+
+    /// Inside (reach mode): the witness `runs` ends with the whole box in the open target.
+    pub fn reach_holds(&self, c: &[Ival], scale: Ival, runs: &[u32]) -> bool {
+        self.witness_ends_inside(c, scale, runs)
+    }
+
+    /// Inside (avoid mode): every control reaches the open target before T.
+    pub fn all_reach_holds(&self, c: &[Ival], scale: Ival) -> bool {
+        self.avoid
+            .as_ref()
+            .is_some_and(|av| self.every_control_reaches(av, c, scale))
+    }
+
+    /// Outside (avoid mode): the control sequence `seq` keeps the box out of the target.
+    pub fn avoid_holds(&self, c: &[Ival], scale: Ival, seq: &[usize]) -> bool {
+        self.avoid.is_some() && self.avoids_with(c, scale, seq)
+    }
+
+    /// The first step at which `seq` has put the whole box in the open target, if any.
+    pub fn first_hit(
+        &self,
+        c: &[Ival],
+        scale: Ival,
+        seq: impl Iterator<Item = usize>,
+    ) -> Option<usize> {
+        self.witness_steps(c, scale, seq)
+    }
+
+    /// The most witness steps a reach witness may have (K - 1, or [`MAX_WITNESS_STEPS`]),
+    /// and the horizon's K (0 for an infinite horizon).
+    pub fn step_limits(&self) -> (usize, usize) {
+        (self.max_steps, self.steps)
+    }
+
+    /// The level-0 half widths h_k / 2 (f64 midpoints, for the prover's heuristics).
+    pub fn half_widths(&self) -> Vec<f64> {
+        self.half.iter().map(|&h| ival::mid(h)).collect()
+    }
+
+    /// One scheme step in f64 midpoints, for the prover's simulations: Phi (row-major) and
+    /// Gamma u_a per action.
+    pub fn step_mids(&self) -> (Vec<f64>, Vec<Vec<f64>>) {
+        let phi = self.phi.iter().flatten().map(|&x| ival::mid(x)).collect();
+        let gu = self
+            .gamma_u
+            .iter()
+            .map(|g| g.iter().map(|&x| ival::mid(x)).collect())
+            .collect();
+        (phi, gu)
     }
 }

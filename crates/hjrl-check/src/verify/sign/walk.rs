@@ -3,7 +3,7 @@
 //! requires.
 
 use super::*;
-use crate::format::sign_hint::{SignHint, INSIDE, OUTSIDE, SPLIT, UNDECIDED};
+use crate::format::sign_hint::SignHint;
 
 /// The value bounds of the multilinear interpolant on a piece: [min, max] over the piece's
 /// corners (a multilinear function on a box attains its extremes at corners), each corner
@@ -72,16 +72,6 @@ pub struct Classified {
     pub rejected: Option<HintError>,
 }
 
-/// Where the cells' proofs come from.
-#[derive(Clone, Copy)]
-pub enum HintSource<'a> {
-    /// the certificate's `hints.sign`, indexed by [`Classifier::index_hint`]
-    File(&'a SignHint, &'a HintIndex),
-    /// no hint: the checker's own search writes each cell's hint, which is then checked like
-    /// a file's (interim until every producer writes hints; the row says so)
-    Search,
-}
-
 /// Bounds (lo, hi) of the value on a piece: (cell multi-index, its base node, level, local).
 pub type PieceBound<'a> = dyn Fn(&[usize], usize, u32, &[u64]) -> (f64, f64) + Sync + 'a;
 
@@ -92,7 +82,6 @@ pub(super) struct Walk<'a> {
     pub(super) idx: &'a [usize],
     base: usize,
     bound: &'a PieceBound<'a>,
-    two_phase: TwoPhase,
     /// the area unit (and the deepest level a piece may have)
     pub(super) depth: u32,
 }
@@ -153,18 +142,9 @@ pub(super) fn violates(
     !Requirement::of(verdict, cost).holds(lo, hi, zeta)
 }
 
-/// A witness record: its length word, then its runs (`None` when an action index does not
-/// fit 16 bits).
-fn witness_words(seq: &[usize]) -> Option<Vec<u32>> {
-    let runs = inside::runs_of(seq)?;
-    let mut out = vec![u32::try_from(runs.len()).ok()?];
-    out.extend(runs);
-    Some(out)
-}
-
 impl Classifier {
-    /// Classifies every cell and checks the value's sign on every decided piece, from the
-    /// hint `source`. Deterministic: cells are independent and collected in order.
+    /// Checks every cell's hinted proofs and the value's sign on every decided piece.
+    /// Deterministic: cells are independent and collected in order.
     pub fn run(
         &self,
         m: &IntervalModel,
@@ -172,7 +152,7 @@ impl Classifier {
         cost: CostKind,
         zeta: &BigRational,
         stop_after: Option<u64>,
-        source: HintSource<'_>,
+        source: (&SignHint, &HintIndex),
     ) -> Classified {
         let bound = |_: &[usize], base: usize, level: u32, local: &[u64]| {
             piece_bounds(values, &m.strides, base, self.n, level, local)
@@ -193,14 +173,11 @@ impl Classifier {
         zeta: &BigRational,
         bound: &PieceBound<'_>,
         stop_after: Option<u64>,
-        source: HintSource<'_>,
+        source: (&SignHint, &HintIndex),
     ) -> Classified {
         let cell_shape: Vec<usize> = m.shape.iter().map(|&s| s.saturating_sub(1)).collect();
         let cells: usize = cell_shape.iter().product();
-        let depth = match source {
-            HintSource::File(_, ix) => ix.depth,
-            HintSource::Search => self.depth,
-        };
+        let depth = source.1.depth;
         let mut out = Classified {
             cells: Vec::new(),
             complete: false,
@@ -234,32 +211,6 @@ impl Classifier {
         out
     }
 
-    /// Every cell's hint from the search (the prover: `hjrl prove` writes it).
-    pub fn prove(&self, m: &IntervalModel) -> SignHint {
-        let cell_shape: Vec<usize> = m.shape.iter().map(|&s| s.saturating_sub(1)).collect();
-        let cells: usize = cell_shape.iter().product();
-        let zeta = BigRational::from_integer(0.into());
-        let bound = |_: &[usize], _: usize, _: u32, _: &[u64]| (0.0, 0.0);
-        let per_cell: Vec<(Vec<u8>, Vec<u32>)> = (0..cells)
-            .into_par_iter()
-            .map(|flat| {
-                let (idx, base) = self.cell_at(&cell_shape, m, flat);
-                let w = self.walk(CostKind::Travel, &zeta, &idx, base, &bound, self.depth);
-                self.prove_cell(&w)
-            })
-            .collect();
-        let mut h = SignHint {
-            dim: u32::try_from(self.n).unwrap_or(u32::MAX),
-            cells: cells as u64,
-            ..SignHint::default()
-        };
-        for (t, w) in per_cell {
-            h.tokens.extend(t);
-            h.words.extend(w);
-        }
-        h
-    }
-
     fn cell_at(&self, cell_shape: &[usize], m: &IntervalModel, flat: usize) -> (Vec<usize>, usize) {
         let mut idx = vec![0usize; self.n];
         let mut r = flat;
@@ -287,7 +238,6 @@ impl Classifier {
             idx,
             base,
             bound,
-            two_phase: TwoPhase::new(),
             depth,
         }
     }
@@ -301,7 +251,7 @@ impl Classifier {
         zeta: &BigRational,
         bound: &PieceBound<'_>,
         range: std::ops::Range<usize>,
-        source: HintSource<'_>,
+        (h, ix): (&SignHint, &HintIndex),
         depth: u32,
     ) -> Vec<Result<CellResult, String>> {
         range
@@ -309,62 +259,9 @@ impl Classifier {
             .map(|flat| {
                 let (idx, base) = self.cell_at(cell_shape, m, flat);
                 let w = self.walk(cost, zeta, &idx, base, bound, depth);
-                match source {
-                    HintSource::File(h, ix) => self.check_cell(&w, ix.cell(h, flat)),
-                    HintSource::Search => {
-                        let (tokens, words) = self.prove_cell(&w);
-                        let hint = CellHint {
-                            tokens: &tokens,
-                            words: &words,
-                        };
-                        self.check_cell(&w, hint)
-                    }
-                }
+                self.check_cell(&w, ix.cell(h, flat))
             })
             .collect()
-    }
-
-    /// One cell's hint from the search: each box's proof, undecided boxes bisected up to
-    /// the depth.
-    fn prove_cell(&self, w: &Walk<'_>) -> (Vec<u8>, Vec<u32>) {
-        let (mut tokens, mut words) = (Vec::new(), Vec::new());
-        self.prove_piece(w, 0, &vec![0; self.n], &mut tokens, &mut words);
-        (tokens, words)
-    }
-
-    fn prove_piece(
-        &self,
-        w: &Walk<'_>,
-        level: u32,
-        local: &[u64],
-        tokens: &mut Vec<u8>,
-        words: &mut Vec<u32>,
-    ) {
-        let (c, scale) = self.box_center(w.idx, level, local);
-        let found = self.search_box(&c, scale, &w.two_phase);
-        let record = found.witness.as_deref().map(witness_words);
-        let verdict = match record {
-            Some(None) => Verdict::Undecided,
-            _ => found.verdict,
-        };
-        if verdict == Verdict::Undecided && found.near && level < w.depth {
-            tokens.push(SPLIT);
-            for child in 0..(1u64 << self.n) {
-                let l: Vec<u64> = (0..self.n)
-                    .map(|k| 2 * local[k] + (child >> k & 1))
-                    .collect();
-                self.prove_piece(w, level + 1, &l, tokens, words);
-            }
-            return;
-        }
-        tokens.push(match verdict {
-            Verdict::Inside => INSIDE,
-            Verdict::Outside => OUTSIDE,
-            Verdict::Undecided => UNDECIDED,
-        });
-        if let (Some(Some(r)), false) = (record, verdict == Verdict::Undecided) {
-            words.extend(r);
-        }
     }
 
     /// Counts a checked leaf: its area, its class, and a mismatch when the value's bounds

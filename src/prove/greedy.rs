@@ -1,4 +1,6 @@
-//! Greedy control sequences from a value grid: candidates for "inside" witnesses.
+//! UNTRUSTED: greedy control sequences from a value grid, candidates for "inside" witnesses
+//! (and avoid mode's evasive ones) that the prover then tests with the checker's proof
+//! obligations.
 //!
 //! From a start state, repeatedly take the action whose exact step lands where the
 //! certificate's (interpolated, clamped) value is lowest (reach mode), as the greedy policy
@@ -8,10 +10,9 @@
 #[derive(Clone, Debug)]
 pub struct Greedy {
     pub n: usize,
-    /// Phi (n x n) and Gamma (n x m) of one step, row-major
+    /// Phi (n x n, row-major) and Gamma u_a per action of one step
     pub phi: Vec<f64>,
-    pub gamma: Vec<f64>,
-    pub actions: Vec<Vec<f64>>,
+    pub gamma_u: Vec<Vec<f64>>,
     pub lo: Vec<f64>,
     pub h: Vec<f64>,
     pub nodes: Vec<usize>,
@@ -25,16 +26,10 @@ pub struct Greedy {
 
 impl Greedy {
     fn step(&self, x: &[f64], a: usize, out: &mut [f64]) {
-        let m = self.actions[a].len();
+        let g = &self.gamma_u[a];
         for (i, o) in out.iter_mut().enumerate() {
-            let mut s = 0.0;
-            for (j, xj) in x.iter().enumerate() {
-                s += self.phi[i * self.n + j] * xj;
-            }
-            for (j, uj) in self.actions[a].iter().enumerate() {
-                s += self.gamma[i * m + j] * uj;
-            }
-            *o = s;
+            let row = &self.phi[i * self.n..(i + 1) * self.n];
+            *o = row.iter().zip(x).map(|(p, xj)| p * xj).sum::<f64>() + g[i];
         }
     }
 
@@ -86,7 +81,7 @@ impl Greedy {
             }
             let mut best = (f64::INFINITY, 0usize);
             let sign = if self.maximize { -1.0 } else { 1.0 };
-            for a in 0..self.actions.len() {
+            for a in 0..self.gamma_u.len() {
                 self.step(&x, a, &mut next);
                 // prefer low value (avoid: high); break ties by distance to the target
                 let v = sign * (self.value_at(&next) + 1e-9 * self.norm_d(&next));
@@ -155,7 +150,7 @@ impl Greedy {
     /// step <= `max_steps`), if any enters it. Cost: actions^2 x (switches + 1) x max_steps
     /// steps (the prefix under `a` is shared by all switch steps).
     pub fn two_phase(&self, start: &[f64], max_steps: usize, switches: usize) -> Option<Vec<u16>> {
-        let na = self.actions.len();
+        let na = self.gamma_u.len();
         let stride = (max_steps / switches.max(1)).max(1);
         let mut best: Option<(f64, usize, usize, usize)> = None;
         let mut prefix = vec![0.0; self.n];

@@ -1,9 +1,11 @@
 //! UNTRUSTED: `hjrl prove CERT.json`, the prover. It runs the searches the checker used to run
-//! itself (today: the `sign` classification's witness controls, support directions and
-//! bisection) and writes what they found as hint files beside the certificate, named in its
-//! `hints`; `hjrl-verify` then checks those proofs as given. The searches themselves still
-//! live in the checker's crate (`Classifier::prove`), called here as untrusted code: a wrong
-//! hint can only make a claim fail (proofs-notes/sign_hints.md).
+//! itself (today: the `sign` classification's pieces and witness controls, [`sign`]) and
+//! writes what they found as hint files beside the certificate, named in its `hints`;
+//! `hjrl-verify` then checks those proofs as given and never searches. A wrong hint can only
+//! make a claim fail (proofs-notes/sign_hints.md).
+
+pub mod greedy;
+pub mod sign;
 
 use crate::format::cert_v1::{FileRef, Hints};
 use crate::format::decimal::Dec;
@@ -11,7 +13,7 @@ use crate::format::error::InputError;
 use crate::format::limits::Limits;
 use crate::format::{sha256_hex, sign_hint};
 use crate::solve::write_cert::write_atomic;
-use crate::verify::checks::{integrity, sign};
+use crate::verify::checks::{self, integrity};
 use crate::verify::model::IntervalModel;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -70,7 +72,9 @@ pub fn decided_cells(hint: &sign_hint::SignHint, n: usize, cap: u32) -> [Dec; 2]
             }
         }
     }
-    area.map(|a| Dec::parse(&sign::cells_text(a, bits)).unwrap_or_else(|_| Dec::literal("0")))
+    area.map(|a| {
+        Dec::parse(&checks::sign::cells_text(a, bits)).unwrap_or_else(|_| Dec::literal("0"))
+    })
 }
 
 /// The hint file's name beside a certificate `DIR/STEM.cert.json`: `STEM.sign.hint`.
@@ -102,9 +106,12 @@ pub fn prove(cert_path: &Path, depth: Option<u32>, limits: &Limits) -> Result<Pr
     let p = &loaded.problem;
     let depth = depth.unwrap_or_else(|| default_depth(p.dim));
     let m = IntervalModel::new(p);
-    let classifier = match &loaded.network {
-        Some(net) => sign::network_classifier(p, &m, net, depth),
-        None => crate::verify::sign::Classifier::new(p, &m, &loaded.values, depth),
+    let prover = match &loaded.network {
+        Some(net) => {
+            let values = sign::network_node_values(&m, net);
+            sign::SignProver::new(p, &m, &values, depth, Some(sign::NETWORK_WITNESS_STEPS))
+        }
+        None => sign::SignProver::new(p, &m, &loaded.values, depth, None),
     };
     let mut out = Proved {
         sign: None,
@@ -114,7 +121,7 @@ pub fn prove(cert_path: &Path, depth: Option<u32>, limits: &Limits) -> Result<Pr
         seconds: 0.0,
     };
     let mut cert = loaded.cert.clone();
-    if let Ok(c) = classifier {
+    if let Ok(c) = prover {
         let hint = c.prove(&m);
         let bytes = sign_hint::encode(&hint);
         let name = sign_hint_name(cert_path);
@@ -128,7 +135,7 @@ pub fn prove(cert_path: &Path, depth: Option<u32>, limits: &Limits) -> Result<Pr
             path: name,
             sha256: sha256_hex(&bytes),
         });
-        let cells = decided_cells(&hint, c.n, c.max_hint_depth());
+        let cells = decided_cells(&hint, p.dim, crate::verify::sign::effective_depth(p.dim, 8));
         if cert.claims.has_sign() {
             // the claims state what the hint decides: a hint changed to decide less fails
             cert.claims.min_sign_inside_cells = Some(cells[0].clone());
