@@ -13,8 +13,8 @@
 //! - [`cli`]: `hjrl-verify`'s arguments, outputs (JSON, JUnit, cell map) and exit codes; the
 //!   producer binary's `hjrl check` runs the same code with untrusted extras (LP duals,
 //!   pictures).
-//! - `search` (untrusted in spirit, interim): the witness and direction heuristics the sign
-//!   check still searches with; only their interval checks count.
+//! - `search`: the outside proof's direction guess (f64; only its interval check counts).
+//!   The witness and piece searches live in the producer (`hjrl prove`).
 //!
 //! **Architecture Invariant:** no `f64` arithmetic decides a verdict. Floats enter `verify/`
 //! as exact dyadic values from `.npy` files or as decimal strings enclosed exactly; they
