@@ -238,6 +238,16 @@ fn a_sign_check_that_decides_nothing_does_not_pass() {
     assert_eq!(code(&o), 0, "{}", text(&o));
     assert!(text(&o).contains("allow_undecided"), "{}", text(&o));
     assert!(text(&o).contains("vacuously"), "{}", text(&o));
+    // a claimed positive decided area is false when nothing is decided, flag or not
+    set_claim(&cert, "min_sign_inside_cells", Some(json!("1")));
+    let o = run(hjrl_verify().arg(&cert).arg("--allow-undecided"));
+    assert_eq!(code(&o), 1, "{}", text(&o));
+    assert!(
+        text(&o).contains("below the claimed min_sign_inside_cells"),
+        "{}",
+        text(&o)
+    );
+    set_claim(&cert, "min_sign_inside_cells", None);
     // avoid mode with an infinite horizon
     let mut p = di_problem(9, "1.5", "1", json!("infinite"));
     p["mode"] = json!("avoid");

@@ -101,8 +101,8 @@ enum ExperimentCmd {
         /// Horizon T (decimal; dt = 0.05 must divide it) [default: 2].
         #[arg(long)]
         horizon: Option<String>,
-        /// Bisection depth of the checker's `sign` classification.
-        #[arg(long, default_value_t = hjrl::verify::DEFAULT_SIGN_DEPTH)]
+        /// Bisection depth of the `sign` proofs `hjrl prove` searches.
+        #[arg(long, default_value_t = hjrl::prove::DEFAULT_SIGN_DEPTH)]
         sign_depth: u32,
     },
     /// Stage II: the 201x201 grid and a TD-trained SIREN (the paper's budget by default),

@@ -82,6 +82,9 @@ pub fn sign_hint_name(cert: &Path) -> String {
     format!("{}.sign.hint", crate::solve::write_cert::stem(cert))
 }
 
+/// The sign search's bisection depth up to 3 dimensions.
+pub const DEFAULT_SIGN_DEPTH: u32 = 3;
+
 /// The sign search's default bisection depth in dimension n: 3 up to 3 dimensions, 0 above.
 /// Each level splits an undecided box into 2^n children, each searched again: on `pdi4d`
 /// (31^4) depth 1 decided 452,418 cells inside instead of 139,636 but took 711 s instead of
@@ -89,7 +92,7 @@ pub fn sign_hint_name(cert: &Path) -> String {
 /// sign_hints.md, "Cost"); `--sign-depth` asks for more.
 pub fn default_depth(n: usize) -> u32 {
     if n <= 3 {
-        crate::verify::DEFAULT_SIGN_DEPTH
+        DEFAULT_SIGN_DEPTH
     } else {
         0
     }

@@ -159,9 +159,6 @@ impl Thresholds {
     }
 }
 
-/// Default bisection depth of the `sign` check.
-pub const DEFAULT_SIGN_DEPTH: u32 = 3;
-
 /// Checks the certificate at `cert_path`.
 pub fn run(cert_path: &Path, opts: &Options) -> Result<Report, InputError> {
     let start = Instant::now();

@@ -207,10 +207,21 @@ fn unsupported_reason(why: &Unsupported) -> &'static str {
 }
 
 /// The row of a sign claim no cell could test: a failed `unchecked_claim` (nothing was
-/// checked), or with `allow_undecided` a `sign` pass that says it holds only vacuously.
+/// checked), or with `allow_undecided` a `sign` pass that says it holds only vacuously. A
+/// claimed positive area (`min_sign_inside_cells`, `min_sign_outside_cells`) is false when
+/// nothing is decided: the row then fails, flag or not.
 fn nothing_decided(claim: &SignClaim, why: &str, cells: u64, allow_undecided: bool) -> CheckReport {
     let allowed = claim.max_sign_mismatches.unwrap_or(0);
-    let mut c = if allow_undecided {
+    let short = area_shortfalls(claim, [0, 0], 0);
+    let mut c = if !short.is_empty() {
+        report::check(
+            "sign",
+            false,
+            Some(expected_text(claim, allowed, &zero_tolerance(claim))),
+            Some("0 cells decided".into()),
+            format!("every cell undecided ({why}); {}", short.join("; ")),
+        )
+    } else if allow_undecided {
         report::check(
             "sign",
             true,
@@ -481,11 +492,6 @@ fn ratio(x: u64, total: u64) -> f64 {
         (Some(a), Some(b)) => ival::mid(a / b),
         _ => 0.0,
     }
-}
-
-/// The mode the classification assumes.
-pub fn supported_mode(mode: Mode) -> bool {
-    mode == Mode::Reach
 }
 
 /// Most extra bisections of a decided piece when the network's bound on it does not settle
