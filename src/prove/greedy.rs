@@ -6,6 +6,11 @@
 //! certificate's (interpolated, clamped) value is lowest (reach mode), as the greedy policy
 //! of the grid would, until the state is well inside the target or the step budget ends.
 
+/// Reach-mode greedy runs stop after this many steps without getting closer to the target
+/// (a run that wanders costs K A 2^n look-ups; on the presets the witnesses found are the
+/// same, proofs-notes/sign_hints.md).
+pub const STALL_STEPS: usize = 400;
+
 /// The data of a greedy search (all f64, all untrusted).
 #[derive(Clone, Debug)]
 pub struct Greedy {
@@ -69,15 +74,26 @@ impl Greedy {
     }
 
     /// The greedy action sequence from `start` (at most `max_steps` actions; it stops once
-    /// the state is within half the radius of the target's center).
+    /// the state is within half the radius of the target's center, or, in reach mode, when
+    /// its distance to the target has not shrunk for [`STALL_STEPS`] steps).
     pub fn sequence(&self, start: &[f64], max_steps: usize) -> Vec<u16> {
         let mut x = start.to_vec();
         let mut next = vec![0.0; self.n];
         let mut best_next = vec![0.0; self.n];
         let mut out = Vec::new();
+        let (mut closest, mut since) = (f64::INFINITY, 0usize);
         for _ in 0..max_steps {
-            if !self.maximize && self.norm_d(&x) < 0.5 * self.radius {
+            let d = self.norm_d(&x);
+            if !self.maximize && d < 0.5 * self.radius {
                 break;
+            }
+            if d < closest {
+                (closest, since) = (d, 0);
+            } else {
+                since += 1;
+                if !self.maximize && since > STALL_STEPS {
+                    break;
+                }
             }
             let mut best = (f64::INFINITY, 0usize);
             let sign = if self.maximize { -1.0 } else { 1.0 };

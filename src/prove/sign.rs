@@ -276,10 +276,14 @@ impl SignProver {
             }
             checked(self.c.first_hit(c, scale, seq.iter().copied())?)
         };
-        // the greedy sequence of the value first (it usually works), then constant actions
-        let seq = self.greedy.sequence(&start, self.max_steps);
-        if let Some(w) = cut(seq.into_iter().map(usize::from).collect()) {
-            return Ok(w);
+        // the greedy sequence of the value first (it usually works), then constant actions;
+        // above 3 dimensions (where one greedy run costs K A 2^n look-ups) only where the
+        // value says the center is in its tube
+        if self.n <= 3 || self.greedy.value_at(&start) < 0.0 {
+            let seq = self.greedy.sequence(&start, self.max_steps);
+            if let Some(w) = cut(seq.into_iter().map(usize::from).collect()) {
+                return Ok(w);
+            }
         }
         let constant_steps = self.max_steps.min(CONSTANT_STEPS);
         for a in 0..self.greedy.gamma_u.len() {
