@@ -22,14 +22,8 @@ use std::time::Instant;
 
 fn options() -> verify::Options {
     verify::Options {
-        limits: Limits::default(),
-        threads: None,
-        expected_problem: None,
-        progress: false,
-        thresholds: Default::default(),
-        network: Default::default(),
-        allow_undecided: false,
         classify_all: true,
+        ..Default::default()
     }
 }
 

@@ -39,14 +39,8 @@ fn main() -> anyhow::Result<()> {
     );
     if let Ok(cert) = std::env::var("HJRL_BENCH_CERT") {
         let opts = hjrl::verify::Options {
-            limits: Limits::default(),
-            threads: None,
-            expected_problem: None,
-            progress: false,
-            thresholds: Default::default(),
-            network: Default::default(),
-            allow_undecided: false,
             classify_all: true,
+            ..Default::default()
         };
         let t = std::time::Instant::now();
         let r = hjrl::verify::run(std::path::Path::new(&cert), &opts)

@@ -245,13 +245,7 @@ fn self_test(dir: &Path, cert: &Value, values: &[f64], shape: &[usize]) {
 fn options() -> Options {
     Options {
         limits: limits(),
-        threads: None,
-        expected_problem: None,
-        progress: false,
-        thresholds: Default::default(),
-        network: Default::default(),
-        allow_undecided: false,
-        classify_all: false,
+        ..Default::default()
     }
 }
 

@@ -55,14 +55,8 @@ fn solve_and_verify(name: &str, text: &str, o: &Options) -> anyhow::Result<(Prob
         .map_err(|e| anyhow::anyhow!("hjrl prove {}: {e}", cert.display()))?;
     let t = std::time::Instant::now();
     let opts = verify::Options {
-        limits: Limits::default(),
-        threads: None,
-        expected_problem: None,
-        progress: false,
-        thresholds: Default::default(),
-        network: Default::default(),
-        allow_undecided: false,
         classify_all: true,
+        ..Default::default()
     };
     let report = verify::run(&cert, &opts).map_err(|e| anyhow::anyhow!("{e}"))?;
     let seconds_verify = t.elapsed().as_secs_f64();

@@ -26,14 +26,8 @@ fn verify_to(cert: &std::path::Path, report: &std::path::Path) -> anyhow::Result
     crate::prove::prove(cert, None, &Limits::default())
         .map_err(|e| anyhow::anyhow!("hjrl prove {}: {e}", cert.display()))?;
     let opts = verify::Options {
-        limits: Limits::default(),
-        threads: None,
-        expected_problem: None,
-        progress: false,
-        thresholds: Default::default(),
-        network: Default::default(),
-        allow_undecided: false,
         classify_all: true,
+        ..Default::default()
     };
     let r = verify::run(cert, &opts).map_err(|e| anyhow::anyhow!("{e}"))?;
     let wire = r.to_wire();

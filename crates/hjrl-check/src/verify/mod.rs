@@ -52,8 +52,9 @@ pub use report::Report;
 use std::path::Path;
 use std::time::Instant;
 
-/// How to check.
-#[derive(Clone, Debug)]
+/// How to check (`Default`: default limits, rayon's threads, no progress bar, no thresholds,
+/// the default network searches, a sign check that stops once its verdict is decided).
+#[derive(Clone, Debug, Default)]
 pub struct Options {
     /// Size limits (nodes, bytes), checked before allocating.
     pub limits: Limits,
