@@ -53,7 +53,7 @@ fn bench(preset: &str, dir: &Path) -> anyhow::Result<()> {
     let cert = dir.join(format!("{preset}.cert.json"));
     write_cert::write_certificate(&cert, &problem, &sol, &write_cert::ClaimOptions::default())?;
     let t = Instant::now();
-    let proved = hjrl::prove::prove(&cert, None, &Limits::default())?;
+    let proved = hjrl::prove::prove(&cert, &Default::default(), &Limits::default())?;
     let prove_s = t.elapsed().as_secs_f64();
     let full: Value = serde_json::from_slice(&std::fs::read(&cert)?)?;
     let nodes = model.node_count as u64;

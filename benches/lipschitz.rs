@@ -9,7 +9,7 @@ use hjrl::format::limits::Limits;
 use hjrl::format::model::ProblemModel;
 use hjrl::format::network::NetworkModel;
 use hjrl::verify::network::forward::NetEval;
-use hjrl::verify::network::gradient::{Gradient, Method};
+use hjrl::verify::network::gradient::Gradient;
 use std::time::Instant;
 
 mod common;
@@ -64,7 +64,7 @@ fn residual_fallback(p: &ProblemModel, net: &NetworkModel, g: &Gradient) -> anyh
     let lipschitz_bound = |c: [f64; 2], lp: bool| -> f64 {
         let local = |x: &[f64], r: &[f64]| {
             if lp {
-                g.lp_bound(&g.lp_boxes(x, r))
+                hjrl::search::lp::gradient_lp_bound(g, &g.lp_boxes(x, r))
             } else {
                 g.model_norm(&g.models(x, r)).sup()
             }
@@ -131,8 +131,7 @@ fn residual_fallback(p: &ProblemModel, net: &NetworkModel, g: &Gradient) -> anyh
 
 fn main() -> anyhow::Result<()> {
     let (p, net, what) = load()?;
-    let mut g = Gradient::new(NetEval::new(&net, p.dim), Method::Lp);
-    g.duals = Some(hjrl::search::lp::duals);
+    let g = Gradient::new(NetEval::new(&net, p.dim));
     println!("{what}: naive product of layer norms {:.4e}", g.naive());
     let boxes = 200;
     let t = Instant::now();
@@ -159,7 +158,7 @@ fn main() -> anyhow::Result<()> {
         let lp = g.relaxation(&b);
         let build = t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let bound = g.lp_bound(&b);
+        let bound = hjrl::search::lp::gradient_lp_bound(&g, &b);
         println!(
             "{name}: interval Jacobian {interval:.4e}; LP ({} variables, {} rows) {bound:.4e}: build {build:.3} s, 4 LPs + safe bounds {:.2} s",
             lp.c.len(),
@@ -172,14 +171,14 @@ fn main() -> anyhow::Result<()> {
         let b = g.backward(&[0.225, 0.425], &[r, r]);
         let t = Instant::now();
         let lp = if std::env::var("HJRL_BENCH_LP").is_ok() {
-            g.lp_bound(&b)
+            hjrl::search::lp::gradient_lp_bound(&g, &b)
         } else {
             f64::NAN
         };
         let secs = t.elapsed().as_secs_f64();
         let tm = g.model_norm(&g.models(&[0.225, 0.425], &[r, r])).sup();
         let lp2 = if std::env::var("HJRL_BENCH_LP").is_ok() {
-            g.lp_bound(&g.lp_boxes(&[0.225, 0.425], &[r, r]))
+            hjrl::search::lp::gradient_lp_bound(&g, &g.lp_boxes(&[0.225, 0.425], &[r, r]))
         } else {
             f64::NAN
         };

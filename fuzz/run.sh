@@ -15,7 +15,7 @@ for t in $(sed -n 's/^name = "\(.*\)"$/\1/p' Cargo.toml | grep -v hjrl-fuzz); do
     safetensors_parse) echo seeds/safetensors ../certificates/bad;;
     bellman_differential) echo seeds/bellman;;
     checker_soundness) echo seeds/soundness;;
-    network_soundness|gradient_soundness) echo seeds/network;;
+    network_soundness|gradient_soundness|box_hint_soundness) echo seeds/network;;
     *) echo seeds/cert ../certificates/problems ../certificates/good ../certificates/bad;;
   esac)"
   mkdir -p "corpus/$t"

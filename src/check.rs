@@ -1,7 +1,6 @@
 //! UNTRUSTED: `hjrl check`, the trusted checker (`hjrl_check::cli`, the same arguments as
-//! `hjrl-verify`) run with what the trusted crate does not link: Clarabel's dual vectors for
-//! `--lipschitz-method lp|both` (any vector gives a rigorous bound there) and the pictures of
-//! `--plot` and `--hjb-plot`, drawn from the report after the verdict.
+//! `hjrl-verify`) run with what the trusted crate does not link: the pictures of `--plot`
+//! and `--hjb-plot`, drawn from the report after the verdict.
 
 use crate::format::error::{InputError, InputErrorKind};
 use crate::format::limits::Limits;
@@ -10,7 +9,7 @@ use hjrl_check::cli::{self, Args};
 use std::path::Path;
 use std::process::ExitCode;
 
-/// Runs the checker with the LP dual source and the pictures.
+/// Runs the checker with the pictures.
 pub fn run(args: &Args) -> ExitCode {
     let draw = |a: &Args, r: &verify::Report, limits: &Limits| -> Result<(), InputError> {
         if let Some(path) = &a.plot {
@@ -21,10 +20,7 @@ pub fn run(args: &Args) -> ExitCode {
         }
         Ok(())
     };
-    let extras = cli::Extras {
-        duals: Some(crate::search::lp::duals),
-        draw: Some(&draw),
-    };
+    let extras = cli::Extras { draw: Some(&draw) };
     cli::run(args, &extras)
 }
 

@@ -119,7 +119,8 @@ fn verify(cert: &Path, extra: &[&str]) -> std::process::Output {
     run(hjrl_verify().arg(cert).arg("--quiet").args(extra))
 }
 
-/// The small network flags: the searches stay small (the verdicts do not need more).
+/// The small network search flags of `hjrl prove`: the searches stay small (the verdicts do
+/// not need more).
 const SMALL_SEARCH: &[&str] = &[
     "--residual-budget",
     "4000",
@@ -188,7 +189,11 @@ fn a_false_value_of_every_claim_never_verifies() {
                 j["value"]["output"] = json!({"scale": "0.000001", "offset": "1"});
                 write_json(&c, &j);
             }
-            let o = verify(&c, SMALL_SEARCH);
+            if kind.starts_with("network") {
+                // the hints of every network check, so that each claim is looked at
+                prove_with(&c, SMALL_SEARCH);
+            }
+            let o = verify(&c, &[]);
             assert_ne!(
                 code(&o),
                 0,
@@ -371,8 +376,9 @@ fn bounded_run(cert: &Path, extra: &[&str]) -> (i32, String, f64) {
     (c, text(&o), secs)
 }
 
-/// The network searches' box budgets kept small: the default start partitions (16^n and
-/// 64^n cells asked for) are still fitted to them, which is what items 6 and 7 exercise.
+/// The network searches' box budgets kept small (`hjrl prove`): the default start partitions
+/// (16^n and 64^n cells asked for) are still fitted to them, which is what items 6 and 7
+/// exercise.
 const SMALL_BUDGETS: &[&str] = &[
     "--residual-budget",
     "2000",
@@ -383,24 +389,27 @@ const SMALL_BUDGETS: &[&str] = &[
 ];
 
 /// Items 6 and 7: a 16-D and a 6-D network neither panic nor abort: with the default cells
-/// per axis (16^16 Lipschitz, 64^6 HJB start cells asked for) the start partitions are
-/// fitted to the budgets; with the default budgets the stated work is admitted or refused
-/// before any check runs (`--max-work` low here, so that the refusal is what is tested).
+/// per axis (16^16 Lipschitz, 64^6 HJB start cells asked for) the prover's start partitions
+/// are fitted to the budgets; the checker's stated work follows from the hints and is
+/// admitted or refused before any check runs (`--max-work` low here, so that the refusal is
+/// what is tested).
 #[test]
 fn high_dimensional_networks_end_in_bounded_time() {
     let dir = tempdir();
     let p16 = linear_problem(16, 2, 2, json!("infinite"), false);
     let cert = network_cert(dir.path(), &p16, &[16, 2, 1], "n16", &[]);
-    let (c, t, _) = bounded_run(&cert, SMALL_BUDGETS);
+    prove_with(&cert, SMALL_BUDGETS);
+    let (c, t, _) = bounded_run(&cert, &[]);
     assert!(c == 0 || c == 1, "{t}");
-    let o = verify(&cert, &["--max-work", "1000000000"]);
+    let o = verify(&cert, &["--max-work", "1000"]);
     assert_eq!(code(&o), 2, "{}", text(&o));
     assert!(text(&o).contains("--max-work"), "{}", text(&o));
     let ci6d = read_json(&preset("ci6d"));
     let cert = network_cert(dir.path(), &ci6d, &[6, 4, 1], "n6", &[]);
     let mut flags = vec!["--residual-cells", "1", "--lipschitz-cells", "1"];
     flags.extend_from_slice(SMALL_BUDGETS);
-    let (c, t, _) = bounded_run(&cert, &flags);
+    prove_with(&cert, &flags);
+    let (c, t, _) = bounded_run(&cert, &[]);
     assert!(c == 0 || c == 1, "{t}");
 }
 

@@ -36,6 +36,13 @@ fn python_export_round_trips_and_verifies_its_modulus() {
     assert_eq!(c["value"]["layers"][2]["activation"], "identity");
     // [-2.5, 2.5] scaled to [-1, 1]: 0.4 exactly
     assert_eq!(c["value"]["input"]["scale"][0], "0.4");
+    // without hints every network check fails, naming the hint (the checker does not
+    // search for the partition)
+    let o = run(hjrl_verify().arg(&cert));
+    let t = text(&o);
+    assert_eq!(code(&o), 1, "{t}");
+    assert!(t.contains("hints.residual: missing"), "{t}");
+    prove(&cert);
     // no residual claim: the check says so, and the proved number; a flag supplies one
     let o = run(hjrl_verify().arg(&cert));
     let t = text(&o);
@@ -53,6 +60,7 @@ fn python_export_round_trips_and_verifies_its_modulus() {
     // a residual claim is checked over the continuum: a loose one holds, a tiny one is
     // refuted at a proved point
     let cert2 = export(dir.path(), &npz, "net2", &["--claim", "bellman_residual=1"]);
+    prove(&cert2);
     let o = run(hjrl_verify().arg(&cert2));
     let t = text(&o);
     assert_eq!(code(&o), 0, "{t}");
@@ -343,8 +351,9 @@ fn network_sign_and_residual_report() {
         .arg(tiny_config(dir.path()))
         .arg("--quiet"));
     assert_eq!(code(&o), 0, "{}", text(&o));
-    // the sign threshold below needs the hint (`hjrl train` writes one only for sign claims)
-    prove(&cert);
+    // the sign threshold below needs the sign hint, which `hjrl prove` writes for sign claims
+    // or when asked (`hjrl train` claims none here)
+    prove_with(&cert, &["--sign"]);
     let report = dir.path().join("r.json");
     let junit = dir.path().join("j.xml");
     let o = run(hjrl_verify()
@@ -377,12 +386,21 @@ fn network_sign_and_residual_report() {
         .arg(&cert)
         .args(["--max-sign-mismatches", "1600"]));
     assert_eq!(code(&o), 0, "{}", text(&o));
-    // a starting partition beyond the box budget is refused before allocating
-    let o = run(hjrl_verify()
+    // the search flags are the prover's: a starting partition beyond the box budget is
+    // refused before allocating; `hjrl-verify` still parses them and ignores them
+    let o = run(hjrl()
+        .args(["prove", "--quiet"])
         .arg(&cert)
         .args(["--residual-cells", "100000"]));
     assert_eq!(code(&o), 2, "{}", text(&o));
     assert!(text(&o).contains("--residual-cells"), "{}", text(&o));
+    let o = run(hjrl_verify().arg(&cert).args([
+        "--residual-cells",
+        "100000",
+        "--max-sign-mismatches",
+        "1600",
+    ]));
+    assert_eq!(code(&o), 0, "{}", text(&o));
 }
 
 /// The number after `key` in `detail` (up to the next ';', ',' or space).
@@ -399,10 +417,9 @@ fn number_after(detail: &str, key: &str) -> f64 {
 }
 
 /// `lipschitz` and `hjb_residual` of a network: loose claims pass; the bounds are ordered
-/// (lower <= proved <= the ROI's LP <= the naive product); claims below the proved lower
-/// bounds are refuted; `hjrl check --lipschitz-method both` reports both searches (with
-/// Clarabel's duals), `hjrl-verify` refuses the LP methods (it links no LP solver) and a bad
-/// method, exit 2.
+/// (lower <= proved <= the naive product); `hjrl prove --lipschitz-method lp` writes LP dual
+/// vectors that the checker uses on the leaves it marks; claims below the proved lower
+/// bounds are refuted; `hjrl-verify` ignores the old search flags but refuses a bad value.
 #[test]
 fn network_lipschitz_and_hjb_rows() {
     let dir = tempdir();
@@ -418,31 +435,9 @@ fn network_lipschitz_and_hjb_rows() {
             "hjb_residual=1000",
         ],
     );
+    let small = ["--lipschitz-cells", "8", "--hjb-cells", "16"];
     let json = dir.path().join("r.json");
-    for method in ["lp", "both"] {
-        let o = run(hjrl_verify()
-            .arg(&cert)
-            .args(["--lipschitz-method", method, "--json"])
-            .arg(&json));
-        assert_eq!(code(&o), 2, "{}", text(&o));
-        assert!(text(&o).contains("--lipschitz-method") && text(&o).contains("hjrl check"));
-    }
-    let o = run(hjrl_check()
-        .arg(&cert)
-        .args([
-            "--lipschitz-method",
-            "both",
-            "--lipschitz-cells",
-            "8",
-            "--hjb-cells",
-            "16",
-            "--json",
-        ])
-        .arg(&json));
-    let t = text(&o);
-    assert_eq!(code(&o), 0, "{t}");
-    let rep = read_json(&json);
-    let find = |name: &str| {
+    let find = |rep: &serde_json::Value, name: &str| {
         rep["checks"]
             .as_array()
             .unwrap()
@@ -451,23 +446,43 @@ fn network_lipschitz_and_hjb_rows() {
             .unwrap_or_else(|| panic!("no {name} in {rep}"))
             .clone()
     };
-    let lip = find("lipschitz");
-    let d = lip["detail"].as_str().unwrap();
-    let proved: f64 = lip["proved"].as_str().unwrap().parse().unwrap();
-    let naive = number_after(d, "naive product of layer norms ");
-    let roi_lp = number_after(d, "LP ");
-    let lower = number_after(d, "||grad W||_1 >= ");
-    assert!(d.contains("interval + LP"), "{d}");
-    assert!(d.contains("Taylor-model Jacobian"), "{d}");
-    assert!(0.0 < lower && lower <= proved, "{d}");
-    assert!(proved <= roi_lp && roi_lp <= naive, "{d}");
-    assert!(
-        proved <= 1.05 * lower * 1.0001
-            || d.contains("stopped: depth")
-            || d.contains("stopped: budget"),
-        "{d}"
-    );
-    let hjb = find("hjb_residual");
+    let mut proved_by = Vec::new();
+    // the LP run: the ROI as one box, not split (depth 0), where the LP beats the interval
+    // and Taylor-model Jacobians; the hint marks it and carries its dual vectors
+    for (method, cells, depth) in [("interval", "8", "12"), ("lp", "1", "0")] {
+        prove_with(
+            &cert,
+            &[
+                "--lipschitz-method",
+                method,
+                "--lipschitz-cells",
+                cells,
+                "--lipschitz-depth",
+                depth,
+                "--hjb-cells",
+                "16",
+            ],
+        );
+        let o = run(hjrl_verify()
+            .arg(&cert)
+            .args(["--lipschitz-method", "both", "--json"])
+            .arg(&json));
+        let t = text(&o);
+        assert_eq!(code(&o), 0, "{t}");
+        let lip = find(&read_json(&json), "lipschitz");
+        let d = lip["detail"].as_str().unwrap().to_string();
+        let proved: f64 = lip["proved"].as_str().unwrap().parse().unwrap();
+        let naive = number_after(&d, "naive product of layer norms ");
+        let lower = number_after(&d, "||grad W||_1 >= ");
+        assert!(0.0 < lower && lower <= proved && proved <= naive, "{d}");
+        assert_eq!(d.contains("(1 with the LP bound)"), method == "lp", "{d}");
+        proved_by.push((proved, lower, d));
+    }
+    let roi_interval = number_after(&proved_by[1].2, "ROI as one box: interval Jacobian ");
+    assert!(proved_by[1].0 < roi_interval, "{proved_by:?}");
+    let rep = read_json(&json);
+    let lower = proved_by[0].1;
+    let hjb = find(&rep, "hjb_residual");
     assert_eq!(hjb["status"], "pass", "{hjb}");
     assert!(hjb["histogram"].as_array().is_some_and(|h| !h.is_empty()));
     let hjb_lower = number_after(hjb["detail"].as_str().unwrap(), ">= ");
@@ -485,17 +500,9 @@ fn network_lipschitz_and_hjb_rows() {
             &format!("hjb_residual={:e}", 0.5 * hjb_lower),
         ],
     );
+    prove_with(&bad, &small);
     let hjb_npy = dir.path().join("hjb.npy");
-    let o = run(hjrl_verify()
-        .arg(&bad)
-        .args([
-            "--lipschitz-cells",
-            "8",
-            "--hjb-cells",
-            "16",
-            "--hjb-cells-out",
-        ])
-        .arg(&hjb_npy));
+    let o = run(hjrl_verify().arg(&bad).arg("--hjb-cells-out").arg(&hjb_npy));
     let t = text(&o);
     assert_eq!(code(&o), 1, "{t}");
     // --hjb-cells-out: one proved bound per cell of the 16 x 16 partition, each at least the

@@ -202,13 +202,20 @@ pub fn siren_npz(npz: &Path, widths: &[usize], seed: u64) {
 }
 
 /// Runs `hjrl prove CERT` (the sign hint, and the claims of its decided areas when the
-/// certificate makes sign claims); the checker never searches, so a certificate built by hand
-/// needs it before its sign claims can be checked.
+/// certificate makes sign claims; for a network value the box partitions of its residual,
+/// Lipschitz and HJB checks); the checker never searches, so a certificate built by hand
+/// needs it before those claims can be checked.
 pub fn prove(cert: &Path) {
+    prove_with(cert, &[]);
+}
+
+/// [`prove`] with `hjrl prove` flags (the searches' settings).
+pub fn prove_with(cert: &Path, flags: &[&str]) {
     let o = hjrl()
         .arg("prove")
         .arg(cert)
         .arg("--quiet")
+        .args(flags)
         .output()
         .expect("hjrl runs");
     assert_eq!(

@@ -796,7 +796,7 @@ fn policy_hint_is_hashed_but_not_needed() {
             path: "policy.npy".into(),
             sha256: sha256_hex(&pol),
         }),
-        sign: None,
+        ..Default::default()
     };
     edit_cert(&case, |c| c["hints"] = serde_json::to_value(&hint).unwrap());
     let o = verify(&[p(&case.cert)]);

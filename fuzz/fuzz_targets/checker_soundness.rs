@@ -187,7 +187,15 @@ fn world() -> &'static World {
             let cert_path = dir.join("base.cert.json");
             write_cert::write_certificate(&cert_path, &problem, &sol, &Default::default())
                 .expect("base written");
-            let proved = hjrl::prove::prove(&cert_path, Some(0), &limits()).expect("base proved");
+            let proved = hjrl::prove::prove(
+                &cert_path,
+                &hjrl::prove::ProveOptions {
+                    sign_depth: Some(0),
+                    ..Default::default()
+                },
+                &limits(),
+            )
+            .expect("base proved");
             let sign_hint = proved
                 .sign
                 .map(|p| std::fs::read(p).expect("hint"))
@@ -502,7 +510,8 @@ fn mutate(
                 done.hint_flips.push((pos, x));
             }
             cert["claims"]["max_sign_mismatches"] = json!(1_000_000u64);
-            done.log.push(format!("sign hint flips {:?}", done.hint_flips));
+            done.log
+                .push(format!("sign hint flips {:?}", done.hint_flips));
         }
         // 9..=11: byte-level mutations are applied after serialization (see `bytes_ops`)
         _ => {}
@@ -765,7 +774,7 @@ fn hint_agrees_with_search(
     let plain = cert_path.with_file_name("c.nohint.cert.json");
     write(&plain, &serde_json::to_vec_pretty(&cert).expect("json"));
     // the prover's own search of the same value (the checker never searches)
-    if hjrl::prove::prove(&plain, None, &limits()).is_err() {
+    if hjrl::prove::prove(&plain, &Default::default(), &limits()).is_err() {
         return;
     }
     let mut opts = options();

@@ -9,10 +9,10 @@
 use hjrl::learn::eval::Net;
 use hjrl::learn::train::{sampled_gradient_terms, Task};
 use hjrl::verify::model::IntervalModel;
-use hjrl::verify::network::bnb::Bounder;
 use hjrl::verify::network::forward::NetEval;
-use hjrl::verify::network::gradient::{Gradient, Method};
+use hjrl::verify::network::gradient::Gradient;
 use hjrl::verify::network::hjb::Hjb;
+use hjrl::verify::network::partition::Bounder;
 use libfuzzer_sys::fuzz_target;
 
 mod common;
@@ -26,26 +26,50 @@ fuzz_target!(|data: &[u8]| {
     let with_lp = b.u8() % 4 == 0;
     let p = &problems()[usize::from(avoid)];
     let im = IntervalModel::new(p);
-    let mut g = Gradient::new(NetEval::new(&net, 2), Method::Lp);
-    g.duals = Some(hjrl::search::lp::duals);
+    let g = Gradient::new(NetEval::new(&net, 2));
     let model = Bounder::bound_box(&g, &c, &[r, r]);
     let interval = g.norm(&g.backward(&c, &[r, r])).sup();
-    let lp = if with_lp { g.lp_bound(&g.lp_boxes(&c, &[r, r])) } else { f64::INFINITY };
+    let lp = if with_lp {
+        hjrl::search::lp::gradient_lp_bound(&g, &g.lp_boxes(&c, &[r, r]))
+    } else {
+        f64::INFINITY
+    };
     let hjb = Hjb::new(p, &im, &net).bound_box(&c, &[r, r]);
     let task = Task::new(p).expect("travel, infinite");
     let f = Net::new(&net);
     for i in 0..5 {
         for j in 0..5 {
-            let x = [c[0] + r * (f64::from(i) / 2.0 - 1.0), c[1] + r * (f64::from(j) / 2.0 - 1.0)];
+            let x = [
+                c[0] + r * (f64::from(i) / 2.0 - 1.0),
+                c[1] + r * (f64::from(j) / 2.0 - 1.0),
+            ];
             let (lip, res) = sampled_gradient_terms(&task, &f, &x);
             let tol = 1e-9 * (1.0 + lip);
-            assert!(lip <= model.upper + tol, "||grad W({x:?})||_1 = {lip} > model bound {}", model.upper);
-            assert!(lip <= interval + tol, "||grad W({x:?})||_1 = {lip} > interval bound {interval}");
-            assert!(lip <= lp + tol, "||grad W({x:?})||_1 = {lip} > LP bound {lp}");
+            assert!(
+                lip <= model.upper + tol,
+                "||grad W({x:?})||_1 = {lip} > model bound {}",
+                model.upper
+            );
+            assert!(
+                lip <= interval + tol,
+                "||grad W({x:?})||_1 = {lip} > interval bound {interval}"
+            );
+            assert!(
+                lip <= lp + tol,
+                "||grad W({x:?})||_1 = {lip} > LP bound {lp}"
+            );
             let tol = 1e-9 * (1.0 + res + lip);
-            assert!(res <= hjb.upper + tol, "HJB residual at {x:?} = {res} > {}", hjb.upper);
+            assert!(
+                res <= hjb.upper + tol,
+                "HJB residual at {x:?} = {res} > {}",
+                hjb.upper
+            );
             if i == 2 && j == 2 {
-                assert!(model.lower <= lip + tol, "lower {} > ||grad W(c)||_1 {lip}", model.lower);
+                assert!(
+                    model.lower <= lip + tol,
+                    "lower {} > ||grad W(c)||_1 {lip}",
+                    model.lower
+                );
                 assert!(hjb.lower <= res + tol, "HJB lower {} > {res}", hjb.lower);
             }
         }

@@ -27,14 +27,29 @@ fuzz_target!(|data: &[u8]| {
     let f = Net::new(&net);
     for i in 0..5 {
         for j in 0..5 {
-            let x = [c[0] + r * (f64::from(i) / 2.0 - 1.0), c[1] + r * (f64::from(j) / 2.0 - 1.0)];
+            let x = [
+                c[0] + r * (f64::from(i) / 2.0 - 1.0),
+                c[1] + r * (f64::from(j) / 2.0 - 1.0),
+            ];
             let res = sampled_residual(&task, &f, &x);
             let w = f.value(&x);
             let tol = 1e-9 * (1.0 + w.abs());
-            assert!(res <= bound.upper + tol, "|R({x:?})| = {res} > {}", bound.upper);
-            assert!(bound.value.inf() - tol <= w && w <= bound.value.sup() + tol, "W({x:?}) = {w} outside {:?}", bound.value);
+            assert!(
+                res <= bound.upper + tol,
+                "|R({x:?})| = {res} > {}",
+                bound.upper
+            );
+            assert!(
+                bound.value.inf() - tol <= w && w <= bound.value.sup() + tol,
+                "W({x:?}) = {w} outside {:?}",
+                bound.value
+            );
             if i == 2 && j == 2 {
-                assert!(bound.lower <= res + tol, "lower {} > |R(c)| {res}", bound.lower);
+                assert!(
+                    bound.lower <= res + tol,
+                    "lower {} > |R(c)| {res}",
+                    bound.lower
+                );
             }
         }
     }

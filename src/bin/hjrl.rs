@@ -34,14 +34,13 @@ enum Cmd {
     /// STEM is the certificate's name without `.cert.json`. All files are written atomically.
     Solve(SolveArgs),
     /// Search the proofs of a certificate's claims and write them as hint files beside it
-    /// (today `STEM.sign.hint`, named in `hints.sign`): `hjrl-verify` then checks them as
-    /// given. `hjrl solve` runs it unless `--no-prove`.
+    /// (`STEM.sign.hint`, and for a network value `STEM.residual.hint`,
+    /// `STEM.lipschitz.hint`, `STEM.hjb.hint`, named in `hints`): `hjrl-verify` then checks
+    /// them as given. `hjrl solve` and `hjrl train` run it unless `--no-prove`.
     Prove {
         cert: PathBuf,
-        /// Bisection depth of undecided cells in the `sign` search (default: 3 up to 3
-        /// dimensions, 0 above, where each level costs 2^n children; see `hjrl prove --help`).
-        #[arg(long, value_parser = clap::value_parser!(u32).range(0..=8))]
-        sign_depth: Option<u32>,
+        #[command(flatten)]
+        search: ProveFlags,
         /// Refuse input files larger than this many bytes.
         #[arg(long, default_value_t = DEFAULT_MAX_BYTES)]
         max_bytes: u64,
@@ -51,9 +50,9 @@ enum Cmd {
         #[arg(short, long)]
         quiet: bool,
     },
-    /// Run the trusted checker with what `hjrl-verify` does not link: LP dual vectors for
-    /// `--lipschitz-method lp|both` and the pictures of `--plot` / `--hjb-plot`. It takes
-    /// every `hjrl-verify` argument and gives the same exit codes.
+    /// Run the trusted checker with what `hjrl-verify` does not link: the pictures of
+    /// `--plot` / `--hjb-plot`. It takes every `hjrl-verify` argument and gives the same exit
+    /// codes.
     Check(Box<hjrl_check::cli::Args>),
     /// Run one of the paper's experiments (solve, verify, compare, draw).
     Experiment {
@@ -323,9 +322,85 @@ fn cli_error(field: &str, msg: String) -> Failure {
     Failure::Input(InputError::invalid(field, msg))
 }
 
+/// The searches of `hjrl prove` (the flags `hjrl-verify` took before its checks used hints).
+#[derive(clap::Args, Debug, Clone, Default)]
+struct ProveFlags {
+    /// Write the `sign` hint even when the certificate makes no sign claim (for a sign
+    /// threshold such as `hjrl-verify --max-sign-mismatches` given on the command line).
+    #[arg(long)]
+    sign: bool,
+    /// Bisection depth of undecided cells in the `sign` search (default: 3 up to 3
+    /// dimensions, 0 above, where each level costs 2^n children).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=8))]
+    sign_depth: Option<u32>,
+    /// Network values: cells per axis of the partition the continuum residual search starts
+    /// from (default: the cells of the problem's grid, lowered to fit the budget).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    residual_cells: Option<u64>,
+    /// Network values: most bisections of a cell in the residual search [default: 8].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(0..=20))]
+    residual_depth: Option<u32>,
+    /// Network values: most boxes the residual search bounds [default: 500000].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
+    residual_budget: Option<u64>,
+    /// Network values: most boxes of the residual search on which the Lipschitz bound is
+    /// tried before the box is bisected [default: 0].
+    #[arg(long, value_name = "N")]
+    residual_fallback: Option<u64>,
+    /// Network values: how the Lipschitz search bounds a box: `interval` (Taylor-model
+    /// Jacobian), `lp` (also the LipLP relaxation, Clarabel's duals, on the first boxes it
+    /// would split), `both` (both searches; the hint keeps the tighter) [default: interval].
+    #[arg(long, value_name = "METHOD", value_parser = ["interval", "lp", "both"])]
+    lipschitz_method: Option<String>,
+    /// Network values: cells per axis the Lipschitz search starts from [default: 16].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=4096))]
+    lipschitz_cells: Option<u64>,
+    /// Network values: most bisections of a cell in the Lipschitz search [default: 12].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(0..=20))]
+    lipschitz_depth: Option<u32>,
+    /// Network values: most boxes the Lipschitz search bounds [default: 200000].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
+    lipschitz_budget: Option<u64>,
+    /// Network values: cells per axis the HJB residual search starts from [default: 64].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=4096))]
+    hjb_cells: Option<u64>,
+    /// Network values: most boxes the HJB residual search bounds [default: 400000].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
+    hjb_budget: Option<u64>,
+}
+
+impl ProveFlags {
+    fn options(&self) -> hjrl::prove::ProveOptions {
+        use hjrl::prove::network::{LipschitzMethod, NetworkSearch};
+        let size = |v: u64| usize::try_from(v).unwrap_or(usize::MAX);
+        let d = NetworkSearch::default();
+        hjrl::prove::ProveOptions {
+            sign_depth: self.sign_depth,
+            sign: self.sign,
+            network: NetworkSearch {
+                residual_cells: self.residual_cells.map(size),
+                residual_depth: self.residual_depth.unwrap_or(d.residual_depth),
+                residual_budget: self.residual_budget.map_or(d.residual_budget, size),
+                residual_fallback: self.residual_fallback.map_or(d.residual_fallback, size),
+                lipschitz_method: match self.lipschitz_method.as_deref() {
+                    Some("lp") => LipschitzMethod::Lp,
+                    Some("both") => LipschitzMethod::Both,
+                    _ => LipschitzMethod::Interval,
+                },
+                lipschitz_cells: self.lipschitz_cells.map_or(d.lipschitz_cells, size),
+                lipschitz_depth: self.lipschitz_depth.unwrap_or(d.lipschitz_depth),
+                lipschitz_budget: self.lipschitz_budget.map_or(d.lipschitz_budget, size),
+                hjb_cells: self.hjb_cells.map_or(d.hjb_cells, size),
+                hjb_budget: self.hjb_budget.map_or(d.hjb_budget, size),
+                ..d
+            },
+        }
+    }
+}
+
 fn run_prove(
     cert: &std::path::Path,
-    depth: Option<u32>,
+    opts: &hjrl::prove::ProveOptions,
     max_bytes: u64,
     max_nodes: u64,
     quiet: bool,
@@ -335,7 +410,7 @@ fn run_prove(
         max_bytes,
         ..Default::default()
     };
-    let proved = match hjrl::prove::prove(cert, depth, &limits) {
+    let proved = match hjrl::prove::prove(cert, opts, &limits) {
         Ok(p) => p,
         Err(hjrl::prove::ProveError::Input(e)) => return Err(Failure::Input(e)),
         Err(e) => return Err(Failure::Other(anyhow::anyhow!(e))),
@@ -360,6 +435,20 @@ fn run_prove(
                 "proved: no sign hint (the classification does not apply to this problem), {:.3} s",
                 proved.seconds
             ),
+        }
+        for b in &proved.boxes {
+            println!(
+                "proved: {} ({}: sup <= {:.4e}, >= {:.4e} at a box center; {} leaves, {} with a second bound, {} boxes bounded, stopped: {:?}), {:.3} s",
+                b.path.display(),
+                b.role,
+                b.sup,
+                b.lower,
+                b.leaves,
+                b.second,
+                b.bounded,
+                b.stop,
+                b.seconds
+            );
         }
     }
     Ok(())
@@ -449,7 +538,12 @@ fn run_solve(a: SolveArgs) -> Result<(), Failure> {
     let written = write_cert::write_certificate(&a.output, &problem, &sol, &claim_opts)
         .with_context(|| format!("cannot write {}", a.output.display()))?;
     if !a.no_prove {
-        run_prove(&a.output, a.sign_depth, a.max_bytes, a.max_nodes, true)?;
+        let opts = hjrl::prove::ProveOptions {
+            sign_depth: a.sign_depth,
+            sign: true,
+            ..Default::default()
+        };
+        run_prove(&a.output, &opts, a.max_bytes, a.max_nodes, true)?;
     }
     if !a.quiet {
         let claims = &written.claims;
@@ -497,11 +591,11 @@ fn main() -> ExitCode {
         Cmd::Check(a) => return hjrl::check::run(&a),
         Cmd::Prove {
             cert,
-            sign_depth,
+            search,
             max_bytes,
             max_nodes,
             quiet,
-        } => run_prove(&cert, sign_depth, max_bytes, max_nodes, quiet),
+        } => run_prove(&cert, &search.options(), max_bytes, max_nodes, quiet),
         Cmd::Experiment {
             which:
                 ExperimentCmd::Stage1 {

@@ -51,8 +51,15 @@ fn solve_and_verify(name: &str, text: &str, o: &Options) -> anyhow::Result<(Prob
     let cert = o.out.join(format!("{name}.cert.json"));
     write_cert::write_certificate(&cert, &problem, &sol, &write_cert::ClaimOptions::default())
         .with_context(|| format!("cannot write {}", cert.display()))?;
-    crate::prove::prove(&cert, Some(o.sign_depth), &Limits::default())
-        .map_err(|e| anyhow::anyhow!("hjrl prove {}: {e}", cert.display()))?;
+    crate::prove::prove(
+        &cert,
+        &crate::prove::ProveOptions {
+            sign_depth: Some(o.sign_depth),
+            ..Default::default()
+        },
+        &Limits::default(),
+    )
+    .map_err(|e| anyhow::anyhow!("hjrl prove {}: {e}", cert.display()))?;
     let t = std::time::Instant::now();
     let opts = verify::Options {
         classify_all: true,

@@ -23,7 +23,7 @@ pub struct Options {
 }
 
 fn verify_to(cert: &std::path::Path, report: &std::path::Path) -> anyhow::Result<String> {
-    crate::prove::prove(cert, None, &Limits::default())
+    crate::prove::prove(cert, &Default::default(), &Limits::default())
         .map_err(|e| anyhow::anyhow!("hjrl prove {}: {e}", cert.display()))?;
     let opts = verify::Options {
         classify_all: true,

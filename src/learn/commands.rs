@@ -156,11 +156,13 @@ pub fn run_train(
         &claims,
         stats(&claims),
     )?;
-    if claims.zero_tolerance.is_some() || claims.max_sign_mismatches.is_some() {
-        // the sign claims' hint (the checker never searches for it)
-        crate::prove::prove(&paths.cert, None, &crate::format::limits::Limits::default())
-            .map_err(|e| anyhow::anyhow!("hjrl prove {}: {e}", paths.cert.display()))?;
-    }
+    // the hints of every claim (the checker never searches for them)
+    crate::prove::prove(
+        &paths.cert,
+        &Default::default(),
+        &crate::format::limits::Limits::default(),
+    )
+    .map_err(|e| anyhow::anyhow!("hjrl prove {}: {e}", paths.cert.display()))?;
     Ok(format!(
         "trained {} iterations in {:.1} s ({}); sampled residual {:.3e}, max ||grad W||_1 {lip:.4}, HJB residual {hjb:.3e}; wrote {} ({}, {})",
         summary.iterations,

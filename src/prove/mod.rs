@@ -1,17 +1,20 @@
 //! UNTRUSTED: `hjrl prove CERT.json`, the prover. It runs the searches the checker used to run
-//! itself (today: the `sign` classification's pieces and witness controls, [`sign`]) and
-//! writes what they found as hint files beside the certificate, named in its `hints`;
-//! `hjrl-verify` then checks those proofs as given and never searches. A wrong hint can only
-//! make a claim fail (proofs-notes/sign_hints.md).
+//! itself (the `sign` classification's pieces and witness controls, [`sign`]; the box
+//! partitions of a network's residual, Lipschitz and HJB checks, [`network`]) and writes what
+//! they found as hint files beside the certificate, named in its `hints`; `hjrl-verify` then
+//! checks those proofs as given and never searches. A wrong hint can only make a claim fail
+//! (proofs-notes/sign_hints.md, proofs-notes/box_hints.md).
 
+pub mod boxes;
 pub mod greedy;
+pub mod network;
 pub mod sign;
 
 use crate::format::cert_v1::{FileRef, Hints};
 use crate::format::decimal::Dec;
 use crate::format::error::InputError;
 use crate::format::limits::Limits;
-use crate::format::{sha256_hex, sign_hint};
+use crate::format::{box_hint, sha256_hex, sign_hint};
 use crate::solve::write_cert::write_atomic;
 use crate::verify::checks::{self, integrity};
 use crate::verify::model::IntervalModel;
@@ -27,7 +30,36 @@ pub struct Proved {
     pub sign_words: usize,
     /// the inside and outside areas the hint decides, in grid cells (exact decimals)
     pub sign_cells: Option<[Dec; 2]>,
+    /// network values: per box hint written, its role, what its search proved and found
+    pub boxes: Vec<BoxProved>,
     pub seconds: f64,
+}
+
+/// One box hint written.
+#[derive(Clone, Debug)]
+pub struct BoxProved {
+    pub role: &'static str,
+    pub path: PathBuf,
+    /// the search's bound (the checker recomputes it from the hint)
+    pub sup: f64,
+    pub lower: f64,
+    pub leaves: usize,
+    pub second: usize,
+    pub bounded: usize,
+    pub stop: boxes::Stop,
+    pub seconds: f64,
+}
+
+/// What `hjrl prove` searches, and how far.
+#[derive(Clone, Debug, Default)]
+pub struct ProveOptions {
+    /// the sign search's bisection depth (`None`: [`default_depth`])
+    pub sign_depth: Option<u32>,
+    /// write the sign hint even when the certificate makes no sign claim (for a sign
+    /// threshold given to `hjrl-verify` on its command line)
+    pub sign: bool,
+    /// the network searches
+    pub network: network::NetworkSearch,
 }
 
 /// Why proving stopped.
@@ -98,58 +130,62 @@ pub fn default_depth(n: usize) -> u32 {
     }
 }
 
-/// Searches the sign proofs of the certificate at `cert_path` (bisection depth `depth`,
-/// `None`: [`default_depth`]),
-/// writes them as `STEM.sign.hint` and names the file in the certificate's `hints.sign`
-/// (both files atomically, the certificate last). A problem outside the classifier's scope
-/// gets no hint (the checker then says why no cell was decided).
-pub fn prove(cert_path: &Path, depth: Option<u32>, limits: &Limits) -> Result<Proved, ProveError> {
+/// Writes `bytes` as the hint file `name` beside the certificate; returns its path and the
+/// reference the certificate names it by.
+fn write_hint(
+    cert_path: &Path,
+    name: String,
+    bytes: &[u8],
+) -> Result<(PathBuf, FileRef), ProveError> {
+    let path = cert_path.parent().unwrap_or(Path::new(".")).join(&name);
+    write_atomic(&path, bytes).map_err(|source| ProveError::Write {
+        path: path.clone(),
+        source,
+    })?;
+    Ok((
+        path,
+        FileRef {
+            path: name,
+            sha256: sha256_hex(bytes),
+        },
+    ))
+}
+
+/// Searches the proofs of the certificate at `cert_path` (the `sign` classification, when it
+/// makes a sign claim or `opts.sign` asks; for a network value the box partitions of its
+/// residual, Lipschitz and HJB checks), writes
+/// them as hint files beside it (`STEM.sign.hint`, `STEM.residual.hint`,
+/// `STEM.lipschitz.hint`, `STEM.hjb.hint`) and names them in the certificate's `hints`
+/// (every file atomically, the certificate last). A problem outside the sign classifier's
+/// scope gets no sign hint (the checker then says why no cell was decided).
+pub fn prove(cert_path: &Path, opts: &ProveOptions, limits: &Limits) -> Result<Proved, ProveError> {
     let start = Instant::now();
     let loaded = integrity::load(cert_path, limits)?;
-    let p = &loaded.problem;
-    let depth = depth.unwrap_or_else(|| default_depth(p.dim));
-    let m = IntervalModel::new(p);
-    let prover = match &loaded.network {
-        Some(net) => {
-            let values = sign::network_node_values(&m, net);
-            sign::SignProver::new(p, &m, &values, depth, Some(sign::NETWORK_WITNESS_STEPS))
-        }
-        None => sign::SignProver::new(p, &m, &loaded.values, depth, None),
-    };
+    let m = IntervalModel::new(&loaded.problem);
+    let mut cert = loaded.cert.clone();
     let mut out = Proved {
         sign: None,
         sign_tokens: 0,
         sign_words: 0,
         sign_cells: None,
+        boxes: Vec::new(),
         seconds: 0.0,
     };
-    let mut cert = loaded.cert.clone();
-    if let Ok(c) = prover {
-        let hint = c.prove(&m);
-        let bytes = sign_hint::encode(&hint);
-        let name = sign_hint_name(cert_path);
-        let path = cert_path.parent().unwrap_or(Path::new(".")).join(&name);
-        write_atomic(&path, &bytes).map_err(|source| ProveError::Write {
-            path: path.clone(),
-            source,
-        })?;
-        let hints = cert.hints.get_or_insert_with(Hints::default);
-        hints.sign = Some(FileRef {
-            path: name,
-            sha256: sha256_hex(&bytes),
-        });
-        let cells = decided_cells(&hint, p.dim, crate::verify::sign::effective_depth(p.dim, 8));
-        if cert.claims.has_sign() {
-            // the claims state what the hint decides: a hint changed to decide less fails
-            cert.claims.min_sign_inside_cells = Some(cells[0].clone());
-            cert.claims.min_sign_outside_cells = Some(cells[1].clone());
+    if opts.sign || cert.claims.has_sign() {
+        prove_sign(cert_path, &loaded, &m, opts.sign_depth, &mut cert, &mut out)?;
+    }
+    if let Some(net) = &loaded.network {
+        if m.horizon == crate::verify::model::Horizon::Infinite {
+            prove_network(
+                cert_path,
+                &loaded,
+                &m,
+                net,
+                &opts.network,
+                &mut cert,
+                &mut out,
+            )?;
         }
-        out.sign_cells = Some(cells);
-        out.sign = Some(path);
-        out.sign_tokens = hint.tokens.len();
-        out.sign_words = hint.words.len();
-    } else if let Some(h) = cert.hints.as_mut() {
-        h.sign = None;
     }
     let mut text = serde_json::to_string_pretty(&cert).map_err(|e| ProveError::Write {
         path: cert_path.to_path_buf(),
@@ -162,6 +198,107 @@ pub fn prove(cert_path: &Path, depth: Option<u32>, limits: &Limits) -> Result<Pr
     })?;
     out.seconds = start.elapsed().as_secs_f64();
     Ok(out)
+}
+
+/// The sign hint (and, when the certificate claims sign, the decided areas it proves).
+fn prove_sign(
+    cert_path: &Path,
+    loaded: &integrity::Loaded,
+    m: &IntervalModel,
+    depth: Option<u32>,
+    cert: &mut crate::format::cert_v1::Certificate,
+    out: &mut Proved,
+) -> Result<(), ProveError> {
+    let p = &loaded.problem;
+    let depth = depth.unwrap_or_else(|| default_depth(p.dim));
+    let prover = match &loaded.network {
+        Some(net) => {
+            let values = sign::network_node_values(m, net);
+            sign::SignProver::new(p, m, &values, depth, Some(sign::NETWORK_WITNESS_STEPS))
+        }
+        None => sign::SignProver::new(p, m, &loaded.values, depth, None),
+    };
+    let Ok(c) = prover else {
+        if let Some(h) = cert.hints.as_mut() {
+            h.sign = None;
+        }
+        return Ok(());
+    };
+    let hint = c.prove(m);
+    let (path, file) = write_hint(
+        cert_path,
+        sign_hint_name(cert_path),
+        &sign_hint::encode(&hint),
+    )?;
+    cert.hints.get_or_insert_with(Hints::default).sign = Some(file);
+    let cells = decided_cells(&hint, p.dim, crate::verify::sign::effective_depth(p.dim, 8));
+    if cert.claims.has_sign() {
+        // the claims state what the hint decides: a hint changed to decide less fails
+        cert.claims.min_sign_inside_cells = Some(cells[0].clone());
+        cert.claims.min_sign_outside_cells = Some(cells[1].clone());
+    }
+    out.sign_cells = Some(cells);
+    out.sign = Some(path);
+    out.sign_tokens = hint.tokens.len();
+    out.sign_words = hint.words.len();
+    Ok(())
+}
+
+/// The box hints of a network value: the residual's and the Lipschitz constant's, and the HJB
+/// residual's for the travel cost.
+fn prove_network(
+    cert_path: &Path,
+    loaded: &integrity::Loaded,
+    m: &IntervalModel,
+    net: &crate::format::network::NetworkModel,
+    s: &network::NetworkSearch,
+    cert: &mut crate::format::cert_v1::Certificate,
+    out: &mut Proved,
+) -> Result<(), ProveError> {
+    let p = &loaded.problem;
+    let claims = cert.claims.clone();
+    let stem = crate::solve::write_cert::stem(cert_path);
+    let travel = p.cost.kind == crate::format::problem_v1::CostKind::Travel;
+    let mut record = |role: &'static str, suffix: &str, t: Instant, found: boxes::Searched| {
+        let (path, file) = write_hint(
+            cert_path,
+            format!("{stem}.{suffix}.hint"),
+            &box_hint::encode(&found.hint),
+        )?;
+        let hints = cert.hints.get_or_insert_with(Hints::default);
+        match role {
+            "hints.residual" => hints.residual = Some(file),
+            "hints.lipschitz" => hints.lipschitz = Some(file),
+            _ => hints.hjb_residual = Some(file),
+        }
+        let (leaves, second) = found.hint.leaf_counts();
+        out.boxes.push(BoxProved {
+            role,
+            path,
+            sup: found.sup,
+            lower: found.lower,
+            leaves: leaves as usize,
+            second: second as usize,
+            bounded: found.bounded,
+            stop: found.stop,
+            seconds: t.elapsed().as_secs_f64(),
+        });
+        Ok::<(), ProveError>(())
+    };
+    let t = Instant::now();
+    let r = network::residual(p, m, net, s, &claims.bellman_residual)?;
+    record("hints.residual", "residual", t, r)?;
+    let t = Instant::now();
+    let l = network::lipschitz(p, net, s, &claims.lipschitz);
+    record("hints.lipschitz", "lipschitz", t, l)?;
+    if travel {
+        let t = Instant::now();
+        let h = network::hjb(p, m, net, s, &claims.hjb_residual);
+        record("hints.hjb_residual", "hjb", t, h)?;
+    } else if let Some(h) = cert.hints.as_mut() {
+        h.hjb_residual = None;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -226,7 +226,7 @@ pub fn write_certificate(
                 path: policy_name.clone(),
                 sha256: sha256_hex(&policy_bytes),
             }),
-            sign: None,
+            ..Default::default()
         }),
         claims: claims.clone(),
         solver: Some(stats),

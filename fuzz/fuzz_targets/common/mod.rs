@@ -13,8 +13,12 @@ use std::sync::OnceLock;
 pub fn problems() -> &'static [ProblemModel; 2] {
     static P: OnceLock<[ProblemModel; 2]> = OnceLock::new();
     P.get_or_init(|| {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../certificates/problems/di2d-stage2.json");
-        let mut p = hjrl::format::read_problem(std::path::Path::new(path), 1 << 20).expect("preset");
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../certificates/problems/di2d-stage2.json"
+        );
+        let mut p =
+            hjrl::format::read_problem(std::path::Path::new(path), 1 << 20).expect("preset");
         let reach = ProblemModel::from_format(&p, &Limits::default()).expect("valid");
         p.mode = Mode::Avoid;
         let avoid = ProblemModel::from_format(&p, &Limits::default()).expect("valid");
@@ -55,9 +59,15 @@ pub fn siren(b: &mut Bytes<'_>) -> (NetworkModel, bool) {
             LayerModel {
                 rows: r,
                 cols: a,
-                weight: (0..a * r).map(|_| f64::from((g * b.unit()) as f32)).collect(),
+                weight: (0..a * r)
+                    .map(|_| f64::from((g * b.unit()) as f32))
+                    .collect(),
                 bias: (0..r).map(|_| f64::from((g * b.unit()) as f32)).collect(),
-                activation: if i < 2 { Activation::Sine } else { Activation::Identity },
+                activation: if i < 2 {
+                    Activation::Sine
+                } else {
+                    Activation::Identity
+                },
                 frequency: q(if i < 2 { freq } else { 1.0 }),
                 f32_stored: true,
             }

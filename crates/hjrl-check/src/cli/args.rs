@@ -1,7 +1,6 @@
 //! `hjrl-verify`'s command line (shared with the producer binary's `hjrl check`).
 
 use crate::format::limits::{DEFAULT_MAX_BYTES, DEFAULT_MAX_NODES, DEFAULT_MAX_WORK};
-use crate::verify;
 use clap::Parser;
 use std::path::PathBuf;
 
@@ -61,40 +60,28 @@ pub struct Args {
     /// Also write the checks as JUnit XML (one test case per check), for CI systems.
     #[arg(long, value_name = "FILE.xml")]
     pub junit: Option<PathBuf>,
-    /// Network values: cells per axis of the partition the continuum residual starts from
-    /// (default: the cells of the problem's grid).
-    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    /// Ignored, like the flags below (kept for one version so that old command lines still
+    /// parse): the box partitions of the network checks come from `hints.residual`,
+    /// `hints.lipschitz` and `hints.hjb_residual`, which `hjrl prove` writes and whose search
+    /// these flags now tune there.
+    #[arg(long, value_name = "N", hide = true)]
     pub residual_cells: Option<u64>,
-    /// Network values: most bisections of a cell in the continuum residual search.
-    #[arg(long, value_name = "N", default_value_t = verify::NetworkSearch::default().depth, value_parser = clap::value_parser!(u32).range(0..=20))]
-    pub residual_depth: u32,
-    /// Network values: most boxes the continuum residual search bounds.
-    #[arg(long, value_name = "N", default_value_t = verify::NetworkSearch::default().budget as u64, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
-    pub residual_budget: u64,
-    /// Network values: most boxes of the continuum residual search on which the Lipschitz
-    /// fallback bound (local gradient bounds of W on the box and at its next states) is tried
-    /// before the box is bisected; 0 never tries it.
-    #[arg(long, value_name = "N", default_value_t = verify::NetworkSearch::default().fallback as u64)]
-    pub residual_fallback: u64,
-    /// Network values: how the Lipschitz constant is bounded: `interval` (Jacobian enclosures
-    /// by Taylor models, branch and bound), `lp` (also the LipLP relaxation over the ROI and on
-    /// the first boxes the search would split), `both` (both searches, side by side). The LP
-    /// needs an LP solver, which the trusted crate does not link: `hjrl check` takes `lp` and
-    /// `both`, `hjrl-verify` refuses them (exit 2) until LP duals are certificate hints.
-    #[arg(long, value_name = "METHOD", default_value = "interval", value_parser = ["interval", "lp", "both"])]
-    pub lipschitz_method: String,
-    /// Network values: cells per axis of the partition the Lipschitz search starts from.
-    #[arg(long, value_name = "N", default_value_t = verify::checks::lipschitz::NETWORK_CELLS as u64, value_parser = clap::value_parser!(u64).range(1..=4096))]
-    pub lipschitz_cells: u64,
-    /// Network values: most boxes the Lipschitz search bounds.
-    #[arg(long, value_name = "N", default_value_t = verify::checks::lipschitz::NetworkOptions::default().budget as u64, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
-    pub lipschitz_budget: u64,
-    /// Network values: cells per axis of the partition the HJB residual search starts from.
-    #[arg(long, value_name = "N", default_value_t = verify::checks::hjb_residual::CELLS as u64, value_parser = clap::value_parser!(u64).range(1..=4096))]
-    pub hjb_cells: u64,
-    /// Network values: most boxes the HJB residual search bounds.
-    #[arg(long, value_name = "N", default_value_t = verify::checks::hjb_residual::BUDGET as u64, value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
-    pub hjb_budget: u64,
+    #[arg(long, value_name = "N", hide = true)]
+    pub residual_depth: Option<u32>,
+    #[arg(long, value_name = "N", hide = true)]
+    pub residual_budget: Option<u64>,
+    #[arg(long, value_name = "N", hide = true)]
+    pub residual_fallback: Option<u64>,
+    #[arg(long, value_name = "METHOD", hide = true, value_parser = ["interval", "lp", "both"])]
+    pub lipschitz_method: Option<String>,
+    #[arg(long, value_name = "N", hide = true)]
+    pub lipschitz_cells: Option<u64>,
+    #[arg(long, value_name = "N", hide = true)]
+    pub lipschitz_budget: Option<u64>,
+    #[arg(long, value_name = "N", hide = true)]
+    pub hjb_cells: Option<u64>,
+    #[arg(long, value_name = "N", hide = true)]
+    pub hjb_budget: Option<u64>,
     /// Network values, 2D: draw the proved per-cell bound of `hjb_residual` as a PNG heat map
     /// (log10 scale; `hjrl check` only, like `--plot`).
     #[arg(long, value_name = "FILE.png")]

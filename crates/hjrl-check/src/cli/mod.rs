@@ -11,8 +11,6 @@ pub use args::Args;
 use crate::format::decimal::Dec;
 use crate::format::error::{InputError, InputErrorKind};
 use crate::format::limits::Limits;
-use crate::verify::checks::lipschitz::{LipschitzMethod, NetworkOptions};
-use crate::verify::lp::DualSource;
 use crate::verify::{self, report, Options};
 use std::io::Write;
 use std::process::ExitCode;
@@ -21,11 +19,10 @@ use std::time::Instant;
 /// Draws `--plot` / `--hjb-plot` after the verdict; it sees the report, never a check.
 pub type Draw<'a> = &'a dyn Fn(&Args, &verify::Report, &Limits) -> Result<(), InputError>;
 
-/// What the untrusted `hjrl check` adds to the trusted command line: dual vectors for the LP
-/// bound and pictures. `hjrl-verify` runs with none and refuses the flags that need them.
+/// What the untrusted `hjrl check` adds to the trusted command line: pictures. `hjrl-verify`
+/// runs without and refuses the flags that need them.
 #[derive(Default)]
 pub struct Extras<'a> {
-    pub duals: Option<DualSource>,
     pub draw: Option<Draw<'a>>,
 }
 
@@ -56,9 +53,6 @@ fn refuse_missing_extras(args: &Args, extras: &Extras) -> Result<(), InputError>
             return moved("--hjb-plot", "pictures are drawn by the producer binary");
         }
     }
-    if extras.duals.is_none() && args.lipschitz_method != "interval" {
-        return moved("--lipschitz-method", "the LP bound needs an LP solver");
-    }
     Ok(())
 }
 
@@ -70,21 +64,12 @@ fn dec(flag: &str, v: &Option<String>) -> Result<Option<Dec>, InputError> {
         .transpose()
 }
 
-fn size(v: u64) -> usize {
-    usize::try_from(v).unwrap_or(usize::MAX)
-}
-
 /// The checker's options from the command line.
-fn options(args: &Args, extras: &Extras) -> Result<Options, InputError> {
+fn options(args: &Args) -> Result<Options, InputError> {
     let limits = limits(args);
     let expected_problem = match &args.problem {
         Some(p) => Some(verify::load_expected_problem(p, &limits)?),
         None => None,
-    };
-    let method = match args.lipschitz_method.as_str() {
-        "interval" => LipschitzMethod::Interval,
-        "both" => LipschitzMethod::Both,
-        _ => LipschitzMethod::Lp,
     };
     Ok(Options {
         limits,
@@ -95,21 +80,6 @@ fn options(args: &Args, extras: &Extras) -> Result<Options, InputError> {
             bellman_residual: dec("--max-residual", &args.max_residual)?,
             zero_tolerance: dec("--zero-tolerance", &args.zero_tolerance)?,
             max_sign_mismatches: args.max_sign_mismatches,
-        },
-        network: verify::NetworkSearch {
-            cells: args.residual_cells.and_then(|n| usize::try_from(n).ok()),
-            depth: args.residual_depth,
-            budget: size(args.residual_budget),
-            lipschitz: NetworkOptions {
-                method,
-                duals: extras.duals,
-                cells: size(args.lipschitz_cells).max(1),
-                budget: size(args.lipschitz_budget),
-                ..Default::default()
-            },
-            hjb_cells: size(args.hjb_cells).max(1),
-            hjb_budget: size(args.hjb_budget),
-            fallback: size(args.residual_fallback),
         },
         allow_undecided: args.allow_undecided,
         classify_all: args.cells_out.is_some() || args.plot.is_some(),
@@ -159,7 +129,7 @@ pub fn run(args: &Args, extras: &Extras) -> ExitCode {
         };
     }
     let result = refuse_missing_extras(args, extras)
-        .and_then(|()| options(args, extras))
+        .and_then(|()| options(args))
         .and_then(|opts| verify::run(&args.cert, &opts));
     // Any requested output that could not be written turns the run into an input error
     // (exit 2), whatever else was written: the first such error is the one reported.

@@ -133,6 +133,18 @@ pub struct Hints {
     /// its piece tree and each leaf's proof. Written by `hjrl prove` (and `hjrl solve`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sign: Option<FileRef>,
+    /// Network values: the box partition of the ROI on which `bellman_residual` is bounded
+    /// (`hjrl/box-hint/v1`, format/box_hint.rs; a leaf marked 2 also gets the Lipschitz
+    /// bound). Written by `hjrl prove` (and `hjrl train`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub residual: Option<FileRef>,
+    /// Network values: the box partition on which `lipschitz` is bounded, with the LP dual
+    /// vectors of the leaves marked 2.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lipschitz: Option<FileRef>,
+    /// Network values, travel cost: the box partition on which `hjb_residual` is bounded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hjb_residual: Option<FileRef>,
 }
 
 /// The claims. Known claims are typed; any other key is kept so that a checker can refuse

@@ -4,6 +4,7 @@
 //! computation here is the exact (rational) validation in [`model`]. Every struct mirrors its
 //! JSON with `deny_unknown_fields`; every real parameter is a [`decimal::Dec`].
 
+pub mod box_hint;
 pub mod cert_v1;
 pub mod decimal;
 pub mod error;

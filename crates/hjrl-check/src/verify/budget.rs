@@ -280,13 +280,22 @@ pub fn network_eval(widths: &[usize]) -> u64 {
         .saturating_add(sines.saturating_mul(terms.saturating_mul(terms)))
 }
 
-/// A branch and bound over at most `boxes` boxes, each bounded with work `per_box`.
-pub fn search(what: &'static str, boxes: usize, per_box: u64, dim: usize) -> Cost {
+/// A network check over a hint's partition: `leaves` box bounds of `per_box` work each plus
+/// `extra` (the second bounds of marked leaves); memory: per start cell its token offset and
+/// its result (two pieces of n u64 and a bound), and a walk stack per thread.
+pub fn partition(
+    what: &'static str,
+    leaves: u64,
+    per_box: u64,
+    extra: u64,
+    cells: u64,
+    dim: usize,
+) -> Cost {
+    let piece = u(dim).saturating_mul(8).saturating_add(40);
     Cost {
         what,
-        work: u(boxes).saturating_mul(per_box),
-        // one leaf per box: its bound, its piece (n u64), heap overhead
-        bytes: mul(&[u(boxes), u(dim).saturating_mul(8).saturating_add(96)]),
+        work: leaves.saturating_mul(per_box).saturating_add(extra),
+        bytes: cells.saturating_mul(piece.saturating_mul(2).saturating_add(32)),
     }
 }
 

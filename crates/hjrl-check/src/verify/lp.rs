@@ -27,11 +27,6 @@ pub struct Lp {
     pub hi: Vec<f64>,
 }
 
-/// An untrusted source of dual vectors, one per LP (the producer's LP solver, handed in by
-/// the caller: `hjrl check` passes Clarabel's, `hjrl-verify` none). Whatever it returns,
-/// [`safe_upper_bound`] keeps the bound rigorous; `None` gives +inf.
-pub type DualSource = fn(&Lp) -> Option<Vec<f64>>;
-
 /// One row borrowed for an LP solver: (coefficients, right-hand side, is an equality).
 pub type RowRef<'a> = (&'a [(usize, f64)], f64, bool);
 

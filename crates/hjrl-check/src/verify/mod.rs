@@ -53,7 +53,8 @@ use std::path::Path;
 use std::time::Instant;
 
 /// How to check (`Default`: default limits, rayon's threads, no progress bar, no thresholds,
-/// the default network searches, a sign check that stops once its verdict is decided).
+/// a sign check that stops once its verdict is decided). Nothing here changes what is
+/// proved: the partitions, pieces and witnesses come from the certificate's hints.
 #[derive(Clone, Debug, Default)]
 pub struct Options {
     /// Size limits (nodes, bytes), checked before allocating.
@@ -67,8 +68,6 @@ pub struct Options {
     pub progress: bool,
     /// CI-gate thresholds from flags: each replaces (or supplies) the certificate's claim.
     pub thresholds: Thresholds,
-    /// How far the continuum residual of a network value is searched.
-    pub network: NetworkSearch,
     /// `--allow-undecided`: a sign claim whose check decides no cell passes (vacuously)
     /// instead of failing as an unchecked claim.
     pub allow_undecided: bool,
@@ -77,44 +76,6 @@ pub struct Options {
     /// classification stops after the chunk of cells that decides it.
     pub classify_all: bool,
 }
-
-/// `--residual-cells`, `--residual-depth`, `--residual-budget`: the branch and bound of a
-/// network's continuum residual (proofs-notes/network_residual.md).
-#[derive(Clone, Debug)]
-pub struct NetworkSearch {
-    /// cells per axis of the starting partition; `None`: the problem grid's cells
-    pub cells: Option<usize>,
-    /// most bisections of a starting cell
-    pub depth: u32,
-    /// most boxes bounded in all
-    pub budget: usize,
-    /// `--lipschitz-method`, `--lipschitz-cells`: the network's Lipschitz search
-    pub lipschitz: checks::lipschitz::NetworkOptions,
-    /// `--hjb-cells`: cells per axis the HJB residual search starts from
-    pub hjb_cells: usize,
-    /// `--hjb-budget`: most boxes the HJB residual search bounds
-    pub hjb_budget: usize,
-    /// `--residual-fallback`: most boxes on which the residual search tries the Lipschitz
-    /// fallback bound before bisecting (0: never)
-    pub fallback: usize,
-}
-
-impl Default for NetworkSearch {
-    fn default() -> Self {
-        NetworkSearch {
-            cells: None,
-            depth: 8,
-            budget: 500_000,
-            lipschitz: Default::default(),
-            hjb_cells: checks::hjb_residual::CELLS,
-            hjb_budget: checks::hjb_residual::BUDGET,
-            fallback: 0,
-        }
-    }
-}
-
-/// The search stops once its largest bound is within this factor of its proved lower bound.
-pub const RESIDUAL_TARGET_RATIO: f64 = 1.3;
 
 /// Thresholds given on the command line (`--max-residual`, `--zero-tolerance`,
 /// `--max-sign-mismatches`); a set one is checked in place of the certificate's claim.
@@ -206,8 +167,7 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
         out.push(checks::problem_match(&loaded.cert.problem, p));
     }
     if let Some(net) = &loaded.network {
-        let work = admit_network(&m, net, opts, &loaded.cert.claims, ok_hint(&loaded))
-            .map_err(|e| e.in_file(cert_path))?;
+        let work = admit_network(&m, net, opts, &loaded).map_err(|e| e.in_file(cert_path))?;
         let t0 = Instant::now();
         let mut hjb_cells = None;
         let cells = network_checks(
@@ -338,7 +298,7 @@ fn admit_grid(
 
 /// The certificate's sign hint when it parsed (a malformed one fails the claim unchecked).
 fn ok_hint(loaded: &checks::integrity::Loaded) -> Option<&SignHint> {
-    loaded.sign_hint.as_ref().and_then(|h| h.as_ref().ok())
+    loaded.hints.sign.as_ref().and_then(|h| h.as_ref().ok())
 }
 
 /// The sign check's cost from its hint's size: its tokens, and the witness steps bounded by
@@ -351,46 +311,59 @@ fn hinted_sign_cost(size: &budget::SignSize, h: &SignHint) -> budget::Cost {
     budget::sign_hinted(size, h.tokens.len() as u64, steps)
 }
 
-/// Admits the checks of a network value against the work budget before any of them starts.
+/// Admits the checks of a network value against the work budget before any of them starts,
+/// from the sizes of their hints (a check without a usable hint costs nothing: it fails).
 fn admit_network(
     m: &IntervalModel,
     net: &crate::format::network::NetworkModel,
     opts: &Options,
-    claims: &crate::format::cert_v1::Claims,
-    hint: Option<&SignHint>,
+    loaded: &checks::integrity::Loaded,
 ) -> Result<budget::Admitted, InputError> {
     let mut a = budget::Admitted::new(&opts.limits);
-    let eval = budget::network_eval(&net.widths());
+    let widths = net.widths();
+    let eval = budget::network_eval(&widths);
     let n = m.dim as u64;
     let actions = m.actions.len() as u64;
-    let s = &opts.network;
-    // (check, boxes, work per box): the residual bounds W and its A next states, the
-    // gradient searches carry n + 2 models per evaluation
-    let travel = m.cost == crate::format::problem_v1::CostKind::Travel;
-    let searches = [
+    let widest = widths.iter().copied().max().unwrap_or(0) as u64;
+    let ok = |h: &Option<Result<crate::format::box_hint::BoxHint, String>>| {
+        h.as_ref().and_then(|h| h.as_ref().ok()).cloned()
+    };
+    // (check, hint, work per box, work per second bound): the residual bounds W and its A
+    // next states (its second bound: A + 1 gradient models), the gradient bounds carry
+    // n + 2 models per evaluation (the LP leaves: their dual words times a row's width)
+    let grad = eval.saturating_mul(n.saturating_add(2));
+    let checks = [
         (
             "bellman_residual",
-            s.budget,
+            ok(&loaded.hints.residual),
             eval.saturating_mul(actions.saturating_add(1)),
+            grad.saturating_mul(actions.saturating_add(1)),
         ),
         (
             "lipschitz",
-            s.lipschitz.budget,
-            eval.saturating_mul(n.saturating_add(2)),
+            ok(&loaded.hints.lipschitz),
+            grad,
+            grad.saturating_mul(2),
         ),
         (
             "hjb_residual",
-            if travel { s.hjb_budget } else { 0 },
-            eval.saturating_mul(n.saturating_add(2))
-                .saturating_mul(actions),
+            ok(&loaded.hints.hjb_residual),
+            grad.saturating_mul(actions),
+            0,
         ),
     ];
-    for (what, boxes, per_box) in searches {
-        if boxes > 0 {
-            a.admit(budget::search(what, boxes, per_box, m.dim))?;
-        }
+    for (what, hint, per_box, per_second) in checks {
+        let Some(h) = hint else { continue };
+        let (leaves, seconds) = h.leaf_counts();
+        let extra = seconds
+            .saturating_mul(per_second)
+            .saturating_add((h.duals.len() as u64).saturating_mul(widest.saturating_add(3)));
+        let cells = h.cells.iter().fold(1u64, |c, &k| c.saturating_mul(k));
+        a.admit(budget::partition(
+            what, leaves, per_box, extra, cells, m.dim,
+        ))?;
     }
-    if let (true, Some(h)) = (claims.has_sign(), hint) {
+    if let (true, Some(h)) = (loaded.cert.claims.has_sign(), ok_hint(loaded)) {
         let levels = checks::sign::network_refine(m.dim) as usize;
         let refine = budget::pow2_saturating(m.dim.saturating_mul(levels)).saturating_mul(2);
         let piece = eval.saturating_mul(refine);
@@ -419,13 +392,6 @@ fn check_zero_tolerance(
     }
 }
 
-/// A claim as an f64 just below it, to steer a search (the verdict compares exactly).
-fn steering(claim: &Option<crate::format::decimal::Dec>) -> Option<f64> {
-    claim
-        .as_ref()
-        .map(|c| exact::enclose(&c.to_rational()).inf())
-}
-
 /// The sign check's cells: their grid shape and one class per cell (`--cells-out`).
 type CellClasses = (Vec<usize>, Vec<i8>);
 
@@ -447,72 +413,61 @@ fn network_checks(
         m,
         ledger.contraction_modulus().as_ref(),
     ));
-    let grid_cells: Vec<usize> = m
-        .shape
-        .iter()
-        .map(|&s| s.saturating_sub(1).max(1))
-        .collect();
-    let partition: Vec<usize> = match opts.network.cells {
-        Some(c) => vec![c.max(1); m.dim],
-        None => network::bnb::start_cells(&grid_cells, opts.network.budget),
-    };
-    // checked before anything is allocated: the starting cells fit the box budget
-    let total = partition
-        .iter()
-        .try_fold(1usize, |a, &c| a.checked_mul(c))
-        .filter(|&t| t <= opts.network.budget)
-        .ok_or_else(|| {
-            InputError::new(
-                "--residual-cells",
-                InputErrorKind::Invalid(format!(
-                    "the residual search starts from {} cells per axis in {} dimensions, more than the budget of {} boxes (--residual-budget)",
-                    partition.first().copied().unwrap_or(0),
-                    m.dim,
-                    opts.network.budget
-                )),
-            )
-        })?;
-    let progress = Progress::new(opts.progress, u64::try_from(total).unwrap_or(0));
     let residual_claim = ledger.bellman_residual();
-    let settings = network::residual::Settings {
-        cells: partition,
-        max_depth: opts.network.depth,
-        budget: opts.network.budget,
-        ratio: RESIDUAL_TARGET_RATIO,
-        // steering only: the verdict compares the bound with the exact claim
-        claim: steering(&residual_claim),
-        tighten_budget: opts.network.fallback,
+    let residual = match usable(&loaded.hints.residual) {
+        Ok(h) => checks::bellman_residual::compute_network(&loaded.problem, m, net, h),
+        Err(why) => Err(why),
     };
-    let r = checks::bellman_residual::compute_network(&loaded.problem, m, net, settings, &progress);
-    progress.finish();
-    let row = checks::bellman_residual::check_network(residual_claim.as_ref(), &r);
+    let (row, sup) = match &residual {
+        Ok(r) => (
+            checks::bellman_residual::check_network(residual_claim.as_ref(), r),
+            r.out.sup,
+        ),
+        Err(why) => (
+            checks::hint_row(
+                "bellman_residual",
+                residual_claim.as_ref(),
+                "hints.residual",
+                why,
+            ),
+            f64::INFINITY,
+        ),
+    };
     let passed = row.status == crate::format::report_v1::Status::Pass;
     out.push(row);
-    out.push(checks::fixed_point_distance::check_network(
-        m, r.out.sup, passed,
-    ));
+    out.push(checks::fixed_point_distance::check_network(m, sup, passed));
     let lip_claim = ledger.lipschitz();
-    let lip = checks::lipschitz::compute_network(
-        &loaded.problem,
-        m,
-        net,
-        &opts.network.lipschitz,
-        steering(&lip_claim),
-        &Progress::hidden(),
-    );
-    out.push(checks::lipschitz::check_network(lip_claim.as_ref(), &lip));
+    let lip = usable(&loaded.hints.lipschitz)
+        .and_then(|h| checks::lipschitz::compute_network(&loaded.problem, m, net, h));
+    match lip {
+        Ok(r) => out.push(checks::lipschitz::check_network(lip_claim.as_ref(), &r)),
+        Err(why) => hint_failure(
+            out,
+            "lipschitz",
+            lip_claim.as_ref(),
+            "hints.lipschitz",
+            &why,
+            &loaded.hints.lipschitz,
+        ),
+    }
     if m.cost == crate::format::problem_v1::CostKind::Travel {
         let hjb_claim = ledger.hjb_residual();
-        let r = checks::hjb_residual::compute(
-            &loaded.problem,
-            m,
-            net,
-            opts.network.hjb_cells,
-            opts.network.hjb_budget,
-            steering(&hjb_claim),
-        );
-        out.push(checks::hjb_residual::check(hjb_claim.as_ref(), &r));
-        *hjb_cells = Some((r.grid.cells.clone(), r.out.per_cell.clone()));
+        let r = usable(&loaded.hints.hjb_residual)
+            .and_then(|h| checks::hjb_residual::compute(&loaded.problem, m, net, h));
+        match r {
+            Ok(r) => {
+                out.push(checks::hjb_residual::check(hjb_claim.as_ref(), &r));
+                *hjb_cells = Some((r.roi.cells.clone(), r.out.per_cell.clone()));
+            }
+            Err(why) => hint_failure(
+                out,
+                "hjb_residual",
+                hjb_claim.as_ref(),
+                "hints.hjb_residual",
+                &why,
+                &loaded.hints.hjb_residual,
+            ),
+        }
     } else {
         ledger.decline(
             "hjb_residual",
@@ -520,7 +475,7 @@ fn network_checks(
         );
     }
     if let Some(sign) = ledger.sign() {
-        match &loaded.sign_hint {
+        match &loaded.hints.sign {
             Some(Err(why)) => out.push(checks::sign::malformed_hint_row(why)),
             None => out.push(checks::sign::missing_hint_row(
                 &loaded.problem,
@@ -536,6 +491,32 @@ fn network_checks(
         }
     }
     Ok(cells)
+}
+
+/// A box hint as parsed, or why there is none to use.
+fn usable(
+    h: &Option<Result<crate::format::box_hint::BoxHint, String>>,
+) -> Result<&crate::format::box_hint::BoxHint, String> {
+    match h {
+        None => Err("missing".into()),
+        Some(Err(why)) => Err(format!("rejected: {why}")),
+        Some(Ok(h)) => Ok(h),
+    }
+}
+
+/// The failed row of a check without a usable hint; a check that is neither claimed nor
+/// hinted has no row (nothing was claimed and nothing could be looked at).
+fn hint_failure(
+    out: &mut Vec<crate::format::report_v1::CheckReport>,
+    name: &str,
+    claim: Option<&crate::format::decimal::Dec>,
+    role: &str,
+    why: &str,
+    hint: &Option<Result<crate::format::box_hint::BoxHint, String>>,
+) {
+    if claim.is_some() || hint.is_some() {
+        out.push(checks::hint_row(name, claim, role, why));
+    }
 }
 
 /// The checks after the residual of a grid value: `lipschitz`, then `sign` (when claimed);
@@ -567,7 +548,7 @@ fn grid_tail(
         );
     }
     let sign = ledger.sign()?;
-    let hint = match &loaded.sign_hint {
+    let hint = match &loaded.hints.sign {
         Some(Err(why)) => {
             out.push(checks::sign::malformed_hint_row(why));
             return None;

@@ -1,10 +1,12 @@
 //! `bellman_residual` (infinite horizon): max_i |V_i - (TV)_i| <= the claimed residual.
 
+use crate::format::box_hint::BoxHint;
 use crate::format::decimal::Dec;
 use crate::format::report_v1::CheckReport;
 use crate::verify::exact::{le_f64_rat, print_lower, print_upper};
 use crate::verify::ival::{self, Ival};
 use crate::verify::model::{index_text, IntervalModel};
+use crate::verify::network::partition::{bound_hint, Piece, RoiCells};
 use crate::verify::operator::{self, Structure};
 use crate::verify::report::{self, Progress};
 
@@ -85,11 +87,11 @@ pub fn check(m: &IntervalModel, claim: Option<&Dec>, r: &Residual) -> CheckRepor
     )
 }
 
-/// The continuum residual of a network value (proofs-notes/network_residual.md).
+/// The continuum residual of a network value on the hint's partition
+/// (proofs-notes/network_residual.md, proofs-notes/box_hints.md).
 pub struct NetworkResidual {
-    pub out: crate::verify::network::residual::Outcome,
-    pub grid: crate::verify::network::residual::Grid,
-    pub settings: crate::verify::network::residual::Settings,
+    pub out: crate::verify::network::partition::Outcome,
+    pub roi: RoiCells,
 }
 
 /// Upper ends of the histogram's bins: 1, 2, 5 per decade from 1e-9 to 1 (the last bin is
@@ -125,34 +127,60 @@ const EDGES: [(f64, &str); 28] = [
     (1.0, "1"),
 ];
 
-/// Runs the branch and bound over the ROI.
+/// Bounds the residual on every leaf of the hint `hints.residual` (a leaf marked 2 also gets
+/// the Lipschitz bound); `Err` says why the hint is rejected.
 pub fn compute_network(
     p: &crate::format::model::ProblemModel,
     m: &IntervalModel,
     net: &crate::format::network::NetworkModel,
-    settings: crate::verify::network::residual::Settings,
-    progress: &Progress,
-) -> NetworkResidual {
-    use crate::verify::network::residual::{search, Grid, Operator};
-    let op = Operator::new(p, m, net);
-    let grid = Grid::new(p, &settings.cells);
-    let last = std::sync::atomic::AtomicUsize::new(0);
-    let out = search(&op, &grid, &settings, &|n| {
-        let before = last.swap(n, std::sync::atomic::Ordering::Relaxed);
-        progress.inc(n.saturating_sub(before));
-    });
-    NetworkResidual {
-        out,
-        grid,
-        settings,
+    hint: &BoxHint,
+) -> Result<NetworkResidual, String> {
+    use crate::verify::network::residual::Operator;
+    if !hint.duals.is_empty() {
+        return Err("a residual hint carries no dual words".into());
     }
+    let op = Operator::new(p, m, net);
+    let roi = RoiCells::of_hint(p, hint)?;
+    let second = |_: usize, xc: &[f64], r: &[f64]| Some(op.lipschitz_bound(xc, r));
+    let out = bound_hint(&op, &roi, &hint.tokens, Some(&second))?;
+    Ok(NetworkResidual { out, roi })
 }
 
-pub fn piece_text(
-    grid: &crate::verify::network::residual::Grid,
-    piece: &crate::verify::network::residual::Piece,
-) -> Vec<[String; 2]> {
-    grid.bounds(piece)
+/// "on the box [a, b] x [c, d]".
+pub fn box_text(roi: &RoiCells, piece: &Piece) -> String {
+    piece_text(roi, piece)
+        .iter()
+        .map(|[a, b]| format!("[{a}, {b}]"))
+        .collect::<Vec<_>>()
+        .join(" x ")
+}
+
+/// "K start cells of AxB, L leaves (S with the second bound), depth <= D".
+pub fn partition_text(
+    roi: &RoiCells,
+    o: &crate::verify::network::partition::Outcome,
+    second: &str,
+) -> String {
+    format!(
+        "the hint's partition: {} start cells of {}, {} leaves{}, depth <= {}",
+        roi.count(),
+        roi.cells
+            .iter()
+            .map(|c| c.to_string())
+            .collect::<Vec<_>>()
+            .join("x"),
+        o.leaves,
+        if o.second > 0 {
+            format!(" ({} with {second})", o.second)
+        } else {
+            String::new()
+        },
+        o.deepest
+    )
+}
+
+pub fn piece_text(roi: &RoiCells, piece: &Piece) -> Vec<[String; 2]> {
+    roi.bounds(piece)
         .iter()
         .map(|b| [print_lower(b.inf()), print_upper(b.sup())])
         .collect()
@@ -195,39 +223,14 @@ pub fn histogram_with(
 
 /// The check of a network's residual claim.
 pub fn check_network(claim: Option<&Dec>, r: &NetworkResidual) -> CheckReport {
-    use crate::verify::network::residual::Stop;
     let o = &r.out;
-    let at = piece_text(&r.grid, &o.worst);
-    let at_text = at
-        .iter()
-        .map(|[a, b]| format!("[{a}, {b}]"))
-        .collect::<Vec<_>>()
-        .join(" x ");
-    let lower_at = piece_text(&r.grid, &o.lower_at)
-        .iter()
-        .map(|[a, b]| format!("[{a}, {b}]"))
-        .collect::<Vec<_>>()
-        .join(" x ");
-    let cells = r.grid.count();
-    let stop = match o.stop {
-        Stop::Tight if r.settings.claim.is_some() => "the bounds decide the claim",
-        Stop::Tight => "the bound is within the search's target factor of the lower bound",
-        Stop::Depth => "the worst box is at the depth limit (--residual-depth)",
-        Stop::Budget => "the box budget is spent (--residual-budget)",
-    };
     let how = format!(
-        "sup over the ROI of |W(x) - (TW)(x)| <= {} (T with next states clamped to the ROI), attained on the box {at_text}; {cells} cells of {}, {} boxes bounded{}, {} in the final partition, depth <= {}; stopped: {stop}; |W - TW| >= {} at the center of {lower_at}",
+        "sup over the ROI of |W(x) - (TW)(x)| <= {} (T with next states clamped to the ROI), attained on the box {}; {}; |W - TW| >= {} at the center of {}",
         print_upper(o.sup),
-        r.grid.cells.iter().map(|c| c.to_string()).collect::<Vec<_>>().join("x"),
-        o.bounded,
-        if o.tightened > 0 {
-            format!(" (the Lipschitz fallback tried on {})", o.tightened)
-        } else {
-            String::new()
-        },
-        o.leaves,
-        o.deepest,
+        box_text(&r.roi, &o.worst),
+        partition_text(&r.roi, o, "the Lipschitz bound"),
         print_lower(o.lower),
+        box_text(&r.roi, &o.lower_at),
     );
     let proved = Some(print_upper(o.sup));
     let mut row = match claim {
@@ -247,7 +250,7 @@ pub fn check_network(claim: Option<&Dec>, r: &NetworkResidual) -> CheckReport {
             &how,
         ),
     };
-    row.attained_at = Some(at);
+    row.attained_at = Some(piece_text(&r.roi, &o.worst));
     row.histogram = Some(histogram(&o.per_cell));
     row
 }

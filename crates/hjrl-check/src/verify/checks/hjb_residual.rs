@@ -3,90 +3,55 @@
 //! of the discounted HJB equation (paper, eq. "discounted HJB"; proofs-notes/hjb_residual.md),
 //! by branch and bound over boxes ([`crate::verify::network::hjb`]).
 
+use crate::format::box_hint::BoxHint;
 use crate::format::decimal::Dec;
 use crate::format::model::ProblemModel;
 use crate::format::network::NetworkModel;
 use crate::format::report_v1::CheckReport;
-use crate::verify::checks::bellman_residual::{histogram, piece_text};
+use crate::verify::checks::bellman_residual::{box_text, histogram, partition_text, piece_text};
 use crate::verify::exact::{le_f64_rat, print_lower, print_upper};
 use crate::verify::model::IntervalModel;
-use crate::verify::network::bnb::{search, start_cells, Grid, Outcome, Settings, Stop};
 use crate::verify::network::hjb::Hjb;
+use crate::verify::network::partition::{bound_hint, Outcome, RoiCells};
 use crate::verify::report;
-use std::time::Instant;
 
 #[doc = include_str!("../../../../../proofs-notes/hjb_residual.md")]
 pub mod note {}
 
-/// Starting cells per axis (lowered in higher dimensions to fit the budget).
-pub const CELLS: usize = 64;
-/// Most boxes the search bounds by default (`--hjb-budget`).
-pub const BUDGET: usize = 400_000;
-/// Without a claim the search stops once its bound is within this factor of its lower bound.
-pub const TARGET_RATIO: f64 = 1.3;
-
-/// The search and its geometry.
+/// The bound on the hint's partition.
 #[derive(Clone, Debug)]
 pub struct HjbResidual {
     pub out: Outcome,
-    pub grid: Grid,
-    pub seconds: f64,
+    pub roi: RoiCells,
 }
 
-/// Runs the branch and bound (`claim`: the claimed bound, steering only).
+/// Bounds the HJB residual on every leaf of the hint `hints.hjb_residual`; `Err` says why the
+/// hint is rejected.
 pub fn compute(
     p: &ProblemModel,
     m: &IntervalModel,
     net: &NetworkModel,
-    cells: usize,
-    budget: usize,
-    claim: Option<f64>,
-) -> HjbResidual {
-    let t = Instant::now();
-    let hjb = Hjb::new(p, m, net);
-    let grid = Grid::new(p, &start_cells(&vec![cells; p.dim], budget));
-    let settings = Settings {
-        cells: grid.cells.clone(),
-        max_depth: 10,
-        budget,
-        ratio: TARGET_RATIO,
-        claim,
-        tighten_budget: 0,
-    };
-    let out = search(&hjb, &grid, &settings, &|_| {});
-    HjbResidual {
-        out,
-        grid,
-        seconds: t.elapsed().as_secs_f64(),
+    hint: &BoxHint,
+) -> Result<HjbResidual, String> {
+    if !hint.duals.is_empty() {
+        return Err("an HJB residual hint carries no dual words".into());
     }
-}
-
-fn boxes(grid: &Grid, piece: &crate::verify::network::bnb::Piece) -> String {
-    piece_text(grid, piece)
-        .iter()
-        .map(|[a, b]| format!("[{a}, {b}]"))
-        .collect::<Vec<_>>()
-        .join(" x ")
+    let hjb = Hjb::new(p, m, net);
+    let roi = RoiCells::of_hint(p, hint)?;
+    let out = bound_hint(&hjb, &roi, &hint.tokens, None)?;
+    Ok(HjbResidual { out, roi })
 }
 
 /// The row.
 pub fn check(claim: Option<&Dec>, r: &HjbResidual) -> CheckReport {
     let o = &r.out;
-    let stop = match o.stop {
-        Stop::Tight => "tight",
-        Stop::Depth => "depth limit",
-        Stop::Budget => "budget",
-    };
     let how = format!(
-        "sup over the ROI of |lambda W - opt_u (h + grad W . f)| <= {}, attained on the box {}; {} cells of {}, {} boxes bounded, depth <= {}, stopped: {stop}; >= {} at the center of {}",
+        "sup over the ROI of |lambda W - opt_u (h + grad W . f)| <= {}, attained on the box {}; {}; >= {} at the center of {}",
         print_upper(o.sup),
-        boxes(&r.grid, &o.worst),
-        r.grid.count(),
-        r.grid.cells.iter().map(|c| c.to_string()).collect::<Vec<_>>().join("x"),
-        o.bounded,
-        o.deepest,
+        box_text(&r.roi, &o.worst),
+        partition_text(&r.roi, o, ""),
         print_lower(o.lower),
-        boxes(&r.grid, &o.lower_at),
+        box_text(&r.roi, &o.lower_at),
     );
     let proved = Some(print_upper(o.sup));
     let mut row = match claim {
@@ -106,7 +71,7 @@ pub fn check(claim: Option<&Dec>, r: &HjbResidual) -> CheckReport {
             &how,
         ),
     };
-    row.attained_at = Some(piece_text(&r.grid, &o.worst));
+    row.attained_at = Some(piece_text(&r.roi, &o.worst));
     row.histogram = Some(histogram(&o.per_cell));
     row
 }

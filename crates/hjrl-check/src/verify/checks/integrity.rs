@@ -3,6 +3,7 @@
 //! Every failure here is an [`InputError`] (exit 2): the input cannot be checked. When
 //! loading succeeds, the check is reported as passed with what was established.
 
+use crate::format::box_hint::{self, BoxHint};
 use crate::format::cert_v1::{Certificate, ValueKind, CERT_SCHEMA};
 use crate::format::error::{InputError, InputErrorKind};
 use crate::format::limits::Limits;
@@ -29,9 +30,9 @@ pub struct Loaded {
     pub dtype: Dtype,
     /// A network value (then `values` is empty).
     pub network: Option<NetworkModel>,
-    /// `hints.sign`, hashed and parsed (a malformed one is kept as its error: the sign claim
-    /// then fails with it, exit 1)
-    pub sign_hint: Option<Result<SignHint, String>>,
+    /// The hint files, hashed and parsed (a malformed one is kept as its error: the claim it
+    /// serves then fails with it, exit 1)
+    pub hints: HintFiles,
     pub inputs: Inputs,
     pub check: CheckReport,
 }
@@ -173,14 +174,14 @@ pub fn load(cert_path: &Path, limits: &Limits) -> Result<Loaded, InputError> {
                 net.parameters()
             ),
         );
-        let sign_hint = load_hints(cert_path, &cert, limits, &mut inputs)?;
+        let hints = load_hints(cert_path, &cert, limits, &mut inputs)?;
         return Ok(Loaded {
             cert,
             problem,
             values: Vec::new(),
             dtype: Dtype::F64,
             network: Some(net),
-            sign_hint,
+            hints,
             inputs,
             check,
         });
@@ -242,7 +243,7 @@ pub fn load(cert_path: &Path, limits: &Limits) -> Result<Loaded, InputError> {
         sha256: sha,
     });
 
-    let sign_hint = load_hints(cert_path, &cert, limits, &mut inputs)?;
+    let hints = load_hints(cert_path, &cert, limits, &mut inputs)?;
     let check = report::check(
         "integrity",
         true,
@@ -261,26 +262,47 @@ pub fn load(cert_path: &Path, limits: &Limits) -> Result<Loaded, InputError> {
         values,
         dtype,
         network: None,
-        sign_hint,
+        hints,
         inputs,
         check,
     })
 }
 
+/// A hint file as loaded: parsed, or the reason it could not be (the claim it serves then
+/// fails with that reason).
+pub type Parsed<T> = Option<Result<T, String>>;
+
+/// The hint files a check reads.
+#[derive(Clone, Debug, Default)]
+pub struct HintFiles {
+    /// `hints.sign` (format/sign_hint.rs)
+    pub sign: Parsed<SignHint>,
+    /// `hints.residual`, `hints.lipschitz`, `hints.hjb_residual` (format/box_hint.rs)
+    pub residual: Parsed<BoxHint>,
+    pub lipschitz: Parsed<BoxHint>,
+    pub hjb_residual: Parsed<BoxHint>,
+}
+
 /// The hint files: each hashed so that the report binds it (a hash mismatch is exit 2, as for
-/// the value); `hints.policy` is never read further, `hints.sign` is parsed
-/// (format/sign_hint.rs).
+/// the value); `hints.policy` is never read further, the others are parsed.
 fn load_hints(
     cert_path: &Path,
     cert: &Certificate,
     limits: &Limits,
     inputs: &mut Inputs,
-) -> Result<Option<Result<SignHint, String>>, InputError> {
+) -> Result<HintFiles, InputError> {
+    let mut out = HintFiles::default();
     let Some(hints) = cert.hints.as_ref() else {
-        return Ok(None);
+        return Ok(out);
     };
-    let mut sign = None;
-    for (role, file) in [("hints.policy", &hints.policy), ("hints.sign", &hints.sign)] {
+    let files = [
+        ("hints.policy", &hints.policy),
+        ("hints.sign", &hints.sign),
+        ("hints.residual", &hints.residual),
+        ("hints.lipschitz", &hints.lipschitz),
+        ("hints.hjb_residual", &hints.hjb_residual),
+    ];
+    for (role, file) in files {
         let Some(file) = file else { continue };
         let (_, bytes, sha) = read_verified(cert_path, &file.path, &file.sha256, role, limits)?;
         inputs.files.push(InputFile {
@@ -288,11 +310,15 @@ fn load_hints(
             path: file.path.clone(),
             sha256: sha,
         });
-        if role == "hints.sign" {
-            sign = Some(sign_hint::parse(&bytes));
+        match role {
+            "hints.sign" => out.sign = Some(sign_hint::parse(&bytes)),
+            "hints.residual" => out.residual = Some(box_hint::parse(&bytes)),
+            "hints.lipschitz" => out.lipschitz = Some(box_hint::parse(&bytes)),
+            "hints.hjb_residual" => out.hjb_residual = Some(box_hint::parse(&bytes)),
+            _ => {}
         }
     }
-    Ok(sign)
+    Ok(out)
 }
 
 fn multi_index(flat: usize, shape: &[usize]) -> Vec<usize> {

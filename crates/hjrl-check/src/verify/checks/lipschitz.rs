@@ -5,25 +5,27 @@
 //! A grid's multilinear interpolant: the exact constant, max over cells and cell vertices of
 //! sum_i |edge difference_i| / h_i, bounded in intervals on every cell and computed in exact
 //! rationals on the cells that can attain the maximum. A network: branch and bound over the
-//! ROI of ||grad W||_1 ([`crate::verify::network::gradient`]), by the interval Jacobian and,
-//! with `--lipschitz-method lp|both`, the LP relaxation where it is needed.
+//! ROI of ||grad W||_1 ([`crate::verify::network::gradient`]) on the partition of the hint
+//! `hints.lipschitz`, by the Taylor-model Jacobian and, on the leaves the hint marks, the LP
+//! relaxation bounded from the hint's dual vectors.
 
+use crate::format::box_hint::BoxHint;
 use crate::format::decimal::Dec;
 use crate::format::model::{HorizonModel, ProblemModel};
 use crate::format::network::NetworkModel;
 use crate::format::report_v1::CheckReport;
 use crate::verify::checks::bellman_residual::histogram_with;
+use crate::verify::checks::bellman_residual::partition_text;
 use crate::verify::exact::{enclose, le_f64_rat, print_lower, print_upper, rat};
 use crate::verify::ival::{self, Ival};
 use crate::verify::model::{step_map, IntervalModel};
-use crate::verify::network::bnb::{search, start_cells, Grid, Outcome, Settings, Stop};
 use crate::verify::network::forward::NetEval;
-use crate::verify::network::gradient::{Gradient, Method};
-use crate::verify::report::{self, Progress};
+use crate::verify::network::gradient::Gradient;
+use crate::verify::network::partition::{bound_hint, Outcome, Piece, RoiCells};
+use crate::verify::report;
 use num_rational::BigRational;
 use num_traits::{Signed, Zero};
 use rayon::prelude::*;
-use std::time::Instant;
 
 #[doc = include_str!("../../../../../proofs-notes/lipschitz.md")]
 pub mod note {}
@@ -326,200 +328,90 @@ pub fn check_grid(
     row
 }
 
-/// `--lipschitz-method`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum LipschitzMethod {
-    Interval,
-    Lp,
-    Both,
-}
-
-/// How the network's constant is searched.
-#[derive(Clone, Debug)]
-pub struct NetworkOptions {
-    pub method: LipschitzMethod,
-    /// the LP bound's dual vectors (untrusted; methods lp and both need one)
-    pub duals: Option<crate::verify::lp::DualSource>,
-    /// cells per axis of the starting partition
-    pub cells: usize,
-    pub depth: u32,
-    /// most boxes bounded (`--lipschitz-budget`)
-    pub budget: usize,
-    /// boxes tightened by the LP at most (method lp)
-    pub lp_boxes: usize,
-}
-
-impl Default for NetworkOptions {
-    fn default() -> Self {
-        NetworkOptions {
-            method: LipschitzMethod::Interval,
-            duals: None,
-            cells: NETWORK_CELLS,
-            depth: 12,
-            budget: 200_000,
-            lp_boxes: 32,
-        }
-    }
-}
-
-/// Default starting cells per axis of the network search.
-pub const NETWORK_CELLS: usize = 16;
-/// The search stops once its bound is within this factor of its proved lower bound.
-pub const TARGET_RATIO: f64 = 1.05;
-
-/// A search of one method.
-#[derive(Clone, Debug)]
-pub struct MethodRun {
-    pub method: Method,
-    pub out: Outcome,
-    pub seconds: f64,
-}
-
-/// The network's bounds.
+/// The network's bounds: the ROI as one box, and the hint's partition.
 #[derive(Clone, Debug)]
 pub struct NetworkLipschitz {
+    /// the naive product of layer norms (valid on all of R^n)
     pub naive: f64,
-    /// the ROI as one box: interval Jacobian, and the LP with its time
+    /// the ROI as one box: interval Jacobian, Taylor-model Jacobian
     pub roi_interval: f64,
     pub roi_taylor: f64,
-    pub roi_lp: Option<(f64, f64)>,
-    pub runs: Vec<MethodRun>,
-    pub grid: Grid,
+    pub out: Outcome,
+    pub roi: RoiCells,
     pub theory: Theory,
 }
 
 impl NetworkLipschitz {
-    /// The best proved bound (the smaller supremum of the runs; the ROI bounds otherwise).
+    /// The best proved bound (the partition's, or a ROI bound where it is smaller).
     pub fn proved(&self) -> f64 {
-        let mut b = self.roi_interval.min(self.naive).min(self.roi_taylor);
-        if let Some((l, _)) = self.roi_lp {
-            b = b.min(l);
-        }
-        self.runs.iter().fold(b, |b, r| b.min(r.out.sup))
-    }
-
-    /// The best proved lower bound.
-    pub fn lower(&self) -> f64 {
-        self.runs.iter().fold(0.0, |b, r| b.max(r.out.lower))
+        self.roi_interval
+            .min(self.naive)
+            .min(self.roi_taylor)
+            .min(self.out.sup)
     }
 }
 
-/// Bounds the Lipschitz constant of a network over the ROI.
+/// Bounds the Lipschitz constant of a network over the ROI on every leaf of the hint
+/// `hints.lipschitz` (a leaf marked 2 also gets the LP bound from its dual vectors, the
+/// hint's next `lp_count * lp_rows` dual words); `Err` says why the hint is rejected.
 pub fn compute_network(
     p: &ProblemModel,
     m: &IntervalModel,
     net: &NetworkModel,
-    opts: &NetworkOptions,
-    claim: Option<f64>,
-    progress: &Progress,
-) -> NetworkLipschitz {
+    hint: &BoxHint,
+) -> Result<NetworkLipschitz, String> {
     let n = p.dim;
-    let mut g = Gradient::new(NetEval::new(net, n), Method::Jacobian);
-    g.duals = opts.duals;
-    let naive = g.naive();
-    let whole = Grid::new(p, &vec![1; n]);
-    let (c, r) = whole.center_radius(&crate::verify::network::bnb::Piece {
-        cell: 0,
-        level: 0,
-        local: vec![0; n],
-    });
-    let roi_interval = g.norm(&g.backward(&c, &r)).sup();
-    let roi_taylor = g.model_norm(&g.models(&c, &r)).sup();
-    let with_lp = opts.method != LipschitzMethod::Interval;
-    let roi_lp = with_lp.then(|| {
-        let t = Instant::now();
-        let v = g.lp_bound(&g.lp_boxes(&c, &r));
-        (v, t.elapsed().as_secs_f64())
-    });
-    let grid = Grid::new(p, &start_cells(&vec![opts.cells; n], opts.budget));
-    let methods: Vec<Method> = match opts.method {
-        LipschitzMethod::Interval => vec![Method::Jacobian],
-        LipschitzMethod::Lp => vec![Method::Lp],
-        LipschitzMethod::Both => vec![Method::Jacobian, Method::Lp],
+    let g = Gradient::new(NetEval::new(net, n));
+    let roi = RoiCells::of_hint(p, hint)?;
+    let per_leaf = g.lp_count().saturating_mul(g.lp_rows());
+    let (_, seconds) = hint.leaf_counts();
+    if (hint.duals.len() as u64) != (per_leaf as u64).saturating_mul(seconds) {
+        return Err(format!(
+            "{seconds} LP leaves need {} dual words each ({} LPs of {} rows), the hint has {} in all",
+            per_leaf,
+            g.lp_count(),
+            g.lp_rows(),
+            hint.duals.len()
+        ));
+    }
+    let second = |k: usize, xc: &[f64], r: &[f64]| {
+        let y = hint.duals.get(k * per_leaf..(k + 1) * per_leaf)?;
+        Some(g.lp_bound_with(&g.lp_boxes(xc, r), y))
     };
-    let mut runs = Vec::new();
-    for method in methods {
-        g.method = method;
-        let settings = Settings {
-            cells: grid.cells.clone(),
-            max_depth: opts.depth,
-            budget: opts.budget,
-            ratio: TARGET_RATIO,
-            claim,
-            tighten_budget: if method == Method::Lp {
-                opts.lp_boxes
-            } else {
-                0
-            },
-        };
-        let t = Instant::now();
-        let out = search(&g, &grid, &settings, &|k| progress.inc(k));
-        runs.push(MethodRun {
-            method,
-            out,
-            seconds: t.elapsed().as_secs_f64(),
-        });
-    }
-    NetworkLipschitz {
+    let out = bound_hint(&g, &roi, &hint.tokens, Some(&second))?;
+    let naive = g.naive();
+    let (c, r) = RoiCells::new(p, &vec![1; n]).center_radius(&Piece::root(0, n));
+    Ok(NetworkLipschitz {
         naive,
-        roi_interval,
-        roi_taylor,
-        roi_lp,
-        runs,
-        grid,
+        roi_interval: g.norm(&g.backward(&c, &r)).sup(),
+        roi_taylor: g.model_norm(&g.models(&c, &r)).sup(),
+        out,
+        roi,
         theory: theory(p, m),
-    }
+    })
 }
 
 /// The check of a network value.
 pub fn check_network(claim: Option<&Dec>, r: &NetworkLipschitz) -> CheckReport {
     let proved = r.proved();
-    let lower = r.lower();
-    let roi_lp = r
-        .roi_lp
-        .map_or(String::new(), |(v, _)| format!(", LP {}", print_upper(v)));
-    let runs: Vec<String> = r
-        .runs
-        .iter()
-        .map(|run| {
-            let stop = match run.out.stop {
-                Stop::Tight => "tight",
-                Stop::Depth => "depth limit",
-                Stop::Budget => "budget",
-            };
-            format!(
-                "{} {} ({} boxes, {} LP-tightened, depth <= {}, stopped: {stop})",
-                match run.method {
-                    Method::Jacobian => "Taylor-model Jacobian",
-                    Method::Lp => "interval + LP",
-                },
-                print_upper(run.out.sup),
-                run.out.bounded,
-                run.out.tightened,
-                run.out.deepest,
-            )
-        })
-        .collect();
     let how = format!(
-        "sup over the ROI of ||grad W||_1 (W is L-Lipschitz for the inf-norm on states) <= {}; naive product of layer norms {}; ROI as one box: interval Jacobian {}, Taylor-model Jacobian {}{roi_lp}; branch and bound from {} cells: {}; ||grad W||_1 >= {} at a box center; {}",
+        "sup over the ROI of ||grad W||_1 (W is L-Lipschitz for the inf-norm on states) <= {}; naive product of layer norms {}; ROI as one box: interval Jacobian {}, Taylor-model Jacobian {}; Taylor-model Jacobian on {}: {}; ||grad W||_1 >= {} at a box center; {}",
         print_upper(proved),
         print_upper(r.naive),
         print_upper(r.roi_interval),
         print_upper(r.roi_taylor),
-        r.grid.cells.iter().map(|c| c.to_string()).collect::<Vec<_>>().join("x"),
-        runs.join("; "),
-        print_lower(lower),
+        partition_text(&r.roi, &r.out, "the LP bound"),
+        print_upper(r.out.sup),
+        print_lower(r.out.lower),
         theory_text(&r.theory, proved),
     );
     let mut row = claim_row(
         claim,
         |q| le_f64_rat(proved, q),
-        lower,
+        r.out.lower,
         print_upper(proved),
         how,
     );
-    if let Some(best) = r.runs.last() {
-        row.histogram = Some(histogram_with(&best.out.per_cell, &EDGES));
-    }
+    row.histogram = Some(histogram_with(&r.out.per_cell, &EDGES));
     row
 }

@@ -46,6 +46,23 @@ pub fn bound_row(
     )
 }
 
+/// The failed row of check `name` whose hint file `role` is missing or rejected (`why`):
+/// nothing is bounded without it, and the checker does not search for one.
+pub fn hint_row(
+    name: &str,
+    claim: Option<&crate::format::decimal::Dec>,
+    role: &str,
+    why: &str,
+) -> CheckReport {
+    report::check(
+        name,
+        false,
+        claim.map(|c| c.to_string()),
+        None,
+        format!("{role}: {why}; the check bounds the partition a hint gives and does not search for one (`hjrl prove CERT` writes it)"),
+    )
+}
+
 /// A failed `unchecked_claim` row for claim `name`, saying why.
 pub fn unchecked_claim(name: &str, why: &str) -> CheckReport {
     report::check(

@@ -514,7 +514,7 @@ pub fn compute_network(
     hint: &SignHint,
 ) -> SignResult {
     use crate::verify::network::forward::NetEval;
-    use crate::verify::network::residual::{Grid, Piece};
+    use crate::verify::network::partition::{Piece, RoiCells as Grid};
     let zeta: BigRational = zero_tolerance(claim).to_rational();
     let shape: Vec<usize> = m.shape.iter().map(|&s| s - 1).collect();
     let eval = NetEval::new(net, m.dim);

@@ -14,20 +14,11 @@
 // The only f64 operations here are negations (exact); bounds are interval operations.
 #![allow(clippy::float_arithmetic)]
 
-use super::bnb::{Bounder, BoxBound};
 use super::forward::NetEval;
+use super::partition::{Bounder, BoxBound};
 use super::taylor::{self, ITm, Tms};
 use crate::verify::ival::{self, Ival};
-use crate::verify::lp::{safe_upper_bound, DualSource, Lp, Row};
-
-/// How a box's gradient norm is bounded.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Method {
-    /// the Jacobian enclosed by degree-2 Taylor models of the backward pass
-    Jacobian,
-    /// the same, tightened by the LP relaxation on boxes the search would otherwise split
-    Lp,
-}
+use crate::verify::lp::{safe_upper_bound, Lp, Row};
 
 /// The backward pass over one box in degree-2 Taylor models (of the box coordinates).
 #[derive(Clone, Debug)]
@@ -63,9 +54,6 @@ pub struct Backward {
 /// The network's gradient, bounded over boxes.
 pub struct Gradient {
     pub net: NetEval,
-    pub method: Method,
-    /// where the LP bound's dual vectors come from (untrusted; `None`: the LP bound is +inf)
-    pub duals: Option<DualSource>,
     /// sigma_i = |s_out s_in_i|, enclosed
     sigma: Vec<Ival>,
     /// W_l^T per layer (cols x rows, row-major)
@@ -73,7 +61,7 @@ pub struct Gradient {
 }
 
 impl Gradient {
-    pub fn new(net: NetEval, method: Method) -> Gradient {
+    pub fn new(net: NetEval) -> Gradient {
         let sigma = net
             .in_scale
             .iter()
@@ -92,13 +80,7 @@ impl Gradient {
                 t
             })
             .collect();
-        Gradient {
-            net,
-            method,
-            duals: None,
-            sigma,
-            wt,
-        }
+        Gradient { net, sigma, wt }
     }
 
     /// The backward pass over the box xc +- r in Taylor models.
@@ -297,55 +279,105 @@ impl Gradient {
         (p * s).sup()
     }
 
-    /// The LP bound on sup over the box of ||grad W||_1 (+inf when there is no dual source or
-    /// it gives no vector).
-    ///
-    /// Guarantee: every x of the box gives a feasible point of each LP built here (the
-    /// enclosures of `b` are its variable bounds, the linear backward steps its equality
-    /// rows, McCormick's envelopes of delta = t d its inequalities), and
-    /// ||grad W(x)||_1 <= max over the objectives of c^T (that point); each maximum is
-    /// bounded by `safe_upper_bound` whatever dual vector Clarabel returns.
-    pub fn lp_bound(&self, b: &Backward) -> f64 {
+    /// How many LPs bound ||grad W||_1 on a box: one per sign pattern up to 3 dimensions
+    /// (2^n), else two per axis (max u_i and max -u_i).
+    pub fn lp_count(&self) -> usize {
+        let n = self.dim();
+        if n <= 3 {
+            1 << n
+        } else {
+            2 * n
+        }
+    }
+
+    /// Rows of every LP of [`Gradient::lp_programs`] (the network's shape alone fixes it:
+    /// one equality per neuron of the backward pass's transposed products, four McCormick
+    /// rows per neuron).
+    pub fn lp_rows(&self) -> usize {
+        let layers = &self.net.layers;
+        let eq: usize = layers.iter().map(|l| l.cols).sum();
+        let mc: usize = layers.iter().map(|l| 4 * l.rows).sum();
+        eq + mc
+    }
+
+    /// The LPs whose maxima bound ||grad W||_1 over the box of `b` (their dual vectors, in
+    /// this order, are what a Lipschitz hint carries per LP leaf). With s_i >= sigma_i the
+    /// upper ends: up to 3 dimensions, one LP per sign pattern p with objective
+    /// sum_i p_i s_i u_i; above, per axis i, max u_i and max -u_i.
+    pub fn lp_programs(&self, b: &Backward) -> Vec<Lp> {
         let n = self.dim();
         let sig: Vec<f64> = self.sigma.iter().map(|s| s.sup()).collect();
         let base = self.relaxation(b);
         let u0 = base.c.len() - n;
-        let solve = |c: Vec<f64>| -> f64 {
+        let with = |coef: Vec<(usize, f64)>| {
             let mut lp = base.clone();
-            lp.c = c;
-            self.duals
-                .and_then(|source| source(&lp))
-                .map_or(f64::INFINITY, |y| safe_upper_bound(&lp, &y))
+            for (j, v) in coef {
+                lp.c[u0 + j] = v;
+            }
+            lp
         };
-        let mut total = ival::ZERO;
         if n <= 3 {
-            // ||sigma u||_1 = max over sign patterns s of sum s_i sigma_i u_i
-            let mut best = ival::ZERO;
-            for pattern in 0..(1usize << n) {
-                let mut c = vec![0.0; base.c.len()];
-                for i in 0..n {
-                    c[u0 + i] = if (pattern >> i) & 1 == 1 {
-                        -sig[i]
-                    } else {
-                        sig[i]
-                    };
-                }
-                best = ival::max(best, pt(solve(c)));
-            }
-            total = best;
+            (0..(1usize << n))
+                .map(|pattern| {
+                    with(
+                        (0..n)
+                            .map(|i| {
+                                (
+                                    i,
+                                    if (pattern >> i) & 1 == 1 {
+                                        -sig[i]
+                                    } else {
+                                        sig[i]
+                                    },
+                                )
+                            })
+                            .collect(),
+                    )
+                })
+                .collect()
         } else {
-            // ||sigma u||_1 <= sum_i sigma_i max(max u_i, max -u_i)
-            for i in 0..n {
-                let mut m = ival::ZERO;
-                for sgn in [1.0, -1.0] {
-                    let mut c = vec![0.0; base.c.len()];
-                    c[u0 + i] = sgn;
-                    m = ival::max(m, pt(solve(c)));
-                }
-                total += pt(sig[i]) * m;
-            }
+            (0..n)
+                .flat_map(|i| [with(vec![(i, 1.0)]), with(vec![(i, -1.0)])])
+                .collect()
         }
-        total.sup()
+    }
+
+    /// The LP bound on sup over the box of ||grad W||_1 from `duals`, one dual vector per LP
+    /// of [`Gradient::lp_programs`] concatenated (+inf when the length is not
+    /// `lp_count() * lp_rows()`).
+    ///
+    /// Guarantee: every x of the box gives a feasible point of each LP (the enclosures of
+    /// `b` are its variable bounds, the linear backward steps its equality rows, McCormick's
+    /// envelopes of delta = t d its inequalities), and ||grad W(x)||_1 <= the max over the
+    /// sign patterns of the objectives at that point (up to 3 dimensions), or
+    /// <= sum_i sigma_i max(max u_i, max -u_i) (above); each maximum is bounded by
+    /// `safe_upper_bound` whatever the dual vector.
+    pub fn lp_bound_with(&self, b: &Backward, duals: &[f64]) -> f64 {
+        let n = self.dim();
+        let rows = self.lp_rows();
+        let lps = self.lp_programs(b);
+        if rows == 0 || duals.len() != lps.len() * rows {
+            return f64::INFINITY;
+        }
+        let maxima: Vec<Ival> = lps
+            .iter()
+            .zip(duals.chunks_exact(rows))
+            .map(|(lp, y)| pt(safe_upper_bound(lp, y)))
+            .collect();
+        let total = if n <= 3 {
+            maxima.iter().fold(ival::ZERO, |m, &v| ival::max(m, v))
+        } else {
+            (0..n).fold(ival::ZERO, |t, i| {
+                let m = ival::max(ival::max(maxima[2 * i], maxima[2 * i + 1]), ival::ZERO);
+                t + self.sigma[i] * m
+            })
+        };
+        let s = total.sup();
+        if s.is_nan() {
+            f64::INFINITY
+        } else {
+            s
+        }
     }
 
     /// The LipLP relaxation's constraints (objective zero); variables per layer t, d, delta,
@@ -467,10 +499,6 @@ impl Bounder for Gradient {
             value: m.value,
         }
     }
-
-    fn tighten(&self, xc: &[f64], r: &[f64]) -> Option<f64> {
-        (self.method == Method::Lp).then(|| self.lp_bound(&self.lp_boxes(xc, r)))
-    }
 }
 
 #[cfg(test)]
@@ -533,10 +561,25 @@ mod tests {
         (f64::NAN, [f64::NAN; 2])
     }
 
-    fn gradient(net: &NetworkModel, method: Method) -> Gradient {
-        let mut g = Gradient::new(NetEval::new(net, 2), method);
-        g.duals = Some(|lp| hjrl_lp::solve_max(&lp.c, &lp.row_refs(), &lp.lo, &lp.hi).map(|s| s.1));
-        g
+    fn gradient(net: &NetworkModel) -> Gradient {
+        Gradient::new(NetEval::new(net, 2))
+    }
+
+    impl Gradient {
+        /// The LP bound with Clarabel's dual vectors (the untrusted solver, a dev-dependency).
+        fn lp_bound(&self, b: &Backward) -> f64 {
+            let lps = self.lp_programs(b);
+            let rows = self.lp_rows();
+            assert!(lps.iter().all(|lp| lp.rows.len() == rows));
+            let duals: Vec<f64> = lps
+                .iter()
+                .flat_map(|lp| {
+                    hjrl_lp::solve_max(&lp.c, &lp.row_refs(), &lp.lo, &lp.hi)
+                        .map_or(vec![0.0; rows], |s| s.1)
+                })
+                .collect();
+            self.lp_bound_with(b, &duals)
+        }
     }
 
     /// A 2-3-3-1 SIREN: on a box and on the whole ROI, the LP bound is >= the largest
@@ -544,7 +587,7 @@ mod tests {
     #[test]
     fn tiny_network_lp_bound_dominates_exhaustive_grid() {
         let net = siren(3, 3, 1.0);
-        let g = gradient(&net, Method::Lp);
+        let g = gradient(&net);
         for (xc, r) in [
             ([0.3, -0.2], [0.05, 0.05]),
             ([0.0, 0.0], [2.5, 2.5]),
@@ -575,11 +618,25 @@ mod tests {
         }
     }
 
+    /// Every LP has `lp_rows` rows, and a dual vector of the wrong length gives +inf.
+    #[test]
+    fn lp_rows_and_dual_lengths() {
+        let net = siren(5, 4, 1.0);
+        let g = gradient(&net);
+        let b = g.backward(&[0.4, 0.1], &[0.4, 0.4]);
+        let lps = g.lp_programs(&b);
+        assert_eq!(lps.len(), g.lp_count());
+        assert!(lps.iter().all(|lp| lp.rows.len() == g.lp_rows()));
+        let zeros = vec![0.0; g.lp_count() * g.lp_rows()];
+        assert!(g.lp_bound_with(&b, &zeros).is_finite());
+        assert!(g.lp_bound_with(&b, &zeros[1..]).is_infinite());
+    }
+
     /// The LP is a relaxation: on a box where the interval Jacobian is loose, it is tighter.
     #[test]
     fn lp_tightens_the_interval_jacobian() {
         let net = siren(5, 8, 1.0);
-        let g = gradient(&net, Method::Lp);
+        let g = gradient(&net);
         let b = g.backward(&[0.4, 0.1], &[0.4, 0.4]);
         let (interval, lp) = (g.norm(&b).sup(), g.lp_bound(&b));
         assert!(lp < 0.95 * interval, "lp {lp} vs interval {interval}");
@@ -599,7 +656,7 @@ mod tests {
             rx in 0.001f64..1.0, ry in 0.001f64..1.0,
         ) {
             let net = siren(seed, h, gain);
-            let g = gradient(&net, Method::Lp);
+            let g = gradient(&net);
             let (xc, r) = ([cx, cy], [rx, ry]);
             let b = g.backward(&xc, &r);
             let interval = g.norm(&b).sup();

@@ -3,9 +3,9 @@
 //! (avoid), bounded on boxes from degree-2 Taylor models of W, of grad W (the backward pass
 //! of `gradient`), of h (`residual`'s cost model) and of f(x, u) = A x + B u.
 
-use super::bnb::{Bounder, BoxBound};
 use super::forward::NetEval;
-use super::gradient::{Gradient, Method};
+use super::gradient::Gradient;
+use super::partition::{Bounder, BoxBound};
 use super::residual::Operator;
 use super::taylor::{self, ITm};
 use crate::format::model::ProblemModel;
@@ -46,7 +46,7 @@ impl Hjb {
             })
             .collect();
         Hjb {
-            grad: Gradient::new(NetEval::new(net, p.dim), Method::Jacobian),
+            grad: Gradient::new(NetEval::new(net, p.dim)),
             op: Operator::new(p, im, net),
             lambda: im.lambda,
             a,

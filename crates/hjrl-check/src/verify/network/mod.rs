@@ -2,8 +2,9 @@
 //!
 //! [`taylor`] holds degree-2 Taylor models over a box (f64 coefficients with a priori
 //! rounding bounds from [`fp`] for the wide layers, interval coefficients elsewhere);
-//! [`forward`] pushes models through the network; [`residual`] bounds W - T W on boxes and
-//! searches the ROI by branch and bound. The sign check of networks evaluates the same
+//! [`forward`] pushes models through the network; [`residual`] bounds W - T W on boxes;
+//! [`partition`] takes the supremum of a box bound over the partition of the ROI that a hint
+//! gives (the prover's branch and bound chose it). The sign check of networks evaluates the same
 //! models of W on the classified pieces (`checks::sign`).
 //!
 //! This is the one part of the checker with f64 arithmetic in its hot loop (the checker's
@@ -13,10 +14,10 @@
 #[doc = include_str!("../../../../../proofs-notes/network_residual.md")]
 pub mod note {}
 
-pub mod bnb;
 pub mod forward;
 pub mod fp;
 pub mod gradient;
 pub mod hjb;
+pub mod partition;
 pub mod residual;
 pub mod taylor;

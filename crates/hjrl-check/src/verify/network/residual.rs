@@ -8,9 +8,8 @@
 // `!(a <= b)` is deliberate throughout: a NaN must take the safe branch.
 #![allow(clippy::float_arithmetic, clippy::neg_cmp_op_on_partial_ord)]
 
-use super::bnb::Bounder;
-pub use super::bnb::{search, BoxBound, Grid, Outcome, Piece, Settings, Stop};
 use super::forward::NetEval;
+use super::partition::{Bounder, BoxBound};
 use super::taylor::{ITm, Layout};
 use crate::format::model::ProblemModel;
 use crate::format::network::NetworkModel;
@@ -79,10 +78,7 @@ impl Operator {
             coords: p.cost.coords.clone(),
             cost: p.cost.kind,
             mode: p.mode,
-            grad: super::gradient::Gradient::new(
-                NetEval::new(net, n),
-                super::gradient::Method::Jacobian,
-            ),
+            grad: super::gradient::Gradient::new(NetEval::new(net, n)),
         }
     }
 
@@ -265,10 +261,6 @@ impl Bounder for Operator {
     fn bound_box(&self, xc: &[f64], r: &[f64]) -> BoxBound {
         Operator::bound_box(self, xc, r)
     }
-
-    fn tighten(&self, xc: &[f64], r: &[f64]) -> Option<f64> {
-        Some(self.lipschitz_bound(xc, r))
-    }
 }
 
 #[cfg(test)]
@@ -424,35 +416,46 @@ pub(crate) mod tests {
         }
     }
 
-    /// The search over a small partition: the proved supremum covers a dense sample, the
-    /// lower bound is attained, and the result does not depend on the number of threads.
+    /// A hint's partition (20 x 20 cells, every other cell split twice, some leaves marked
+    /// for the Lipschitz bound): the proved supremum covers a dense sample, the lower bound
+    /// is attained, and the result does not depend on the number of threads.
     #[test]
-    fn search_covers_a_dense_sample_and_is_deterministic() {
+    fn partition_covers_a_dense_sample_and_is_deterministic() {
+        use crate::format::box_hint::{LEAF, SECOND, SPLIT};
+        use crate::verify::network::partition::{bound_hint, RoiCells};
         let p = stage2("reach");
         let im = IntervalModel::new(&p);
         let net = siren(7, 8, 30.0);
         let op = Operator::new(&p, &im, &net);
-        let grid = Grid::new(&p, &[20, 20]);
-        let s = Settings {
-            cells: vec![20, 20],
-            max_depth: 4,
-            budget: 4000,
-            ratio: 1.3,
-            claim: None,
-            tighten_budget: 100,
-        };
+        let roi = RoiCells::new(&p, &[20, 20]);
+        let mut tokens = Vec::new();
+        for cell in 0..400 {
+            if cell % 2 == 0 {
+                tokens.push(SPLIT);
+                for k in 0..4 {
+                    tokens.push(SPLIT);
+                    tokens.extend([LEAF, if k == 1 { SECOND } else { LEAF }, LEAF, LEAF]);
+                }
+            } else {
+                tokens.push(if cell % 3 == 0 { SECOND } else { LEAF });
+            }
+        }
+        let second = |_: usize, xc: &[f64], r: &[f64]| Some(op.lipschitz_bound(xc, r));
         let run = |threads: usize| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
                 .unwrap()
-                .install(|| search(&op, &grid, &s, &|_| {}))
+                .install(|| bound_hint(&op, &roi, &tokens, Some(&second)).unwrap())
         };
         let a = run(1);
         let b = run(2);
         assert_eq!(a.sup.to_bits(), b.sup.to_bits());
         assert_eq!(a.worst, b.worst);
-        assert_eq!(a.bounded, b.bounded);
+        assert_eq!(
+            (a.leaves, a.second, a.deepest),
+            (200 * 16 + 200, 200 + 67, 2)
+        );
         let mut sampled = 0.0f64;
         for i in 0..=200 {
             for j in 0..=200 {
@@ -461,7 +464,7 @@ pub(crate) mod tests {
             }
         }
         assert!(sampled <= a.sup + 1e-9, "{sampled} > {}", a.sup);
-        let (c, _) = grid.center_radius(&a.lower_at);
+        let (c, _) = roi.center_radius(&a.lower_at);
         let at = residual_f64(&net, false, [c[0], c[1]]).0.abs();
         assert!(
             a.lower <= at + 1e-9,
