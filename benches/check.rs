@@ -10,6 +10,11 @@
 //!   items = nodes x actions, or x K steps for a finite horizon);
 //! - `lipschitz`: items = cells (the run's time minus the operator run's);
 //! - `sign`: items = hint tokens, i.e. pieces (the run's time minus the operator run's).
+//!
+//! `HJRL_BENCH_NET=CERT` (a network certificate, e.g. one `hjrl train` wrote) adds the
+//! network checks: the certificate is proved (`hjrl prove`'s defaults) into a copy, then each
+//! of `bellman_residual`, `lipschitz`, `hjb_residual` is checked alone (the other box hints
+//! removed), best of 3; items = the hint's leaves.
 
 use hjrl::format::limits::Limits;
 use hjrl::format::model::{HorizonModel, ProblemModel};
@@ -53,7 +58,11 @@ fn bench(preset: &str, dir: &Path) -> anyhow::Result<()> {
     let cert = dir.join(format!("{preset}.cert.json"));
     write_cert::write_certificate(&cert, &problem, &sol, &write_cert::ClaimOptions::default())?;
     let t = Instant::now();
-    let proved = hjrl::prove::prove(&cert, &Default::default(), &Limits::default())?;
+    let opts = hjrl::prove::ProveOptions {
+        sign: true,
+        ..Default::default()
+    };
+    let proved = hjrl::prove::prove(&cert, &opts, &Limits::default())?;
     let prove_s = t.elapsed().as_secs_f64();
     let full: Value = serde_json::from_slice(&std::fs::read(&cert)?)?;
     let nodes = model.node_count as u64;
@@ -91,12 +100,55 @@ fn bench(preset: &str, dir: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The network checks of the certificate at `src`, one at a time.
+fn bench_network(src: &Path, dir: &Path) -> anyhow::Result<()> {
+    let full: Value = serde_json::from_slice(&std::fs::read(src)?)?;
+    let from = src.parent().unwrap_or(Path::new("."));
+    let weights = full["value"]["path"]
+        .as_str()
+        .unwrap_or_default()
+        .to_string();
+    std::fs::copy(from.join(&weights), dir.join(&weights))?;
+    let cert = dir.join("net.cert.json");
+    let mut j = full.clone();
+    j.as_object_mut().map(|o| o.remove("hints"));
+    std::fs::write(&cert, serde_json::to_vec_pretty(&j)?)?;
+    let t = Instant::now();
+    let proved = hjrl::prove::prove(&cert, &Default::default(), &Limits::default())?;
+    let prove_s = t.elapsed().as_secs_f64();
+    let full: Value = serde_json::from_slice(&std::fs::read(&cert)?)?;
+    for b in &proved.boxes {
+        let role = b.role.trim_start_matches("hints.");
+        let mut j = full.clone();
+        let hints = j["hints"].as_object_mut().expect("hints");
+        hints.retain(|k, _| k == role);
+        let claim = if role == "residual" {
+            "bellman_residual"
+        } else {
+            role
+        };
+        let s = timed(&cert, &j, &["contraction_modulus", claim])?;
+        println!(
+            "network {role}: {} leaves ({} marked) in {s:.3} s ({:.3e} leaves/s); searched in {:.3} s",
+            b.leaves,
+            b.second,
+            b.leaves as f64 / s.max(1e-9),
+            b.seconds
+        );
+    }
+    println!("network: prove {prove_s:.2} s in all (with its sign search when claimed)");
+    Ok(())
+}
+
 fn main() -> anyhow::Result<()> {
     let presets = std::env::var("HJRL_BENCH_PRESETS")
         .unwrap_or_else(|_| "di2d-stage2,di2d-stage1-T2".to_string());
     let dir = tempfile::tempdir()?;
     for p in presets.split(',').filter(|p| !p.is_empty()) {
         bench(p, dir.path())?;
+    }
+    if let Ok(net) = std::env::var("HJRL_BENCH_NET") {
+        bench_network(Path::new(&net), dir.path())?;
     }
     Ok(())
 }

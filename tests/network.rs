@@ -70,6 +70,43 @@ fn python_export_round_trips_and_verifies_its_modulus() {
     let t = text(&o);
     assert_eq!(code(&o), 1, "{t}");
     assert!(t.contains("(the claim is false)"), "{t}");
+    // --tighten: every upper-bound claim becomes what the checker proves, which verifies
+    let o = run(hjrl()
+        .args([
+            "prove",
+            "--tighten",
+            "--lipschitz-cells",
+            "4",
+            "--hjb-cells",
+            "8",
+        ])
+        .arg(&cert2));
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    assert!(
+        text(&o).contains("tightened: contraction_modulus, bellman_residual"),
+        "{}",
+        text(&o)
+    );
+    let claims = read_json(&cert2)["claims"].clone();
+    let residual: f64 = claims["bellman_residual"]
+        .as_str()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        residual < 1.0 && claims["lipschitz"].is_string() && claims["hjb_residual"].is_string(),
+        "{claims}"
+    );
+    let json = dir.path().join("tight.json");
+    let o = run(hjrl_verify().arg(&cert2).arg("--json").arg(&json));
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    for row in read_json(&json)["checks"].as_array().unwrap() {
+        if ["bellman_residual", "lipschitz", "hjb_residual"]
+            .contains(&row["name"].as_str().unwrap())
+        {
+            assert_eq!(row["claimed"], row["proved"], "{row}");
+        }
+    }
 }
 
 #[test]

@@ -329,6 +329,12 @@ struct ProveFlags {
     /// threshold such as `hjrl-verify --max-sign-mismatches` given on the command line).
     #[arg(long)]
     sign: bool,
+    /// Then set every upper-bound claim (`contraction_modulus`, `bellman_residual`,
+    /// `lipschitz`, `hjb_residual`; `max_sign_mismatches` when made) to what the checker
+    /// proves with the hints (the network searches then run to their target ratios instead
+    /// of stopping at the claims).
+    #[arg(long)]
+    tighten: bool,
     /// Bisection depth of undecided cells in the `sign` search (default: 3 up to 3
     /// dimensions, 0 above, where each level costs 2^n children).
     #[arg(long, value_parser = clap::value_parser!(u32).range(0..=8))]
@@ -377,6 +383,7 @@ impl ProveFlags {
         hjrl::prove::ProveOptions {
             sign_depth: self.sign_depth,
             sign: self.sign,
+            tighten: self.tighten,
             network: NetworkSearch {
                 residual_cells: self.residual_cells.map(size),
                 residual_depth: self.residual_depth.unwrap_or(d.residual_depth),
@@ -431,10 +438,20 @@ fn run_prove(
                     proved.seconds
                 )
             }
-            None => println!(
+            None if proved.sign_searched => println!(
                 "proved: no sign hint (the classification does not apply to this problem), {:.3} s",
                 proved.seconds
             ),
+            None => println!(
+                "proved: no sign hint (no sign claim; `--sign` asks for one), {:.3} s",
+                proved.seconds
+            ),
+        }
+        if !proved.tightened.is_empty() {
+            println!(
+                "tightened: {} (set to what hjrl-verify proves with the hints)",
+                proved.tightened.join(", ")
+            );
         }
         for b in &proved.boxes {
             println!(

@@ -9,6 +9,7 @@ pub mod boxes;
 pub mod greedy;
 pub mod network;
 pub mod sign;
+pub mod tighten;
 
 use crate::format::cert_v1::{FileRef, Hints};
 use crate::format::decimal::Dec;
@@ -24,6 +25,8 @@ use std::time::Instant;
 /// What `prove` wrote.
 #[derive(Clone, Debug)]
 pub struct Proved {
+    /// whether the sign search ran (the certificate makes a sign claim, or it was asked for)
+    pub sign_searched: bool,
     /// the sign hint file, when the classification applies to the problem
     pub sign: Option<PathBuf>,
     pub sign_tokens: usize,
@@ -32,6 +35,8 @@ pub struct Proved {
     pub sign_cells: Option<[Dec; 2]>,
     /// network values: per box hint written, its role, what its search proved and found
     pub boxes: Vec<BoxProved>,
+    /// `--tighten`: the claims set to what the checker proved
+    pub tightened: Vec<&'static str>,
     pub seconds: f64,
 }
 
@@ -58,6 +63,9 @@ pub struct ProveOptions {
     /// write the sign hint even when the certificate makes no sign claim (for a sign
     /// threshold given to `hjrl-verify` on its command line)
     pub sign: bool,
+    /// `--tighten`: search without the claims' steering, then set every upper-bound claim to
+    /// what the checker proves with the hints ([`tighten`])
+    pub tighten: bool,
     /// the network searches
     pub network: network::NetworkSearch,
 }
@@ -160,34 +168,49 @@ fn write_hint(
 /// scope gets no sign hint (the checker then says why no cell was decided).
 pub fn prove(cert_path: &Path, opts: &ProveOptions, limits: &Limits) -> Result<Proved, ProveError> {
     let start = Instant::now();
-    let loaded = integrity::load(cert_path, limits)?;
+    let loaded = integrity::load_without_hints(cert_path, limits)?;
     let m = IntervalModel::new(&loaded.problem);
     let mut cert = loaded.cert.clone();
     let mut out = Proved {
+        sign_searched: opts.sign || cert.claims.has_sign(),
         sign: None,
         sign_tokens: 0,
         sign_words: 0,
         sign_cells: None,
         boxes: Vec::new(),
+        tightened: Vec::new(),
         seconds: 0.0,
     };
-    if opts.sign || cert.claims.has_sign() {
+    if out.sign_searched {
         prove_sign(cert_path, &loaded, &m, opts.sign_depth, &mut cert, &mut out)?;
     }
     if let Some(net) = &loaded.network {
         if m.horizon == crate::verify::model::Horizon::Infinite {
-            prove_network(
+            let steer = !opts.tighten;
+            let ctx = NetworkCtx {
                 cert_path,
-                &loaded,
-                &m,
+                loaded: &loaded,
+                m: &m,
                 net,
-                &opts.network,
-                &mut cert,
-                &mut out,
-            )?;
+            };
+            prove_network(&ctx, &opts.network, steer, &mut cert, &mut out)?;
         }
     }
-    let mut text = serde_json::to_string_pretty(&cert).map_err(|e| ProveError::Write {
+    write_cert(cert_path, &cert)?;
+    if opts.tighten {
+        out.tightened = tighten::tighten(cert_path, &mut cert.claims, limits)?;
+        write_cert(cert_path, &cert)?;
+    }
+    out.seconds = start.elapsed().as_secs_f64();
+    Ok(out)
+}
+
+/// Writes the certificate (atomically).
+fn write_cert(
+    cert_path: &Path,
+    cert: &crate::format::cert_v1::Certificate,
+) -> Result<(), ProveError> {
+    let mut text = serde_json::to_string_pretty(cert).map_err(|e| ProveError::Write {
         path: cert_path.to_path_buf(),
         source: std::io::Error::other(e),
     })?;
@@ -195,9 +218,15 @@ pub fn prove(cert_path: &Path, opts: &ProveOptions, limits: &Limits) -> Result<P
     write_atomic(cert_path, text.as_bytes()).map_err(|source| ProveError::Write {
         path: cert_path.to_path_buf(),
         source,
-    })?;
-    out.seconds = start.elapsed().as_secs_f64();
-    Ok(out)
+    })
+}
+
+/// What the network searches read: the certificate, its loaded files and models.
+struct NetworkCtx<'a> {
+    cert_path: &'a Path,
+    loaded: &'a integrity::Loaded,
+    m: &'a IntervalModel,
+    net: &'a crate::format::network::NetworkModel,
 }
 
 /// The sign hint (and, when the certificate claims sign, the decided areas it proves).
@@ -245,18 +274,26 @@ fn prove_sign(
 }
 
 /// The box hints of a network value: the residual's and the Lipschitz constant's, and the HJB
-/// residual's for the travel cost.
+/// residual's for the travel cost (`steer`: the searches stop once they decide the claims).
 fn prove_network(
-    cert_path: &Path,
-    loaded: &integrity::Loaded,
-    m: &IntervalModel,
-    net: &crate::format::network::NetworkModel,
+    ctx: &NetworkCtx<'_>,
     s: &network::NetworkSearch,
+    steer: bool,
     cert: &mut crate::format::cert_v1::Certificate,
     out: &mut Proved,
 ) -> Result<(), ProveError> {
+    let NetworkCtx {
+        cert_path,
+        loaded,
+        m,
+        net,
+    } = *ctx;
     let p = &loaded.problem;
-    let claims = cert.claims.clone();
+    let claims = if steer {
+        cert.claims.clone()
+    } else {
+        Default::default()
+    };
     let stem = crate::solve::write_cert::stem(cert_path);
     let travel = p.cost.kind == crate::format::problem_v1::CostKind::Travel;
     let mut record = |role: &'static str, suffix: &str, t: Instant, found: boxes::Searched| {

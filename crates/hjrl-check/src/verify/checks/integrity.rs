@@ -137,6 +137,16 @@ fn read_verified(
 
 /// Loads everything the checks need, verifying integrity on the way.
 pub fn load(cert_path: &Path, limits: &Limits) -> Result<Loaded, InputError> {
+    load_with(cert_path, limits, true)
+}
+
+/// [`load`] without reading the hint files (`Loaded::hints` empty): for a producer that is
+/// about to write them (`hjrl prove`), whose old files may be missing or stale.
+pub fn load_without_hints(cert_path: &Path, limits: &Limits) -> Result<Loaded, InputError> {
+    load_with(cert_path, limits, false)
+}
+
+fn load_with(cert_path: &Path, limits: &Limits, hints: bool) -> Result<Loaded, InputError> {
     let (cert, problem, mut inputs) = read_certificate(cert_path, limits)?;
 
     // --- a network's description, before its file is read
@@ -174,7 +184,11 @@ pub fn load(cert_path: &Path, limits: &Limits) -> Result<Loaded, InputError> {
                 net.parameters()
             ),
         );
-        let hints = load_hints(cert_path, &cert, limits, &mut inputs)?;
+        let hints = if hints {
+            load_hints(cert_path, &cert, limits, &mut inputs)?
+        } else {
+            HintFiles::default()
+        };
         return Ok(Loaded {
             cert,
             problem,
@@ -243,7 +257,11 @@ pub fn load(cert_path: &Path, limits: &Limits) -> Result<Loaded, InputError> {
         sha256: sha,
     });
 
-    let hints = load_hints(cert_path, &cert, limits, &mut inputs)?;
+    let hints = if hints {
+        load_hints(cert_path, &cert, limits, &mut inputs)?
+    } else {
+        HintFiles::default()
+    };
     let check = report::check(
         "integrity",
         true,
