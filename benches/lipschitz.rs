@@ -38,10 +38,10 @@ fn load() -> anyhow::Result<(ProblemModel, NetworkModel, String)> {
 /// constants from the Taylor-model Jacobian (and, on a few cells, from the LP).
 fn residual_fallback(p: &ProblemModel, net: &NetworkModel, g: &Gradient) -> anyhow::Result<()> {
     use hjrl::verify::model::{step_map, IntervalModel};
-    use hjrl::verify::network::residual::Operator;
+    use hjrl::verify::network::residual::BoxResidual;
     use num_traits::ToPrimitive;
     let im = IntervalModel::new(p);
-    let op = Operator::new(p, &im, net);
+    let op = BoxResidual::new(p, &im, net);
     let (mq, nq) = step_map(p);
     let m: Vec<Vec<f64>> = mq
         .iter()

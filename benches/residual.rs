@@ -9,7 +9,7 @@
 use hjrl::format::limits::Limits;
 use hjrl::format::model::ProblemModel;
 use hjrl::verify::model::IntervalModel;
-use hjrl::verify::network::residual::Operator;
+use hjrl::verify::network::residual::BoxResidual;
 
 mod common;
 use common::siren;
@@ -20,7 +20,7 @@ fn main() -> anyhow::Result<()> {
     let model = ProblemModel::from_format(&problem, &Limits::default())
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     let im = IntervalModel::new(&model);
-    let op = Operator::new(&model, &im, &siren(256));
+    let op = BoxResidual::new(&model, &im, &siren(256));
     let boxes = 2000;
     let t = std::time::Instant::now();
     let mut worst = 0.0f64;

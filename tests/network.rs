@@ -83,7 +83,7 @@ fn python_export_round_trips_and_verifies_its_modulus() {
         .arg(&cert2));
     assert_eq!(code(&o), 0, "{}", text(&o));
     assert!(
-        text(&o).contains("tightened: contraction_modulus, bellman_residual"),
+        text(&o).contains("tightened: bellman_residual 1 -> "),
         "{}",
         text(&o)
     );

@@ -8,7 +8,7 @@
 use hjrl::learn::eval::Net;
 use hjrl::learn::train::{sampled_residual, Task};
 use hjrl::verify::model::IntervalModel;
-use hjrl::verify::network::residual::Operator;
+use hjrl::verify::network::residual::BoxResidual;
 use libfuzzer_sys::fuzz_target;
 
 mod common;
@@ -21,7 +21,7 @@ fuzz_target!(|data: &[u8]| {
     let r = 1e-4 + 0.1 * (1.0 + b.unit());
     let p = &problems()[usize::from(avoid)];
     let im = IntervalModel::new(p);
-    let op = Operator::new(p, &im, &net);
+    let op = BoxResidual::new(p, &im, &net);
     let bound = op.bound_box(&c, &[r, r]);
     let task = Task::new(p).expect("travel, infinite");
     let f = Net::new(&net);

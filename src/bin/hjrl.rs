@@ -248,6 +248,10 @@ struct TrainArgs {
     /// Also claim at most this many sign mismatches.
     #[arg(long)]
     max_sign_mismatches: Option<u64>,
+    /// Do not run `hjrl prove` on the certificate (no hints: `hjrl-verify` then fails the
+    /// network checks until `hjrl prove` is run).
+    #[arg(long)]
+    no_prove: bool,
     /// No progress bar and no summary.
     #[arg(short, long)]
     quiet: bool,
@@ -298,6 +302,7 @@ fn run_train(a: TrainArgs) -> Result<(), Failure> {
         quiet: a.quiet,
         zero_tolerance,
         max_sign_mismatches: a.max_sign_mismatches,
+        prove: !a.no_prove,
     };
     let line = hjrl::learn::commands::run_train(&problem, &model, &o)?;
     if !a.quiet {
@@ -447,10 +452,12 @@ fn run_prove(
                 proved.seconds
             ),
         }
-        if !proved.tightened.is_empty() {
+        for c in &proved.tightened {
             println!(
-                "tightened: {} (set to what hjrl-verify proves with the hints)",
-                proved.tightened.join(", ")
+                "tightened: {} {} -> {} (what hjrl-verify proves with the hints)",
+                c.name,
+                c.old.as_deref().unwrap_or("(none)"),
+                c.new
             );
         }
         for b in &proved.boxes {

@@ -63,6 +63,7 @@ pub fn run(o: &Options) -> anyhow::Result<PathBuf> {
             quiet: true,
             zero_tolerance: None,
             max_sign_mismatches: None,
+            prove: true,
         },
     )?;
     let train_wall = t.elapsed().as_secs_f64();

@@ -57,6 +57,8 @@ fn train_one(
             quiet: true,
             zero_tolerance: None,
             max_sign_mismatches: None,
+            // only the loss curves are used
+            prove: false,
         },
     )?;
     let c: serde_json::Value = serde_json::from_slice(&std::fs::read(cert)?)?;

@@ -20,6 +20,9 @@ pub struct TrainOptions {
     pub quiet: bool,
     pub zero_tolerance: Option<crate::format::decimal::Dec>,
     pub max_sign_mismatches: Option<u64>,
+    /// Run `hjrl prove` on the written certificate (its hints); off for runs that only
+    /// record losses (`hjrl experiment lambda-sweep`, `highdim`) or `hjrl train --no-prove`.
+    pub prove: bool,
 }
 
 /// States sampled for the trainer's residual estimate (2D; 4,000 above 2D, where each
@@ -157,12 +160,14 @@ pub fn run_train(
         stats(&claims),
     )?;
     // the hints of every claim (the checker never searches for them)
-    crate::prove::prove(
-        &paths.cert,
-        &Default::default(),
-        &crate::format::limits::Limits::default(),
-    )
-    .map_err(|e| anyhow::anyhow!("hjrl prove {}: {e}", paths.cert.display()))?;
+    if o.prove {
+        crate::prove::prove(
+            &paths.cert,
+            &Default::default(),
+            &crate::format::limits::Limits::default(),
+        )
+        .map_err(|e| anyhow::anyhow!("hjrl prove {}: {e}", paths.cert.display()))?;
+    }
     Ok(format!(
         "trained {} iterations in {:.1} s ({}); sampled residual {:.3e}, max ||grad W||_1 {lip:.4}, HJB residual {hjb:.3e}; wrote {} ({}, {})",
         summary.iterations,

@@ -9,7 +9,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use hjrl_check::format::box_hint::{BoxHint, LEAF, SECOND, SPLIT};
-use hjrl_check::verify::network::partition::{Bounder, Piece, RoiCells, MAX_LEVEL};
+use hjrl_check::verify::network::partition::{Bounder, CellBox, RoiCells, MAX_LEVEL};
 use rayon::prelude::*;
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, HashMap};
@@ -48,7 +48,7 @@ impl Settings {
 
 #[derive(Clone, Debug)]
 struct Leaf {
-    piece: Piece,
+    piece: CellBox,
     upper: f64,
     /// whether the second bound was tried on this box
     tightened: bool,
@@ -120,7 +120,7 @@ pub fn start_cells(requested: &[usize], budget: usize) -> Vec<usize> {
     c
 }
 
-fn bound<B: Bounder>(op: &B, roi: &RoiCells, piece: Piece) -> (Leaf, f64) {
+fn bound<B: Bounder>(op: &B, roi: &RoiCells, piece: CellBox) -> (Leaf, f64) {
     let (c, r) = roi.center_radius(&piece);
     let b = op.bound_box(&c, &r);
     let upper = if b.upper.is_nan() {
@@ -151,7 +151,7 @@ pub fn search<B: Bounder>(
     let count = roi.count();
     let first: Vec<(Leaf, f64)> = (0..count)
         .into_par_iter()
-        .map(|cell| bound(op, roi, Piece::root(cell, n)))
+        .map(|cell| bound(op, roi, CellBox::root(cell, n)))
         .collect();
     let mut bounded = count;
     let mut lower = 0.0f64;
@@ -222,7 +222,7 @@ pub fn search<B: Bounder>(
         let kids: Vec<(Leaf, f64)> = split
             .par_iter()
             .flat_map_iter(|t| (0..kids_each as u64).map(|c| t.piece.child(c)))
-            .collect::<Vec<Piece>>()
+            .collect::<Vec<CellBox>>()
             .into_par_iter()
             .map(|p| bound(op, roi, p))
             .collect();
@@ -250,14 +250,14 @@ pub fn search<B: Bounder>(
 /// bound improved it is marked 2 and its dual words go to the dual stream in token order).
 fn encode(roi: &RoiCells, leaves: Vec<Leaf>) -> BoxHint {
     let n = roi.cells.len();
-    let mut at: HashMap<Piece, Option<Vec<f64>>> = HashMap::with_capacity(leaves.len());
+    let mut at: HashMap<CellBox, Option<Vec<f64>>> = HashMap::with_capacity(leaves.len());
     for l in leaves {
         at.insert(l.piece, l.second);
     }
     let mut tokens = Vec::with_capacity(at.len());
     let mut duals = Vec::new();
     for cell in 0..roi.count() {
-        let mut stack = vec![Piece::root(cell, n)];
+        let mut stack = vec![CellBox::root(cell, n)];
         while let Some(p) = stack.pop() {
             match at.remove(&p) {
                 Some(Some(words)) => {

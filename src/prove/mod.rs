@@ -35,8 +35,8 @@ pub struct Proved {
     pub sign_cells: Option<[Dec; 2]>,
     /// network values: per box hint written, its role, what its search proved and found
     pub boxes: Vec<BoxProved>,
-    /// `--tighten`: the claims set to what the checker proved
-    pub tightened: Vec<&'static str>,
+    /// `--tighten`: the claims set to what the checker proved (name, old value, new value)
+    pub tightened: Vec<tighten::Change>,
     pub seconds: f64,
 }
 
@@ -181,11 +181,18 @@ pub fn prove(cert_path: &Path, opts: &ProveOptions, limits: &Limits) -> Result<P
         tightened: Vec::new(),
         seconds: 0.0,
     };
+    let network_checks =
+        loaded.network.is_some() && m.horizon == crate::verify::model::HorizonSteps::Infinite;
+    if network_checks {
+        // the settings are refused before any file is written (a half-proved certificate
+        // would name hint files that were overwritten)
+        network::residual_cells(&loaded.problem, &opts.network)?;
+    }
     if out.sign_searched {
         prove_sign(cert_path, &loaded, &m, opts.sign_depth, &mut cert, &mut out)?;
     }
     if let Some(net) = &loaded.network {
-        if m.horizon == crate::verify::model::Horizon::Infinite {
+        if m.horizon == crate::verify::model::HorizonSteps::Infinite {
             let steer = !opts.tighten;
             let ctx = NetworkCtx {
                 cert_path,

@@ -15,7 +15,7 @@ use crate::verify::network::forward::NetEval;
 use crate::verify::network::gradient::Gradient;
 use crate::verify::network::hjb::Hjb;
 use crate::verify::network::partition::RoiCells;
-use crate::verify::network::residual::Operator;
+use crate::verify::network::residual::BoxResidual;
 
 /// How the Lipschitz constant's boxes are bounded while searching.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -79,7 +79,7 @@ fn steering(claim: &Option<Dec>) -> Option<f64> {
 
 /// The residual search's starting partition: `--residual-cells` per axis, or the problem
 /// grid's cells lowered to fit a quarter of the budget.
-fn residual_cells(p: &ProblemModel, s: &NetworkSearch) -> Result<Vec<usize>, InputError> {
+pub fn residual_cells(p: &ProblemModel, s: &NetworkSearch) -> Result<Vec<usize>, InputError> {
     let grid: Vec<usize> = p
         .shape()
         .iter()
@@ -115,7 +115,7 @@ pub fn residual(
     s: &NetworkSearch,
     claim: &Option<Dec>,
 ) -> Result<Searched, InputError> {
-    let op = Operator::new(p, m, net);
+    let op = BoxResidual::new(p, m, net);
     let roi = RoiCells::new(p, &residual_cells(p, s)?);
     let settings = Settings {
         cells: roi.cells.clone(),

@@ -12,13 +12,22 @@ use crate::format::limits::Limits;
 use crate::verify;
 use std::path::Path;
 
+/// One claim set by `--tighten`: its name, its value before (if any) and after. The new
+/// value is below the old one unless the old one could not be proved.
+#[derive(Clone, Debug)]
+pub struct Change {
+    pub name: &'static str,
+    pub old: Option<String>,
+    pub new: String,
+}
+
 /// The claims of `claims` tightened to what the checker proves for the certificate at
-/// `cert_path`; returns the names changed.
+/// `cert_path`; returns what changed.
 pub fn tighten(
     cert_path: &Path,
     claims: &mut Claims,
     limits: &Limits,
-) -> Result<Vec<&'static str>, InputError> {
+) -> Result<Vec<Change>, InputError> {
     let opts = verify::Options {
         limits: *limits,
         classify_all: true,
@@ -36,13 +45,24 @@ pub fn tighten(
             _ => None,
         };
         if let (Some((claim, name)), Some(p)) = (slot, proved) {
+            changed.push(Change {
+                name,
+                old: claim.as_ref().map(|d| d.to_string()),
+                new: p.to_string(),
+            });
             *claim = Some(p);
-            changed.push(name);
         }
-        if row.name == "sign" && claims.max_sign_mismatches.is_some() {
-            if let Some(m) = row.cells.as_ref().and_then(|c| c.get("mismatched")) {
-                claims.max_sign_mismatches = Some(*m);
-                changed.push("max_sign_mismatches");
+        if row.name == "sign" {
+            if let (Some(old), Some(&m)) = (
+                claims.max_sign_mismatches,
+                row.cells.as_ref().and_then(|c| c.get("mismatched")),
+            ) {
+                claims.max_sign_mismatches = Some(m);
+                changed.push(Change {
+                    name: "max_sign_mismatches",
+                    old: Some(old.to_string()),
+                    new: m.to_string(),
+                });
             }
         }
     }

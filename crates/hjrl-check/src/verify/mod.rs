@@ -46,7 +46,7 @@ use crate::format::model::ProblemModel;
 use crate::format::problem_v1::Problem;
 use crate::format::report_v1::Inputs;
 use crate::format::sign_hint::SignHint;
-use model::{Horizon, IntervalModel};
+use model::{HorizonSteps, IntervalModel};
 use report::Progress;
 pub use report::Report;
 use std::path::Path;
@@ -144,7 +144,7 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
     let loaded = loaded;
     check_zero_tolerance(&loaded.cert.claims, opts).map_err(|e| e.in_file(cert_path))?;
     let m = IntervalModel::new(&loaded.problem);
-    if loaded.network.is_some() && m.horizon != Horizon::Infinite {
+    if loaded.network.is_some() && m.horizon != HorizonSteps::Infinite {
         return Err(InputError::invalid(
             "problem.horizon",
             "a network value is stationary (it has no time input), so it cannot be the value of a finite horizon; finite-horizon network certificates are refused",
@@ -194,8 +194,8 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
     let nodes = u64::try_from(m.node_count).unwrap_or(u64::MAX);
     let actions = u64::try_from(m.actions.len()).unwrap_or(u64::MAX);
     let sweeps = match m.horizon {
-        Horizon::Infinite => 1,
-        Horizon::Finite { steps } => steps,
+        HorizonSteps::Infinite => 1,
+        HorizonSteps::Finite { steps } => steps,
     };
     let work = admit_grid(&m, opts, &loaded.cert.claims, ok_hint(&loaded))
         .map_err(|e| e.in_file(cert_path))?;
@@ -204,7 +204,7 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
     let modulus = ledger.contraction_modulus();
     let residual_claim = ledger.bellman_residual();
     match m.horizon {
-        Horizon::Infinite => {
+        HorizonSteps::Infinite => {
             let r = checks::bellman_residual::compute(&m, &v, &progress);
             out.push(checks::contraction::check(
                 &m,
@@ -216,7 +216,7 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
             out.push(residual);
             out.push(checks::fixed_point_distance::check(&m, &r, passed));
         }
-        Horizon::Finite { steps } => {
+        HorizonSteps::Finite { steps } => {
             let r = checks::finite_horizon::compute(&m, &v, steps, &progress);
             out.push(checks::contraction::check(
                 &m,
@@ -276,8 +276,8 @@ fn admit_grid(
 ) -> Result<budget::Admitted, InputError> {
     let mut a = budget::Admitted::new(&opts.limits);
     let (sweeps, finite) = match m.horizon {
-        Horizon::Infinite => (1, None),
-        Horizon::Finite { steps } => (steps, Some(steps)),
+        HorizonSteps::Infinite => (1, None),
+        HorizonSteps::Finite { steps } => (steps, Some(steps)),
     };
     let gated = m.sign_gate == crate::format::problem_v1::SignGate::Reach;
     a.admit(budget::grid_sweeps(
@@ -325,30 +325,41 @@ fn admit_network(
     let n = m.dim as u64;
     let actions = m.actions.len() as u64;
     let widest = widths.iter().copied().max().unwrap_or(0) as u64;
-    let ok = |h: &Option<Result<crate::format::box_hint::BoxHint, String>>| {
-        h.as_ref().and_then(|h| h.as_ref().ok()).cloned()
-    };
+    fn ok(
+        h: &Option<Result<crate::format::box_hint::BoxHint, String>>,
+    ) -> Option<&crate::format::box_hint::BoxHint> {
+        h.as_ref().and_then(|h| h.as_ref().ok())
+    }
+    let travel = m.cost == crate::format::problem_v1::CostKind::Travel;
     // (check, hint, work per box, work per second bound): the residual bounds W and its A
-    // next states (its second bound: A + 1 gradient models), the gradient bounds carry
-    // n + 2 models per evaluation (the LP leaves: their dual words times a row's width)
+    // next states (its second bound: A + 1 gradient passes and a point bound); a gradient
+    // pass carries n + 2 models per evaluation and the Lipschitz box bound makes two (the
+    // box and its center); the HJB bound one pass plus n model products per action; an LP
+    // leaf adds its dual words times a row's width
     let grad = eval.saturating_mul(n.saturating_add(2));
+    let t = n.saturating_add(1).saturating_mul(n.saturating_add(2)) / 2;
+    let products = actions
+        .saturating_mul(n)
+        .saturating_mul(t.saturating_mul(t));
+    let residual_box = eval.saturating_mul(actions.saturating_add(1));
     let checks = [
         (
             "bellman_residual",
             ok(&loaded.hints.residual),
-            eval.saturating_mul(actions.saturating_add(1)),
-            grad.saturating_mul(actions.saturating_add(1)),
+            residual_box,
+            grad.saturating_mul(actions.saturating_add(1))
+                .saturating_add(residual_box),
         ),
         (
             "lipschitz",
             ok(&loaded.hints.lipschitz),
-            grad,
+            grad.saturating_mul(2),
             grad.saturating_mul(2),
         ),
         (
             "hjb_residual",
-            ok(&loaded.hints.hjb_residual),
-            grad.saturating_mul(actions),
+            ok(&loaded.hints.hjb_residual).filter(|_| travel),
+            grad.saturating_mul(2).saturating_add(products),
             0,
         ),
     ];

@@ -44,7 +44,7 @@ use num_traits::Zero;
 
 /// Which horizon the certificate is about.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Horizon {
+pub enum HorizonSteps {
     /// The discounted fixed point (lambda > 0).
     Infinite,
     /// K steps of the recursion.
@@ -94,7 +94,7 @@ pub struct IntervalModel {
     pub node_count: usize,
     pub mode: Mode,
     pub cost: CostKind,
-    pub horizon: Horizon,
+    pub horizon: HorizonSteps,
     /// Foot points by Euler or by the exact flow (semantics.md, "Discretizations").
     pub step: Step,
     /// The reach-cost sign gate of the travel continuation.
@@ -276,8 +276,8 @@ impl IntervalModel {
             m.iter().map(|r| r.iter().map(enclose).collect()).collect()
         };
         let horizon = match p.horizon {
-            HorizonModel::Infinite => Horizon::Infinite,
-            HorizonModel::Finite { steps, .. } => Horizon::Finite { steps },
+            HorizonModel::Infinite => HorizonSteps::Infinite,
+            HorizonModel::Finite { steps, .. } => HorizonSteps::Finite { steps },
         };
         let mut m = IntervalModel {
             dim,

@@ -6,7 +6,7 @@ use crate::format::report_v1::CheckReport;
 use crate::verify::exact::{le_f64_rat, print_lower, print_upper};
 use crate::verify::ival::{self, Ival};
 use crate::verify::model::{index_text, IntervalModel};
-use crate::verify::network::partition::{bound_hint, Piece, RoiCells};
+use crate::verify::network::partition::{bound_hint, CellBox, RoiCells};
 use crate::verify::operator::{self, Structure};
 use crate::verify::report::{self, Progress};
 
@@ -135,11 +135,11 @@ pub fn compute_network(
     net: &crate::format::network::NetworkModel,
     hint: &BoxHint,
 ) -> Result<NetworkResidual, String> {
-    use crate::verify::network::residual::Operator;
+    use crate::verify::network::residual::BoxResidual;
     if !hint.duals.is_empty() {
         return Err("a residual hint carries no dual words".into());
     }
-    let op = Operator::new(p, m, net);
+    let op = BoxResidual::new(p, m, net);
     let roi = RoiCells::of_hint(p, hint)?;
     let second = |_: usize, xc: &[f64], r: &[f64]| Some(op.lipschitz_bound(xc, r));
     let out = bound_hint(&op, &roi, &hint.tokens, Some(&second))?;
@@ -147,7 +147,7 @@ pub fn compute_network(
 }
 
 /// "on the box [a, b] x [c, d]".
-pub fn box_text(roi: &RoiCells, piece: &Piece) -> String {
+pub fn box_text(roi: &RoiCells, piece: &CellBox) -> String {
     piece_text(roi, piece)
         .iter()
         .map(|[a, b]| format!("[{a}, {b}]"))
@@ -179,7 +179,7 @@ pub fn partition_text(
     )
 }
 
-pub fn piece_text(roi: &RoiCells, piece: &Piece) -> Vec<[String; 2]> {
+pub fn piece_text(roi: &RoiCells, piece: &CellBox) -> Vec<[String; 2]> {
     roi.bounds(piece)
         .iter()
         .map(|b| [print_lower(b.inf()), print_upper(b.sup())])

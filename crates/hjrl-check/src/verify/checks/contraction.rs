@@ -6,7 +6,7 @@
 use crate::format::decimal::Dec;
 use crate::format::report_v1::CheckReport;
 use crate::verify::exact::{le_f64_rat, lt_rat_one, one_le_rat, print_lower, print_upper};
-use crate::verify::model::{index_text, Horizon, IntervalModel};
+use crate::verify::model::{index_text, HorizonSteps, IntervalModel};
 use crate::verify::operator::Structure;
 use crate::verify::report;
 
@@ -68,7 +68,7 @@ fn modulus(m: &IntervalModel, claim: &Dec) -> (bool, String) {
     let gamma_hi = m.gamma.sup();
     let claimed_modulus = claim.to_rational();
     match m.horizon {
-        Horizon::Infinite => {
+        HorizonSteps::Infinite => {
             let ok = le_f64_rat(gamma_hi, &claimed_modulus) && lt_rat_one(&claimed_modulus);
             let text = if ok {
                 format!(
@@ -91,7 +91,7 @@ fn modulus(m: &IntervalModel, claim: &Dec) -> (bool, String) {
             };
             (ok, text)
         }
-        Horizon::Finite { .. } if m.lambda_zero => {
+        HorizonSteps::Finite { .. } if m.lambda_zero => {
             let ok = one_le_rat(&claimed_modulus);
             let text = if ok {
                 format!("non-expansive (lambda = 0, finite horizon): gamma = 1 <= claimed {claim}")
@@ -102,7 +102,7 @@ fn modulus(m: &IntervalModel, claim: &Dec) -> (bool, String) {
             };
             (ok, text)
         }
-        Horizon::Finite { .. } => {
+        HorizonSteps::Finite { .. } => {
             let ok = le_f64_rat(gamma_hi, &claimed_modulus);
             let text = if ok {
                 format!(

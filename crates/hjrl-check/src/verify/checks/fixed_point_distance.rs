@@ -50,8 +50,10 @@ fn check_bound(m: &IntervalModel, eps_hi: f64, residual_passed: bool, what: &str
     let finite = b.is_finite();
     let detail = if residual_passed && finite {
         what.replacen("{}", &text, 1)
-    } else if !finite {
+    } else if residual_passed {
         "no finite bound: 1 - gamma is not certainly positive".to_string()
+    } else if !finite {
+        "not established: bellman_residual failed (no finite residual bound)".to_string()
     } else {
         format!(
             "not established: bellman_residual failed (the bound {text} = eps_hi / (1 - gamma_hi) would follow from it)"

@@ -1,7 +1,7 @@
 //! `hjb_residual` (network values, travel cost, infinite horizon): a proved bound on
 //! sup over the ROI of |lambda W(x) - opt_u { h(x) + grad W(x) . f(x, u) }|, the residual
 //! of the discounted HJB equation (paper, eq. "discounted HJB"; proofs-notes/hjb_residual.md),
-//! by branch and bound over boxes ([`crate::verify::network::hjb`]).
+//! on the boxes of its hint ([`crate::verify::network::hjb`], proofs-notes/box_hints.md).
 
 use crate::format::box_hint::BoxHint;
 use crate::format::decimal::Dec;

@@ -4,7 +4,7 @@
 //!
 //! A grid's multilinear interpolant: the exact constant, max over cells and cell vertices of
 //! sum_i |edge difference_i| / h_i, bounded in intervals on every cell and computed in exact
-//! rationals on the cells that can attain the maximum. A network: branch and bound over the
+//! rationals on the cells that can attain the maximum. A network: a bound over the
 //! ROI of ||grad W||_1 ([`crate::verify::network::gradient`]) on the partition of the hint
 //! `hints.lipschitz`, by the Taylor-model Jacobian and, on the leaves the hint marks, the LP
 //! relaxation bounded from the hint's dual vectors.
@@ -21,7 +21,7 @@ use crate::verify::ival::{self, Ival};
 use crate::verify::model::{step_map, IntervalModel};
 use crate::verify::network::forward::NetEval;
 use crate::verify::network::gradient::Gradient;
-use crate::verify::network::partition::{bound_hint, Outcome, Piece, RoiCells};
+use crate::verify::network::partition::{bound_hint, CellBox, Outcome, RoiCells};
 use crate::verify::report;
 use num_rational::BigRational;
 use num_traits::{Signed, Zero};
@@ -110,10 +110,10 @@ pub fn theory(p: &ProblemModel, m: &IntervalModel) -> Theory {
     let step_norm = inf_norm(&mq);
     let kappa = m.gamma * enclose(&step_norm);
     let discrete = match m.horizon {
-        crate::verify::model::Horizon::Infinite => {
+        crate::verify::model::HorizonSteps::Infinite => {
             ival::certainly_lt(kappa, ival::ONE).then(|| m.w * l_h / (ival::ONE - kappa))
         }
-        crate::verify::model::Horizon::Finite { steps } => {
+        crate::verify::model::HorizonSteps::Finite { steps } => {
             // sum_{k < K} kappa^k, by Horner (K is at most the node limit's sweeps)
             let mut s = ival::ZERO;
             for _ in 0..steps.min(1_000_000) {
@@ -380,7 +380,7 @@ pub fn compute_network(
     };
     let out = bound_hint(&g, &roi, &hint.tokens, Some(&second))?;
     let naive = g.naive();
-    let (c, r) = RoiCells::new(p, &vec![1; n]).center_radius(&Piece::root(0, n));
+    let (c, r) = RoiCells::new(p, &vec![1; n]).center_radius(&CellBox::root(0, n));
     Ok(NetworkLipschitz {
         naive,
         roi_interval: g.norm(&g.backward(&c, &r)).sup(),

@@ -514,11 +514,11 @@ pub fn compute_network(
     hint: &SignHint,
 ) -> SignResult {
     use crate::verify::network::forward::NetEval;
-    use crate::verify::network::partition::{Piece, RoiCells as Grid};
+    use crate::verify::network::partition::{CellBox, RoiCells};
     let zeta: BigRational = zero_tolerance(claim).to_rational();
     let shape: Vec<usize> = m.shape.iter().map(|&s| s - 1).collect();
     let eval = NetEval::new(net, m.dim);
-    let grid = Grid::new(p, &shape);
+    let grid = RoiCells::new(p, &shape);
     let strides: Vec<usize> = {
         let mut s = vec![1usize; shape.len()];
         for k in (0..shape.len().saturating_sub(1)).rev() {
@@ -528,8 +528,8 @@ pub fn compute_network(
     };
     fn range(
         eval: &NetEval,
-        grid: &Grid,
-        piece: &Piece,
+        grid: &RoiCells,
+        piece: &CellBox,
         extra: u32,
         zeta: (f64, f64),
     ) -> (f64, f64) {
@@ -553,7 +553,7 @@ pub fn compute_network(
         let n = c.len();
         let mut out = (f64::INFINITY, f64::NEG_INFINITY);
         for child in 0..(1u64 << n) {
-            let kid = Piece {
+            let kid = CellBox {
                 cell: piece.cell,
                 level: piece.level + 1,
                 local: (0..n)
@@ -573,7 +573,7 @@ pub fn compute_network(
     let refine = network_refine(shape.len());
     let bound = |idx: &[usize], _base: usize, level: u32, local: &[u64]| {
         let cell: usize = idx.iter().zip(&strides).map(|(i, s)| i * s).sum();
-        let piece = Piece {
+        let piece = CellBox {
             cell,
             level,
             local: local.to_vec(),

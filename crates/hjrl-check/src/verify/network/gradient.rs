@@ -300,46 +300,34 @@ impl Gradient {
         eq + mc
     }
 
-    /// The LPs whose maxima bound ||grad W||_1 over the box of `b` (their dual vectors, in
-    /// this order, are what a Lipschitz hint carries per LP leaf). With s_i >= sigma_i the
-    /// upper ends: up to 3 dimensions, one LP per sign pattern p with objective
-    /// sum_i p_i s_i u_i; above, per axis i, max u_i and max -u_i.
-    pub fn lp_programs(&self, b: &Backward) -> Vec<Lp> {
+    /// Sets the objective of LP `k` of [`Gradient::lp_programs`] in `lp` (a relaxation).
+    /// With s_i >= sigma_i the upper ends: up to 3 dimensions, LP k is sign pattern k with
+    /// objective sum_i p_i s_i u_i; above, LP 2i is max u_i and LP 2i + 1 is max -u_i.
+    fn set_objective(&self, lp: &mut Lp, k: usize) {
         let n = self.dim();
-        let sig: Vec<f64> = self.sigma.iter().map(|s| s.sup()).collect();
-        let base = self.relaxation(b);
-        let u0 = base.c.len() - n;
-        let with = |coef: Vec<(usize, f64)>| {
-            let mut lp = base.clone();
-            for (j, v) in coef {
-                lp.c[u0 + j] = v;
-            }
-            lp
-        };
+        let u0 = lp.c.len() - n;
+        lp.c.iter_mut().for_each(|c| *c = 0.0);
         if n <= 3 {
-            (0..(1usize << n))
-                .map(|pattern| {
-                    with(
-                        (0..n)
-                            .map(|i| {
-                                (
-                                    i,
-                                    if (pattern >> i) & 1 == 1 {
-                                        -sig[i]
-                                    } else {
-                                        sig[i]
-                                    },
-                                )
-                            })
-                            .collect(),
-                    )
-                })
-                .collect()
-        } else {
-            (0..n)
-                .flat_map(|i| [with(vec![(i, 1.0)]), with(vec![(i, -1.0)])])
-                .collect()
+            for i in 0..n {
+                let s = self.sigma[i].sup();
+                lp.c[u0 + i] = if (k >> i) & 1 == 1 { -s } else { s };
+            }
+        } else if let Some(c) = lp.c.get_mut(u0 + k / 2) {
+            *c = if k % 2 == 0 { 1.0 } else { -1.0 };
         }
+    }
+
+    /// The LPs whose maxima bound ||grad W||_1 over the box of `b` (their dual vectors, in
+    /// this order, are what a Lipschitz hint carries per LP leaf; `set_objective`).
+    pub fn lp_programs(&self, b: &Backward) -> Vec<Lp> {
+        let base = self.relaxation(b);
+        (0..self.lp_count())
+            .map(|k| {
+                let mut lp = base.clone();
+                self.set_objective(&mut lp, k);
+                lp
+            })
+            .collect()
     }
 
     /// The LP bound on sup over the box of ||grad W||_1 from `duals`, one dual vector per LP
@@ -355,14 +343,19 @@ impl Gradient {
     pub fn lp_bound_with(&self, b: &Backward, duals: &[f64]) -> f64 {
         let n = self.dim();
         let rows = self.lp_rows();
-        let lps = self.lp_programs(b);
-        if rows == 0 || duals.len() != lps.len() * rows {
+        let count = self.lp_count();
+        if rows == 0 || duals.len() != count * rows {
             return f64::INFINITY;
         }
-        let maxima: Vec<Ival> = lps
-            .iter()
-            .zip(duals.chunks_exact(rows))
-            .map(|(lp, y)| pt(safe_upper_bound(lp, y)))
+        // one relaxation, its objective set in turn (no copy per LP)
+        let mut lp = self.relaxation(b);
+        let maxima: Vec<Ival> = duals
+            .chunks_exact(rows)
+            .enumerate()
+            .map(|(k, y)| {
+                self.set_objective(&mut lp, k);
+                pt(safe_upper_bound(&lp, y))
+            })
             .collect();
         let total = if n <= 3 {
             maxima.iter().fold(ival::ZERO, |m, &v| ival::max(m, v))

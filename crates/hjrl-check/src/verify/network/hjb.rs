@@ -6,7 +6,7 @@
 use super::forward::NetEval;
 use super::gradient::Gradient;
 use super::partition::{Bounder, BoxBound};
-use super::residual::Operator;
+use super::residual::BoxResidual;
 use super::taylor::{self, ITm};
 use crate::format::model::ProblemModel;
 use crate::format::network::NetworkModel;
@@ -19,7 +19,7 @@ use crate::verify::model::IntervalModel;
 pub struct Hjb {
     grad: Gradient,
     /// for the cost model
-    op: Operator,
+    op: BoxResidual,
     lambda: Ival,
     a: Vec<Vec<Ival>>,
     /// B u per action
@@ -47,7 +47,7 @@ impl Hjb {
             .collect();
         Hjb {
             grad: Gradient::new(NetEval::new(net, p.dim)),
-            op: Operator::new(p, im, net),
+            op: BoxResidual::new(p, im, net),
             lambda: im.lambda,
             a,
             bu,

@@ -39,16 +39,16 @@ pub trait Bounder: Sync {
 
 /// A box: cell `cell` (flat, C order) bisected `level` times, piece `local` per axis.
 #[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub struct Piece {
+pub struct CellBox {
     pub cell: usize,
     pub level: u32,
     pub local: Vec<u64>,
 }
 
-impl Piece {
+impl CellBox {
     /// The start cell `cell` itself.
-    pub fn root(cell: usize, n: usize) -> Piece {
-        Piece {
+    pub fn root(cell: usize, n: usize) -> CellBox {
+        CellBox {
             cell,
             level: 0,
             local: vec![0; n],
@@ -56,8 +56,8 @@ impl Piece {
     }
 
     /// Child `c` of a split (bit k of `c` = the upper half on axis k).
-    pub fn child(&self, c: u64) -> Piece {
-        Piece {
+    pub fn child(&self, c: u64) -> CellBox {
+        CellBox {
             cell: self.cell,
             level: self.level + 1,
             local: (0..self.local.len())
@@ -144,15 +144,16 @@ impl RoiCells {
         let mut idx = vec![0; self.cells.len()];
         let mut r = flat;
         for k in (0..self.cells.len()).rev() {
-            idx[k] = r % self.cells[k];
-            r /= self.cells[k];
+            let c = self.cells[k].max(1);
+            idx[k] = r % c;
+            r /= c;
         }
         idx
     }
 
     /// Enclosures [a_k, b_k] of the piece per axis (they contain the exact piece, so the
     /// pieces of a partition cover the ROI).
-    pub fn bounds(&self, piece: &Piece) -> Vec<Ival> {
+    pub fn bounds(&self, piece: &CellBox) -> Vec<Ival> {
         let idx = self.index(piece.cell);
         let den = ival::point_u64(1u64 << piece.level.min(62)).unwrap_or(ival::ENTIRE);
         (0..self.cells.len())
@@ -168,7 +169,7 @@ impl RoiCells {
     }
 
     /// A center and half widths whose box contains the piece.
-    pub fn center_radius(&self, piece: &Piece) -> (Vec<f64>, Vec<f64>) {
+    pub fn center_radius(&self, piece: &CellBox) -> (Vec<f64>, Vec<f64>) {
         self.bounds(piece)
             .into_iter()
             .map(|b| {
@@ -191,10 +192,10 @@ pub struct Outcome {
     /// sup over the ROI of q <= sup
     pub sup: f64,
     /// the first leaf (cell order, then preorder) whose bound is `sup`
-    pub worst: Piece,
+    pub worst: CellBox,
     /// q >= lower at the center of `lower_at`
     pub lower: f64,
-    pub lower_at: Piece,
+    pub lower_at: CellBox,
     /// per start cell: the largest bound over its leaves
     pub per_cell: Vec<f64>,
     /// leaves bounded, of them bounded a second way, deepest level
@@ -219,6 +220,12 @@ fn cell_starts(
     tokens: &[u8],
     second_ok: bool,
 ) -> Result<Vec<CellStart>, String> {
+    if cells > tokens.len() {
+        return Err(format!(
+            "{cells} start cells need at least as many tokens; the hint has {}",
+            tokens.len()
+        ));
+    }
     let kids = 1usize << n;
     let mut starts = Vec::with_capacity(cells);
     let (mut at, mut seconds) = (0usize, 0usize);
@@ -280,7 +287,7 @@ fn cell_starts(
 
 /// One cell's result: (largest bound, its leaf), (largest center lower bound, its leaf),
 /// leaves, second bounds, deepest level.
-type CellOutcome = ((f64, Piece), (f64, Piece), usize, usize, u32);
+type CellOutcome = ((f64, CellBox), (f64, CellBox), usize, usize, u32);
 
 /// The second bound of a leaf: its ordinal among the hint's second-bound leaves, its center
 /// and half widths.
@@ -295,18 +302,31 @@ fn bound_cell<B: Bounder>(
     second: SecondBound<'_>,
 ) -> CellOutcome {
     let n = roi.cells.len();
-    let root = Piece::root(cell, n);
+    let root = CellBox::root(cell, n);
     let mut worst = (f64::NEG_INFINITY, root.clone());
     let mut lower = (0.0f64, root.clone());
     let (mut leaves, mut seconds, mut deepest) = (0usize, 0usize, 0u32);
-    let mut stack = vec![root];
+    let kids = 1u64 << n;
+    // the open splits and the next child of each: at most MAX_LEVEL frames (`cell_starts`)
+    let mut frames: Vec<(CellBox, u64)> = Vec::new();
+    let mut next = Some(root);
     let mut at = start.token;
-    while let Some(piece) = stack.pop() {
+    while let Some(piece) = next.take() {
         let tok = tokens.get(at).copied().unwrap_or(LEAF);
         at += 1;
         if tok == SPLIT {
-            stack.extend((0..(1u64 << n)).rev().map(|c| piece.child(c)));
+            next = Some(piece.child(0));
+            frames.push((piece, 1));
             continue;
+        }
+        // the next box in preorder: the next child of the innermost open split
+        while let Some((parent, k)) = frames.last_mut() {
+            if *k < kids {
+                next = Some(parent.child(*k));
+                *k += 1;
+                break;
+            }
+            frames.pop();
         }
         let (c, r) = roi.center_radius(&piece);
         let b = op.bound_box(&c, &r);
@@ -358,7 +378,7 @@ pub fn bound_hint<B: Bounder>(
         .enumerate()
         .map(|(cell, &s)| bound_cell(op, roi, cell, s, tokens, second))
         .collect();
-    let root = Piece::root(0, n);
+    let root = CellBox::root(0, n);
     let mut out = Outcome {
         sup: f64::NEG_INFINITY,
         worst: root.clone(),
@@ -411,9 +431,21 @@ mod tests {
         assert!(cell_starts(2, 2, &long, true)
             .unwrap_err()
             .contains("after the last"));
-        let deep: Vec<u8> = std::iter::repeat_n(SPLIT, 30).chain([LEAF; 4]).collect();
-        assert!(cell_starts(1, 1, &deep, true)
+        // 1-D: a chain of splits, each with a leaf sibling; 24 levels are accepted, 25 not
+        let chain = |levels: usize| -> Vec<u8> {
+            let mut t = Vec::new();
+            for _ in 0..levels {
+                t.extend([SPLIT, LEAF]);
+            }
+            t.push(LEAF);
+            t
+        };
+        assert!(cell_starts(1, 1, &chain(MAX_LEVEL as usize), true).is_ok());
+        assert!(cell_starts(1, 1, &chain(MAX_LEVEL as usize + 1), true)
             .unwrap_err()
             .contains("below level"));
+        assert!(cell_starts(2, 7, &ok, true)
+            .unwrap_err()
+            .contains("at least as many"));
     }
 }

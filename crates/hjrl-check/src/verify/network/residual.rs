@@ -19,7 +19,7 @@ use crate::verify::ival::{self, Ival};
 use crate::verify::model::{step_map, IntervalModel};
 
 /// The operator of the problem, enclosed, and the network.
-pub struct Operator {
+pub struct BoxResidual {
     pub n: usize,
     pub net: NetEval,
     /// next state y = M x + N u per action: M and (N u)
@@ -34,12 +34,12 @@ pub struct Operator {
     coords: Vec<usize>,
     cost: CostKind,
     mode: Mode,
-    /// for the Lipschitz fallback ([`Operator::lipschitz_bound`])
+    /// for the Lipschitz fallback ([`BoxResidual::lipschitz_bound`])
     grad: super::gradient::Gradient,
 }
 
-impl Operator {
-    pub fn new(p: &ProblemModel, im: &IntervalModel, net: &NetworkModel) -> Operator {
+impl BoxResidual {
+    pub fn new(p: &ProblemModel, im: &IntervalModel, net: &NetworkModel) -> BoxResidual {
         let n = p.dim;
         let (mq, nq) = step_map(p);
         let m: Vec<Vec<Ival>> = mq
@@ -64,7 +64,7 @@ impl Operator {
                     .collect()
             })
             .collect();
-        Operator {
+        BoxResidual {
             n,
             net: NetEval::new(net, n),
             m,
@@ -202,7 +202,7 @@ impl Operator {
     }
 }
 
-impl Operator {
+impl BoxResidual {
     /// A second bound on the residual over the box xc +- r from local Lipschitz constants
     /// (proofs-notes/network_residual.md, "Lipschitz fallback").
     ///
@@ -257,9 +257,9 @@ impl Operator {
     }
 }
 
-impl Bounder for Operator {
+impl Bounder for BoxResidual {
     fn bound_box(&self, xc: &[f64], r: &[f64]) -> BoxBound {
-        Operator::bound_box(self, xc, r)
+        BoxResidual::bound_box(self, xc, r)
     }
 }
 
@@ -398,7 +398,7 @@ pub(crate) mod tests {
             let p = stage2(if avoid { "avoid" } else { "reach" });
             let im = IntervalModel::new(&p);
             let net = siren(seed, width, gain);
-            let op = Operator::new(&p, &im, &net);
+            let op = BoxResidual::new(&p, &im, &net);
             let b = op.bound_box(&[cx, cy], &[r, r]);
             let lip = op.lipschitz_bound(&[cx, cy], &[r, r]);
             prop_assert!(b.upper.is_finite());
@@ -426,7 +426,7 @@ pub(crate) mod tests {
         let p = stage2("reach");
         let im = IntervalModel::new(&p);
         let net = siren(7, 8, 30.0);
-        let op = Operator::new(&p, &im, &net);
+        let op = BoxResidual::new(&p, &im, &net);
         let roi = RoiCells::new(&p, &[20, 20]);
         let mut tokens = Vec::new();
         for cell in 0..400 {
