@@ -3,11 +3,17 @@
 //!
 //! Nothing here is relied on by the checker: a trained network is a claim like a solved grid.
 //! [`config`] (the training settings), [`siren`] (the network in candle, seeded
-//! initialisation, the safetensors layout of the certificate), [`train`] (the TD loop, the
-//! HJB monitor, checkpoints), [`eval`] (a plain f64 forward pass for comparisons).
+//! initialisation, the safetensors layout of the certificate), [`task`] (the problem in
+//! f64), [`train`] (the TD loop and the HJB monitor), [`optimizer`] (Adam), [`checkpoint`]
+//! (the loop's state and its file), [`certify`] (the sampled claims and the certificate),
+//! [`eval`] (a plain f64 forward pass for comparisons).
 
+pub mod certify;
+pub mod checkpoint;
 pub mod commands;
 pub mod config;
 pub mod eval;
+pub mod optimizer;
 pub mod siren;
+pub mod task;
 pub mod train;

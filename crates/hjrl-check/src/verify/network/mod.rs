@@ -18,6 +18,7 @@ pub mod forward;
 pub mod fp;
 pub mod gradient;
 pub mod hjb;
+pub mod lip_lp;
 pub mod partition;
 pub mod residual;
 pub mod taylor;
