@@ -41,17 +41,11 @@ impl BoxHint {
     }
 }
 
-fn u32_at(b: &[u8], at: usize) -> Option<u32> {
-    Some(u32::from_le_bytes(b.get(at..at + 4)?.try_into().ok()?))
-}
-
-fn u64_at(b: &[u8], at: usize) -> Option<u64> {
-    Some(u64::from_le_bytes(b.get(at..at + 8)?.try_into().ok()?))
-}
+use super::{padded_to, u32_at, u64_at};
 
 /// Token bytes plus their padding to a multiple of 8.
 fn padded(tokens: usize) -> Option<usize> {
-    tokens.checked_add(7).map(|t| t / 8 * 8)
+    padded_to(tokens, 8)
 }
 
 /// Parses the layout; the sizes in the header must account for every byte of the file (so

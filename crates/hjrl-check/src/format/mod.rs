@@ -60,6 +60,25 @@ pub fn read_problem(path: &Path, max_bytes: u64) -> Result<problem_v1::Problem, 
     Ok(p)
 }
 
+/// The little-endian u32 at byte `at` (`None` past the end): the hint layouts' reader.
+pub(crate) fn u32_at(b: &[u8], at: usize) -> Option<u32> {
+    Some(u32::from_le_bytes(
+        b.get(at..at.checked_add(4)?)?.try_into().ok()?,
+    ))
+}
+
+/// The little-endian u64 at byte `at` (`None` past the end).
+pub(crate) fn u64_at(b: &[u8], at: usize) -> Option<u64> {
+    Some(u64::from_le_bytes(
+        b.get(at..at.checked_add(8)?)?.try_into().ok()?,
+    ))
+}
+
+/// `n` rounded up to a multiple of `align` (`None` on overflow).
+pub(crate) fn padded_to(n: usize, align: usize) -> Option<usize> {
+    n.checked_add(align - 1).map(|t| t / align * align)
+}
+
 /// Lower-case hex sha256 of `bytes`.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     use sha2::{Digest, Sha256};
