@@ -63,7 +63,8 @@ pub fn run(o: &Options) -> anyhow::Result<PathBuf> {
             quiet: true,
             zero_tolerance: None,
             max_sign_mismatches: None,
-            prove: true,
+            // `verify_to` proves it (once) before checking it
+            prove: false,
         },
     )?;
     let train_wall = t.elapsed().as_secs_f64();
