@@ -17,7 +17,7 @@
 //! removed), best of 3; items = the hint's leaves.
 
 use hjrl::format::limits::Limits;
-use hjrl::format::model::{HorizonModel, ProblemModel};
+use hjrl::format::problem_model::{HorizonModel, ProblemModel};
 use hjrl::format::problem_v1::Problem;
 use hjrl::solve::{self, write_cert, SolveOptions};
 use hjrl::verify;

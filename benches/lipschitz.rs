@@ -6,8 +6,8 @@
 //! solve, safe bound: the "global LP under 10 s") and over one small box.
 
 use hjrl::format::limits::Limits;
-use hjrl::format::model::ProblemModel;
 use hjrl::format::network::NetworkModel;
+use hjrl::format::problem_model::ProblemModel;
 use hjrl::verify::network::forward::NetEval;
 use hjrl::verify::network::gradient::Gradient;
 use std::time::Instant;
@@ -37,7 +37,7 @@ fn load() -> anyhow::Result<(ProblemModel, NetworkModel, String)> {
 /// bound with |r(c)| + (L_B + gamma ||M|| max_u L_{Y_u} + w L_h) rho, the local Lipschitz
 /// constants from the Taylor-model Jacobian (and, on a few cells, from the LP).
 fn residual_fallback(p: &ProblemModel, net: &NetworkModel, g: &Gradient) -> anyhow::Result<()> {
-    use hjrl::verify::model::{step_map, IntervalModel};
+    use hjrl::verify::interval_model::{step_map, IntervalModel};
     use hjrl::verify::network::residual::BoxResidual;
     use num_traits::ToPrimitive;
     let im = IntervalModel::new(p);

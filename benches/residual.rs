@@ -7,8 +7,8 @@
 //!    stage2` writes): the whole `hjrl-verify` run on it, all cores, with the proved bound.
 
 use hjrl::format::limits::Limits;
-use hjrl::format::model::ProblemModel;
-use hjrl::verify::model::IntervalModel;
+use hjrl::format::problem_model::ProblemModel;
+use hjrl::verify::interval_model::IntervalModel;
 use hjrl::verify::network::residual::BoxResidual;
 
 mod common;

@@ -7,7 +7,7 @@
 //! `HJRL_BENCH_QUICK=1` skips the 4D and 6D rows.
 
 use hjrl::format::limits::Limits;
-use hjrl::format::model::ProblemModel;
+use hjrl::format::problem_model::ProblemModel;
 use hjrl::format::problem_v1::Method;
 use hjrl::format::read_problem;
 use hjrl::solve::{self, SolveOptions};

@@ -4,7 +4,7 @@
 //! `HJRL_BENCH_STEPS` (default 20) steps after 3 warm-up steps.
 
 use hjrl::format::limits::Limits;
-use hjrl::format::model::ProblemModel;
+use hjrl::format::problem_model::ProblemModel;
 use hjrl::learn::config::TrainConfig;
 use hjrl::learn::train::{self, RunPaths, Task};
 

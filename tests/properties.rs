@@ -2,7 +2,7 @@
 //!
 //! - solver operator (`hjrl::solve::build_operator`, `Operator::backup`): monotone (exactly,
 //!   in f64) and a gamma-contraction (up to f64 rounding) on random small 1-2D problems;
-//! - interpolation exactness on multilinear functions: the solver's `Grid::locate`/`interp`
+//! - interpolation exactness on multilinear functions: the solver's `Lattice::locate`/`interp`
 //!   (f64, 1-3D, points inside and outside the box) and the checker's
 //!   `verify::interp::hull_on_box` (point boxes: the exact value is contained, compared in
 //!   rationals; boxes: the hull contains the function at sampled points of the box);
@@ -22,9 +22,9 @@
 
 use hjrl::format::decimal::Dec;
 use hjrl::format::limits::Limits;
-use hjrl::format::model::ProblemModel;
+use hjrl::format::problem_model::ProblemModel;
 use hjrl::format::problem_v1::{Method, Problem};
-use hjrl::solve::grid::Grid;
+use hjrl::solve::grid::Lattice;
 use hjrl::solve::{self, iterate, SolveOptions};
 use hjrl::verify::exact;
 use hjrl::verify::interp::hull_on_box;
@@ -264,7 +264,7 @@ proptest! {
     ) {
         let d = shape.len();
         let hi: Vec<f64> = (0..d).map(|k| lo[k] + width[k]).collect();
-        let g = Grid::new(lo[..d].to_vec(), hi.clone(), shape.clone());
+        let g = Lattice::new(lo[..d].to_vec(), hi.clone(), shape.clone());
         let mut x = vec![0.0; d];
         let v: Vec<f64> = (0..g.len).map(|i| { g.node(i, &mut x); multilinear(&c, &x) }).collect();
         for y in &ys {
@@ -702,14 +702,14 @@ proptest! {
         let shape: Vec<usize> = m.axes.iter().map(|a| a.nodes).collect();
         let n: usize = shape.iter().product();
         let v: Vec<f64> = (0..n).map(|i| vals[i % vals.len()] * (1.0 + i as f64 / 7.0)).collect();
-        let im = hjrl::verify::model::IntervalModel::new(&m);
+        let im = hjrl::verify::interval_model::IntervalModel::new(&m);
         let iv: Vec<Ival> = v.iter().map(|&x| ival::point(x).unwrap()).collect();
         let row = hjrl::verify::checks::lipschitz::check_grid(&m, &im, &v, &iv, None);
         let l: f64 = row.proved.as_deref().unwrap().parse().unwrap();
         let h: Vec<f64> = m.axes.iter().map(|a| a.spacing().to_f64().unwrap()).collect();
         let solver_l = hjrl::solve::write_cert::interpolant_lipschitz(&shape, &v, &h);
         prop_assert!((l - solver_l).abs() <= 1e-12 * (1.0 + l), "checker {} vs solver {}", l, solver_l);
-        let g = Grid::new(vec![-1.0; d], vec![1.5; d], shape.clone());
+        let g = Lattice::new(vec![-1.0; d], vec![1.5; d], shape.clone());
         for p in &pairs {
             let x: Vec<f64> = (0..d).map(|k| -1.0 + 2.5 * p[k]).collect();
             let y: Vec<f64> = (0..d).map(|k| -1.0 + 2.5 * p[2 + k]).collect();

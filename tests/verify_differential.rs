@@ -11,9 +11,9 @@
 //!   wrong cell, the global hull) would be caught.
 
 use hjrl::format::limits::Limits;
-use hjrl::format::model::ProblemModel;
+use hjrl::format::problem_model::ProblemModel;
 use hjrl::format::problem_v1::Problem;
-use hjrl::verify::model::IntervalModel;
+use hjrl::verify::interval_model::IntervalModel;
 use hjrl::verify::operator::{enclose_parts, NodeParts};
 use proptest::prelude::*;
 use serde_json::{json, Value};

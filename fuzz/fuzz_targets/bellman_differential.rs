@@ -19,9 +19,9 @@
 #![no_main]
 
 use hjrl::format::limits::Limits;
-use hjrl::format::model::ProblemModel;
+use hjrl::format::problem_model::ProblemModel;
 use hjrl::format::problem_v1::Problem;
-use hjrl::verify::model::IntervalModel;
+use hjrl::verify::interval_model::IntervalModel;
 use hjrl::verify::operator::{enclose_all, enclose_parts};
 use libfuzzer_sys::arbitrary::{Result, Unstructured};
 use libfuzzer_sys::fuzz_target;

@@ -14,7 +14,7 @@ use hjrl::format::box_hint::{self, BoxHint, LEAF, SECOND, SPLIT};
 use hjrl::learn::eval::Net;
 use hjrl::learn::train::{sampled_gradient_terms, sampled_residual, Task};
 use hjrl::verify::checks::{bellman_residual, lipschitz};
-use hjrl::verify::model::IntervalModel;
+use hjrl::verify::interval_model::IntervalModel;
 use hjrl::verify::network::forward::NetEval;
 use hjrl::verify::network::gradient::Gradient;
 use libfuzzer_sys::fuzz_target;

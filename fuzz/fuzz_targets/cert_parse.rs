@@ -4,7 +4,7 @@
 
 use hjrl::format::cert_v1::Certificate;
 use hjrl::format::limits::Limits;
-use hjrl::format::model::ProblemModel;
+use hjrl::format::problem_model::ProblemModel;
 use hjrl::format::parse_json;
 use hjrl::format::problem_v1::Problem;
 use libfuzzer_sys::fuzz_target;

@@ -42,7 +42,7 @@
 #![no_main]
 
 use hjrl::format::limits::Limits;
-use hjrl::format::model::ProblemModel;
+use hjrl::format::problem_model::ProblemModel;
 use hjrl::format::npy;
 use hjrl::format::problem_v1::{Method, Problem};
 use hjrl::format::report_v1::{CheckReport, Verdict};

@@ -8,7 +8,7 @@
 
 use hjrl::learn::eval::Net;
 use hjrl::learn::train::{sampled_gradient_terms, Task};
-use hjrl::verify::model::IntervalModel;
+use hjrl::verify::interval_model::IntervalModel;
 use hjrl::verify::network::forward::NetEval;
 use hjrl::verify::network::gradient::Gradient;
 use hjrl::verify::network::hjb::Hjb;

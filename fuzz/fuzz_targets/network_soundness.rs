@@ -7,7 +7,7 @@
 
 use hjrl::learn::eval::Net;
 use hjrl::learn::train::{sampled_residual, Task};
-use hjrl::verify::model::IntervalModel;
+use hjrl::verify::interval_model::IntervalModel;
 use hjrl::verify::network::residual::BoxResidual;
 use libfuzzer_sys::fuzz_target;
 

@@ -5,7 +5,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 use hjrl::format::error::InputError;
 use hjrl::format::limits::{Limits, DEFAULT_MAX_BYTES, DEFAULT_MAX_NODES};
-use hjrl::format::model::ProblemModel;
+use hjrl::format::problem_model::ProblemModel;
 use hjrl::format::problem_v1::Method;
 use hjrl::format::{decimal::Dec, read_problem};
 use hjrl::solve::{self, write_cert, SolveOptions};
@@ -527,8 +527,8 @@ fn run_solve(a: SolveArgs) -> Result<(), Failure> {
     let show = !a.quiet && std::io::stderr().is_terminal();
     let bar = if show {
         let len = match model.horizon {
-            hjrl::format::model::HorizonModel::Finite { steps, .. } => steps,
-            hjrl::format::model::HorizonModel::Infinite => opts.max_iterations,
+            hjrl::format::problem_model::HorizonModel::Finite { steps, .. } => steps,
+            hjrl::format::problem_model::HorizonModel::Infinite => opts.max_iterations,
         };
         let b = ProgressBar::new(len);
         b.set_style(

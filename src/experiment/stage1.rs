@@ -3,14 +3,14 @@
 
 use super::plot;
 use crate::format::limits::Limits;
-use crate::format::model::ProblemModel;
+use crate::format::problem_model::ProblemModel;
 use crate::format::problem_v1::{Horizon, Problem};
 use crate::format::report_v1::Report as WireReport;
 use crate::format::{decimal::Dec, parse_json};
 use crate::prove::sign::{SignProver, Verdict};
 use crate::solve::{self, write_cert, SolveOptions};
 use crate::verify;
-use crate::verify::model::IntervalModel;
+use crate::verify::interval_model::IntervalModel;
 use anyhow::Context;
 use serde_json::json;
 use std::path::PathBuf;

@@ -3,8 +3,8 @@
 //! (dt 0.05, lambda 1), both certified and verified, compared node by node, and drawn.
 
 use crate::format::limits::Limits;
-use crate::format::model::ProblemModel;
 use crate::format::parse_json;
+use crate::format::problem_model::ProblemModel;
 use crate::format::problem_v1::Problem;
 use crate::learn::commands::{self, TrainOptions};
 use crate::learn::config::TrainConfig;

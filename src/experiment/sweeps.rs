@@ -4,8 +4,8 @@
 use super::plot;
 use crate::format::decimal::Dec;
 use crate::format::limits::Limits;
-use crate::format::model::ProblemModel;
 use crate::format::parse_json;
+use crate::format::problem_model::ProblemModel;
 use crate::format::problem_v1::Problem;
 use crate::learn::commands::{self, TrainOptions};
 use crate::learn::config::TrainConfig;

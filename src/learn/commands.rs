@@ -5,7 +5,7 @@ use super::eval::Net;
 use super::train::{self, NetClaims, RunPaths, Task};
 use crate::experiment::plot;
 use crate::format::limits::Limits;
-use crate::format::model::ProblemModel;
+use crate::format::problem_model::ProblemModel;
 use crate::format::problem_v1::Problem;
 use crate::solve::write_cert::{dec_above, write_atomic};
 use anyhow::Context;

@@ -1,6 +1,6 @@
 //! The problem data the TD loop needs, in f64 (`Task`), and uniform samples of its ROI.
 
-use crate::format::model::{HorizonModel, ProblemModel};
+use crate::format::problem_model::{HorizonModel, ProblemModel};
 use crate::format::problem_v1::{CostKind, Mode};
 use anyhow::bail;
 use num_traits::ToPrimitive;

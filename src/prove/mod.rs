@@ -18,7 +18,7 @@ use crate::format::limits::Limits;
 use crate::format::{box_hint, sha256_hex, sign_hint};
 use crate::solve::write_cert::write_atomic;
 use crate::verify::checks::{self, integrity};
-use crate::verify::model::IntervalModel;
+use crate::verify::interval_model::IntervalModel;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -181,8 +181,8 @@ pub fn prove(cert_path: &Path, opts: &ProveOptions, limits: &Limits) -> Result<P
         tightened: Vec::new(),
         seconds: 0.0,
     };
-    let network_checks =
-        loaded.network.is_some() && m.horizon == crate::verify::model::HorizonSteps::Infinite;
+    let network_checks = loaded.network.is_some()
+        && m.horizon == crate::verify::interval_model::HorizonSteps::Infinite;
     if network_checks {
         // the settings are refused before any file is written (a half-proved certificate
         // would name hint files that were overwritten)
@@ -192,7 +192,7 @@ pub fn prove(cert_path: &Path, opts: &ProveOptions, limits: &Limits) -> Result<P
         prove_sign(cert_path, &loaded, &m, opts.sign_depth, &mut cert, &mut out)?;
     }
     if let Some(net) = &loaded.network {
-        if m.horizon == crate::verify::model::HorizonSteps::Infinite {
+        if m.horizon == crate::verify::interval_model::HorizonSteps::Infinite {
             let steer = !opts.tighten;
             let ctx = NetworkCtx {
                 cert_path,

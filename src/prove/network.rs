@@ -7,10 +7,10 @@
 use super::boxes::{search, start_cells, Searched, Settings};
 use crate::format::decimal::Dec;
 use crate::format::error::{InputError, InputErrorKind};
-use crate::format::model::ProblemModel;
 use crate::format::network::NetworkModel;
+use crate::format::problem_model::ProblemModel;
 use crate::verify::exact::enclose;
-use crate::verify::model::IntervalModel;
+use crate::verify::interval_model::IntervalModel;
 use crate::verify::network::forward::NetEval;
 use crate::verify::network::gradient::Gradient;
 use crate::verify::network::hjb::Hjb;

@@ -6,10 +6,10 @@
 //! whether a decided piece is right.
 
 use super::greedy::Greedy;
-use crate::format::model::ProblemModel;
+use crate::format::problem_model::ProblemModel;
 use crate::format::sign_hint::{SignHint, INSIDE, OUTSIDE, SPLIT, UNDECIDED};
+use crate::verify::interval_model::IntervalModel;
 use crate::verify::ival::{self, Ival};
-use crate::verify::model::IntervalModel;
 use crate::verify::sign::{effective_depth, runs_of, Classifier, Unsupported, CORNER_DIM};
 use rayon::prelude::*;
 

@@ -1,8 +1,8 @@
 //! The uniform grid and multilinear interpolation (untrusted, f64).
 
-/// A uniform Cartesian grid, C order (last axis fastest).
+/// A uniform Cartesian grid (the solver's f64 lattice; the wire format's is `problem_v1::Grid`), C order (last axis fastest).
 #[derive(Clone, Debug)]
-pub struct Grid {
+pub struct Lattice {
     pub lo: Vec<f64>,
     pub hi: Vec<f64>,
     pub n: Vec<usize>,
@@ -23,7 +23,7 @@ pub struct Stencil<const D: usize> {
     pub t: [f64; D],
 }
 
-impl Grid {
+impl Lattice {
     /// A grid with the given bounds and node counts (each >= 2).
     pub fn new(lo: Vec<f64>, hi: Vec<f64>, n: Vec<usize>) -> Self {
         let d = n.len();
@@ -43,7 +43,7 @@ impl Grid {
                     .sum()
             })
             .collect();
-        Grid {
+        Lattice {
             corner_offsets,
             lo,
             hi,
@@ -151,7 +151,7 @@ mod tests {
 
     #[test]
     fn exact_on_multilinear_functions() {
-        let g = Grid::new(vec![-1.0, 0.0], vec![1.0, 2.0], vec![5, 9]);
+        let g = Lattice::new(vec![-1.0, 0.0], vec![1.0, 2.0], vec![5, 9]);
         let f = |x: &[f64]| 0.5 + 2.0 * x[0] - x[1] + 3.0 * x[0] * x[1];
         let mut x = [0.0; 2];
         let v: Vec<f64> = (0..g.len)
@@ -177,7 +177,7 @@ mod tests {
 
     #[test]
     fn weights_nonnegative_and_sum_to_one() {
-        let g = Grid::new(vec![0.0; 3], vec![1.0; 3], vec![4, 3, 6]);
+        let g = Lattice::new(vec![0.0; 3], vec![1.0; 3], vec![4, 3, 6]);
         let ones = vec![1.0; g.len];
         for y in [[0.1, 0.7, 0.33], [0.0, 1.0, 0.5], [0.999, 0.001, 1.0]] {
             let s = g.locate::<3>(&y);

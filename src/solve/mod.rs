@@ -12,10 +12,10 @@ pub mod iterate;
 pub mod operator;
 pub mod write_cert;
 
-use crate::format::model::{HorizonModel, ProblemModel};
+use crate::format::problem_model::{HorizonModel, ProblemModel};
 use crate::format::problem_v1::{CostKind, Method, SignGate, Step};
 use dynamics::Linear;
-use grid::Grid;
+use grid::Lattice;
 use iterate::{Iterated, Progress};
 use num_traits::ToPrimitive;
 use operator::{Operator, OperatorParams};
@@ -111,7 +111,7 @@ pub fn solve(
 
 /// Builds the f64 operator of a validated problem.
 pub fn build_operator<const D: usize>(m: &ProblemModel) -> Operator<D> {
-    let grid = Grid::new(
+    let grid = Lattice::new(
         m.axes.iter().map(|a| f(&a.lo)).collect(),
         m.axes.iter().map(|a| f(&a.hi)).collect(),
         m.axes.iter().map(|a| a.nodes).collect(),

@@ -5,7 +5,7 @@
 //! opt = min (reach) or max (avoid); see proofs-notes/semantics.md.
 
 use super::dynamics::Dynamics;
-use super::grid::{Grid, Stencil};
+use super::grid::{Lattice, Stencil};
 use crate::format::problem_v1::{CostKind, Mode};
 use rayon::prelude::*;
 
@@ -14,7 +14,7 @@ const STENCIL_CACHE_BYTES: usize = 512 << 20;
 
 /// The operator on a D-dimensional grid.
 pub struct Operator<const D: usize> {
-    pub grid: Grid,
+    pub grid: Lattice,
     dynamics: Box<dyn Dynamics>,
     actions: Vec<Vec<f64>>,
     dt: f64,
@@ -47,7 +47,7 @@ pub struct OperatorParams {
 
 impl<const D: usize> Operator<D> {
     /// Builds the operator; precomputes costs and (memory permitting) foot-point stencils.
-    pub fn new(grid: Grid, dynamics: Box<dyn Dynamics>, p: OperatorParams) -> Self {
+    pub fn new(grid: Lattice, dynamics: Box<dyn Dynamics>, p: OperatorParams) -> Self {
         let cost_of = |kind: CostKind| -> Vec<f64> {
             (0..grid.len)
                 .into_par_iter()
@@ -276,7 +276,7 @@ mod tests {
     use super::*;
 
     fn di(n: usize, mode: Mode) -> Operator<2> {
-        let grid = Grid::new(vec![-2.5, -2.5], vec![2.5, 2.5], vec![n, n]);
+        let grid = Lattice::new(vec![-2.5, -2.5], vec![2.5, 2.5], vec![n, n]);
         let dynamics = Box::new(Linear::new(
             vec![vec![0.0, 1.0], vec![0.0, 0.0]],
             vec![vec![0.0], vec![1.0]],

@@ -2,7 +2,7 @@
 
 use hjrl::format::cert_v1::Activation;
 use hjrl::format::limits::Limits;
-use hjrl::format::model::ProblemModel;
+use hjrl::format::problem_model::ProblemModel;
 use hjrl::format::network::{LayerModel, NetworkModel};
 use hjrl::format::problem_v1::Mode;
 use hjrl::verify::exact::rat;

@@ -9,9 +9,9 @@ pub mod cert_v1;
 pub mod decimal;
 pub mod error;
 pub mod limits;
-pub mod model;
 pub mod network;
 pub mod npy;
+pub mod problem_model;
 pub mod problem_v1;
 pub mod report_v1;
 pub mod sign_hint;
@@ -53,7 +53,7 @@ pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, InputError> {
     })
 }
 
-/// Reads and parses a problem file (syntax only; see [`model::ProblemModel::from_format`]).
+/// Reads and parses a problem file (syntax only; see [`problem_model::ProblemModel::from_format`]).
 pub fn read_problem(path: &Path, max_bytes: u64) -> Result<problem_v1::Problem, InputError> {
     let bytes = read_file(path, max_bytes)?;
     let p: problem_v1::Problem = parse_json(&bytes).map_err(|e| e.in_file(path))?;

@@ -2,7 +2,7 @@
 //!
 //! Plain data mirroring the JSON: no defaults that change meaning, `deny_unknown_fields`
 //! everywhere, every real number a [`Dec`]. Semantic validation (dimensions agree, `dt`
-//! divides `T`, limits) lives in [`crate::format::model`].
+//! divides `T`, limits) lives in [`crate::format::problem_model`].
 
 use super::decimal::Dec;
 use serde::{Deserialize, Serialize};

@@ -13,7 +13,7 @@
 
 use super::exact::enclose;
 use super::ival::{self, Ival};
-use crate::format::model::QMatrix;
+use crate::format::problem_model::QMatrix;
 use num_bigint::BigInt;
 use num_rational::BigRational;
 use num_traits::{One, Zero};

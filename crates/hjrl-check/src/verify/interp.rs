@@ -23,7 +23,7 @@
 
 use super::ival::{self, Ival};
 
-/// Largest state dimension a problem can have (format::model accepts 1 to 16).
+/// Largest state dimension a problem can have (format::problem_model accepts 1 to 16).
 pub const MAX_DIM: usize = 16;
 
 /// The foot box on one axis meets cell `base` with weights (w0 on `base`, w1 on

@@ -29,9 +29,9 @@ pub mod claims;
 pub mod exact;
 pub mod flow;
 pub mod interp;
+pub mod interval_model;
 pub mod ival;
 pub mod lp;
-pub mod model;
 pub mod network;
 pub mod operator;
 pub mod report;
@@ -42,11 +42,11 @@ pub mod notes {}
 
 use crate::format::error::{InputError, InputErrorKind};
 use crate::format::limits::Limits;
-use crate::format::model::ProblemModel;
+use crate::format::problem_model::ProblemModel;
 use crate::format::problem_v1::Problem;
 use crate::format::report_v1::Inputs;
 use crate::format::sign_hint::SignHint;
-use model::{HorizonSteps, IntervalModel};
+use interval_model::{HorizonSteps, IntervalModel};
 use report::Progress;
 pub use report::Report;
 use std::path::Path;

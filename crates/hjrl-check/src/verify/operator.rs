@@ -10,8 +10,8 @@
 //! enclosure of opt_u I_u contains the real opt_u I_u.
 
 use super::interp::{self, AxisPieces, PieceError, MAX_DIM};
+use super::interval_model::{IntervalModel, RowPlan};
 use super::ival::{self, Ival};
-use super::model::{IntervalModel, RowPlan};
 use super::report::Progress;
 use crate::format::problem_v1::{CostKind, Mode};
 use rayon::prelude::*;

@@ -5,9 +5,9 @@
 //! rationals); nothing here computes a bound.
 
 use super::exact;
-use super::model::IntervalModel;
+use super::interval_model::IntervalModel;
 use crate::format::error::InputError;
-use crate::format::model::{HorizonModel, ProblemModel, SystemModel};
+use crate::format::problem_model::{HorizonModel, ProblemModel, SystemModel};
 use crate::format::problem_v1::{CostKind, Mode};
 use crate::format::report_v1::{self, CheckReport, Inputs, Status, Verdict, REPORT_SCHEMA};
 use num_rational::BigRational;

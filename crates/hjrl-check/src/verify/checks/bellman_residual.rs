@@ -4,8 +4,8 @@ use crate::format::box_hint::BoxHint;
 use crate::format::decimal::Dec;
 use crate::format::report_v1::CheckReport;
 use crate::verify::exact::{le_f64_rat, print_lower, print_upper};
+use crate::verify::interval_model::{index_text, IntervalModel};
 use crate::verify::ival::{self, Ival};
-use crate::verify::model::{index_text, IntervalModel};
 use crate::verify::network::partition::{bound_hint, CellBox, RoiCells};
 use crate::verify::operator::{self, Structure};
 use crate::verify::report::{self, Progress};
@@ -130,7 +130,7 @@ const EDGES: [(f64, &str); 28] = [
 /// Bounds the residual on every leaf of the hint `hints.residual` (a leaf marked 2 also gets
 /// the Lipschitz bound); `Err` says why the hint is rejected.
 pub fn compute_network(
-    p: &crate::format::model::ProblemModel,
+    p: &crate::format::problem_model::ProblemModel,
     m: &IntervalModel,
     net: &crate::format::network::NetworkModel,
     hint: &BoxHint,

@@ -6,7 +6,7 @@
 use crate::format::decimal::Dec;
 use crate::format::report_v1::CheckReport;
 use crate::verify::exact::{le_f64_rat, lt_rat_one, one_le_rat, print_lower, print_upper};
-use crate::verify::model::{index_text, HorizonSteps, IntervalModel};
+use crate::verify::interval_model::{index_text, HorizonSteps, IntervalModel};
 use crate::verify::operator::Structure;
 use crate::verify::report;
 
@@ -149,7 +149,7 @@ mod tests {
     use super::*;
     use crate::format::decimal::Dec;
     use crate::format::limits::Limits;
-    use crate::format::model::ProblemModel;
+    use crate::format::problem_model::ProblemModel;
     use crate::format::report_v1::Status;
 
     fn model(lambda: &str, horizon: &str) -> IntervalModel {

@@ -6,8 +6,8 @@ use crate::format::decimal::Dec;
 use crate::format::problem_v1::{CostKind, SignGate};
 use crate::format::report_v1::CheckReport;
 use crate::verify::exact::{le_f64_rat, print_lower, print_upper};
+use crate::verify::interval_model::{index_text, IntervalModel};
 use crate::verify::ival::{self, Ival};
-use crate::verify::model::{index_text, IntervalModel};
 use crate::verify::operator::{self, Structure};
 use crate::verify::report::{self, Progress};
 

@@ -3,8 +3,8 @@
 use crate::format::report_v1::CheckReport;
 use crate::verify::checks::bellman_residual::Residual;
 use crate::verify::exact::print_upper;
+use crate::verify::interval_model::IntervalModel;
 use crate::verify::ival;
-use crate::verify::model::IntervalModel;
 use crate::verify::report;
 
 #[doc = include_str!("../../../../../proofs-notes/fixed_point_distance.md")]

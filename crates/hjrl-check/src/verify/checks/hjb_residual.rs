@@ -5,12 +5,12 @@
 
 use crate::format::box_hint::BoxHint;
 use crate::format::decimal::Dec;
-use crate::format::model::ProblemModel;
 use crate::format::network::NetworkModel;
+use crate::format::problem_model::ProblemModel;
 use crate::format::report_v1::CheckReport;
 use crate::verify::checks::bellman_residual::{box_text, histogram, partition_text, piece_text};
 use crate::verify::exact::{le_f64_rat, print_lower, print_upper};
-use crate::verify::model::IntervalModel;
+use crate::verify::interval_model::IntervalModel;
 use crate::verify::network::hjb::Hjb;
 use crate::verify::network::partition::{bound_hint, Outcome, RoiCells};
 use crate::verify::report;

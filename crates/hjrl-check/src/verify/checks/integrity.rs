@@ -7,13 +7,13 @@ use crate::format::box_hint::{self, BoxHint};
 use crate::format::cert_v1::{Certificate, ValueKind, CERT_SCHEMA};
 use crate::format::error::{InputError, InputErrorKind};
 use crate::format::limits::Limits;
-use crate::format::model::ProblemModel;
 use crate::format::network::{self, NetworkModel};
 use crate::format::npy::{self, Dtype};
+use crate::format::problem_model::ProblemModel;
 use crate::format::report_v1::{CheckReport, InputFile, Inputs};
 use crate::format::sign_hint::{self, SignHint};
 use crate::format::{self as fmt, canonical_problem_json, sha256_hex};
-use crate::verify::model::index_text;
+use crate::verify::interval_model::index_text;
 use crate::verify::report;
 use std::path::{Component, Path, PathBuf};
 

@@ -11,14 +11,14 @@
 
 use crate::format::box_hint::BoxHint;
 use crate::format::decimal::Dec;
-use crate::format::model::{HorizonModel, ProblemModel};
 use crate::format::network::NetworkModel;
+use crate::format::problem_model::{HorizonModel, ProblemModel};
 use crate::format::report_v1::CheckReport;
 use crate::verify::checks::bellman_residual::histogram_with;
 use crate::verify::checks::bellman_residual::partition_text;
 use crate::verify::exact::{enclose, le_f64_rat, print_lower, print_upper, rat};
+use crate::verify::interval_model::{step_map, IntervalModel};
 use crate::verify::ival::{self, Ival};
-use crate::verify::model::{step_map, IntervalModel};
 use crate::verify::network::forward::NetEval;
 use crate::verify::network::gradient::Gradient;
 use crate::verify::network::partition::{bound_hint, CellBox, Outcome, RoiCells};
@@ -110,10 +110,10 @@ pub fn theory(p: &ProblemModel, m: &IntervalModel) -> Theory {
     let step_norm = inf_norm(&mq);
     let kappa = m.gamma * enclose(&step_norm);
     let discrete = match m.horizon {
-        crate::verify::model::HorizonSteps::Infinite => {
+        crate::verify::interval_model::HorizonSteps::Infinite => {
             ival::certainly_lt(kappa, ival::ONE).then(|| m.w * l_h / (ival::ONE - kappa))
         }
-        crate::verify::model::HorizonSteps::Finite { steps } => {
+        crate::verify::interval_model::HorizonSteps::Finite { steps } => {
             // sum_{k < K} kappa^k, by Horner (K is at most the node limit's sweeps)
             let mut s = ival::ZERO;
             for _ in 0..steps.min(1_000_000) {
@@ -303,7 +303,7 @@ pub fn check_grid(
                     "the multilinear interpolant is L-Lipschitz for the inf-norm on states with L = max over cells and vertices of sum_i |dV_i| / h_i = {} exactly (~{}), attained on the cell with lower corner node {} ({} cells, {} candidate cells evaluated in rationals)",
                     crate::verify::exact::fmt_rational(q),
                     print_upper(e.sup()),
-                    crate::verify::model::index_text(&cell_index(m, *cell)),
+                    crate::verify::interval_model::index_text(&cell_index(m, *cell)),
                     per.len(),
                     candidates.len(),
                 ),

@@ -3,14 +3,14 @@
 //! cost, V >= -zero_tolerance for the reach cost).
 
 use crate::format::decimal::Dec;
-use crate::format::model::ProblemModel;
+use crate::format::problem_model::ProblemModel;
 use crate::format::problem_v1::Mode;
 use crate::format::report_v1::{CheckReport, Mismatch};
 use crate::format::sign_hint::SignHint;
 use crate::verify::claims::SignClaim;
 use crate::verify::exact::{print_lower, print_upper};
+use crate::verify::interval_model::{index_text, IntervalModel};
 use crate::verify::ival::{self, Ival};
-use crate::verify::model::{index_text, IntervalModel};
 use crate::verify::report;
 use crate::verify::sign::{
     CellClass, Classified, Classifier, HintError, HintIndex, Requirement, Unsupported, Verdict,

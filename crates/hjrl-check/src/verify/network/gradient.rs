@@ -467,7 +467,7 @@ mod tests {
             // the HJB box bound of the Stage II problem (reach: min over u = +-1 of
             // h + grad W . (x1, u), lambda = 1, h = min(0, |x| - 0.5))
             let p = crate::verify::network::residual::tests::stage2("reach");
-            let im = crate::verify::model::IntervalModel::new(&p);
+            let im = crate::verify::interval_model::IntervalModel::new(&p);
             let hjb = crate::verify::network::hjb::Hjb::new(&p, &im, &net).bound_box(&xc, &r);
             for i in 0..5 {
                 for j in 0..5 {

@@ -8,12 +8,12 @@ use super::gradient::Gradient;
 use super::partition::{Bounder, BoxBound};
 use super::residual::BoxResidual;
 use super::taylor::{self, ITm};
-use crate::format::model::ProblemModel;
 use crate::format::network::NetworkModel;
+use crate::format::problem_model::ProblemModel;
 use crate::format::problem_v1::Mode;
 use crate::verify::exact::enclose;
+use crate::verify::interval_model::IntervalModel;
 use crate::verify::ival::{self, Ival};
-use crate::verify::model::IntervalModel;
 
 /// The problem's HJB operator, enclosed, and the network.
 pub struct Hjb {

@@ -8,7 +8,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use crate::format::box_hint::{BoxHint, LEAF, SECOND, SPLIT};
-use crate::format::model::ProblemModel;
+use crate::format::problem_model::ProblemModel;
 use crate::verify::exact::enclose;
 use crate::verify::ival::{self, Ival};
 use num_bigint::BigInt;

@@ -11,12 +11,12 @@
 use super::forward::NetEval;
 use super::partition::{Bounder, BoxBound};
 use super::taylor::{ITm, Layout};
-use crate::format::model::ProblemModel;
 use crate::format::network::NetworkModel;
+use crate::format::problem_model::ProblemModel;
 use crate::format::problem_v1::{CostKind, Mode};
 use crate::verify::exact::enclose;
+use crate::verify::interval_model::{step_map, IntervalModel};
 use crate::verify::ival::{self, Ival};
-use crate::verify::model::{step_map, IntervalModel};
 
 /// The operator of the problem, enclosed, and the network.
 pub struct BoxResidual {

@@ -28,9 +28,9 @@
 
 use super::exact::{enclose, ge_f64_rat, le_f64_rat};
 use super::flow::{affine, eval_poly, Flow, IMatrix};
+use super::interval_model::IntervalModel;
 use super::ival::{self, Ival};
-use super::model::IntervalModel;
-use crate::format::model::{HorizonModel, ProblemModel};
+use crate::format::problem_model::{HorizonModel, ProblemModel};
 use crate::format::problem_v1::{CostKind, Mode};
 use num_bigint::BigInt;
 use num_rational::BigRational;

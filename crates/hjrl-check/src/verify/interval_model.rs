@@ -1,7 +1,7 @@
 //! The checker's interval model of a validated problem.
 //!
 //! Built once from [`ProblemModel`] (exact rationals, already validated by
-//! `format::model`); every number here is an enclosure of an exact rational made by
+//! `format::problem_model`); every number here is an enclosure of an exact rational made by
 //! `exact.rs`, or an interval expression of such enclosures. Nothing here depends on the
 //! value file.
 //!
@@ -36,7 +36,7 @@ use super::exact::{self, affine_table, enclose};
 use super::flow::Flow;
 use super::interp::{self, ExactEntry, PieceError};
 use super::ival::{self, Ival};
-use crate::format::model::{HorizonModel, ProblemModel, QMatrix};
+use crate::format::problem_model::{HorizonModel, ProblemModel, QMatrix};
 use crate::format::problem_v1::{CostKind, Mode, SignGate, Step};
 use num_bigint::BigInt;
 use num_rational::BigRational;
@@ -142,7 +142,7 @@ pub struct IntervalModel {
 
 /// The exact step map (M, N) of the foot points y = M x + N u (module docs): Euler
 /// (M = I + dt A, N = dt B) or the exact flow over dt (A nilpotent, validated by
-/// `format::model`; if it were not, the Euler map would be returned, and `contraction`'s
+/// `format::problem_model`; if it were not, the Euler map would be returned, and `contraction`'s
 /// structural checks still hold, but the problem could not have been validated).
 pub fn step_map(p: &ProblemModel) -> (QMatrix, QMatrix) {
     let (a, b) = p.linear();
