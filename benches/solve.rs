@@ -2,8 +2,9 @@
 //!
 //! Prints one row per run: problem, method, tolerance, nodes, iterations, sweeps, seconds,
 //! ns per node-update (seconds / (sweeps x nodes x actions)), final residual. With
-//! `HJRL_BENCH_NUMPY=1` (and numpy in `.venv` or `$HJRL_PYTHON`) it also times the loop of the
-//! straightforward numpy implementation (scripts/reference_solver.py) on the Stage II preset.
+//! `HJRL_BENCH_NUMPY=1` (and numpy in `.venv` or `$HJRL_PYTHON`) it also times, in the same
+//! run, the loop of the straightforward numpy implementation (scripts/reference_solver.py) on
+//! the Stage II preset and whole `hjrl solve` processes on it, and prints their ratio.
 //! `HJRL_BENCH_QUICK=1` skips the 4D and 6D rows.
 
 use hjrl::format::limits::Limits;
@@ -64,29 +65,93 @@ fn main() {
     row("di2d-stage2", Method::GaussSeidel, 1e-12, 5000);
     row("di2d-stage2", Method::PolicyIteration, 1e-6, 5000);
     row("di2d-stage2", Method::PolicyIteration, 1e-12, 5000);
+    // finite horizon: 40 steps whatever the method
+    row("di2d-stage1-T2", Method::ValueIteration, 0.0, 40);
+    row("di2d-stage1-T2-sharp", Method::ValueIteration, 0.0, 40);
     if std::env::var("HJRL_BENCH_QUICK").is_err() {
         row("pdi4d", Method::ValueIteration, 1e-6, 2000);
         row("pdi4d", Method::PolicyIteration, 1e-6, 2000);
+        row("ci6d", Method::ValueIteration, 1e-6, 2000);
         row("ci6d", Method::PolicyIteration, 1e-6, 2000);
     }
     if std::env::var("HJRL_BENCH_NUMPY").is_ok() {
-        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-        let py = std::env::var("HJRL_PYTHON")
-            .unwrap_or_else(|_| root.join(".venv/bin/python").display().to_string());
-        let out = std::env::temp_dir().join("hjrl-bench-reference.npy");
-        let o = std::process::Command::new(py)
+        numpy_comparison();
+    }
+}
+
+/// Best wall time of `runs` runs of `cmd`, in seconds (`None` when it cannot run or fails).
+fn best_of(runs: usize, cmd: &mut dyn FnMut() -> std::process::Command) -> Option<f64> {
+    let mut best = f64::INFINITY;
+    for _ in 0..runs {
+        let t = Instant::now();
+        let ok = cmd().output().ok()?.status.success();
+        if !ok {
+            return None;
+        }
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    Some(best)
+}
+
+/// The Stage II preset, side by side in this run: the numpy reference's loop (its own
+/// `--time` line, best of 3) against whole `hjrl solve` processes (best of 5), with and
+/// without the sign proof `hjrl solve` runs by default.
+fn numpy_comparison() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let problem = root.join("certificates/problems/di2d-stage2.json");
+    let py = std::env::var("HJRL_PYTHON")
+        .unwrap_or_else(|_| root.join(".venv/bin/python").display().to_string());
+    let out = std::env::temp_dir().join("hjrl-bench-reference.npy");
+    let mut numpy = f64::INFINITY;
+    for _ in 0..3 {
+        let o = std::process::Command::new(&py)
             .arg(root.join("scripts/reference_solver.py"))
-            .arg(root.join("certificates/problems/di2d-stage2.json"))
+            .arg(&problem)
             .arg(&out)
             .arg("--time")
             .output();
-        match o {
-            Ok(o) => print!(
-                "{}{}",
-                String::from_utf8_lossy(&o.stdout),
-                String::from_utf8_lossy(&o.stderr)
+        let text = match o {
+            Ok(o) => String::from_utf8_lossy(&o.stdout).to_string(),
+            Err(e) => {
+                println!("numpy reference not run: {e}");
+                return;
+            }
+        };
+        // "numpy loop: 203 iterations, 0.2266 s"
+        let secs = text
+            .split(", ")
+            .nth(1)
+            .and_then(|t| t.trim().trim_end_matches(" s").parse::<f64>().ok());
+        match secs {
+            Some(s) => numpy = numpy.min(s),
+            None => {
+                println!("numpy reference printed no time: {text}");
+                return;
+            }
+        }
+    }
+    let dir = std::env::temp_dir().join("hjrl-bench-solve");
+    let _ = std::fs::create_dir_all(&dir);
+    let hjrl = |extra: &'static [&'static str]| {
+        let (problem, cert) = (problem.clone(), dir.join("c.cert.json"));
+        move || {
+            let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_hjrl"));
+            c.arg("solve").arg(&problem).arg("-o").arg(&cert).arg("-q");
+            c.args(extra);
+            c
+        }
+    };
+    println!("numpy loop (Stage II, best of 3): {numpy:.4} s");
+    for (label, extra) in [
+        ("hjrl solve --no-prove", &["--no-prove"][..]),
+        ("hjrl solve (with the sign proof)", &[][..]),
+    ] {
+        match best_of(5, &mut hjrl(extra)) {
+            Some(t) => println!(
+                "{label:<34} whole process {t:.4} s: {:.1}x the numpy loop",
+                numpy / t
             ),
-            Err(e) => println!("numpy reference not run: {e}"),
+            None => println!("{label}: did not run"),
         }
     }
 }

@@ -209,8 +209,8 @@ struct SolveArgs {
     /// Refuse input files larger than this many bytes.
     #[arg(long, default_value_t = DEFAULT_MAX_BYTES)]
     max_bytes: u64,
-    /// Do not run `hjrl prove` on the certificate (no `hints.sign`: the checker then
-    /// searches the sign proofs itself, deprecated).
+    /// Do not run `hjrl prove` on the certificate (no `hints.sign`: `hjrl-verify` then
+    /// fails the sign claims until `hjrl prove` is run on it).
     #[arg(long)]
     no_prove: bool,
     /// Bisection depth of the `sign` search `hjrl prove` runs (default: 3 up to 3

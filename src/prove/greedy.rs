@@ -42,7 +42,9 @@ impl Greedy {
     pub fn value_at(&self, y: &[f64]) -> f64 {
         let d = self.n;
         let mut base = 0;
-        let mut t = vec![0.0; d];
+        // problems have at most 16 axes (problem_model.rs): no allocation per look-up
+        let mut t_buf = [0.0f64; 16];
+        let t = &mut t_buf[..d];
         for (k, tk) in t.iter_mut().enumerate() {
             let top = (self.nodes[k] - 1) as f64;
             let s = ((y[k] - self.lo[k]) / self.h[k]).clamp(0.0, top);

@@ -103,11 +103,20 @@ impl Lattice {
     /// of D 2^D products).
     #[inline(always)]
     pub fn interp<const D: usize>(&self, v: &[f64], s: &Stencil<D>) -> f64 {
+        self.interp_at(v, s.base, &s.t)
+    }
+
+    /// [`Lattice::interp`] of the cell with lowest vertex `base` at local coordinates `t`
+    /// (the same operations in the same order: the results agree to the bit).
+    #[inline(always)]
+    pub fn interp_at<const D: usize>(&self, v: &[f64], base: usize, t: &[f64; D]) -> f64 {
+        let s = Stencil { base, t: *t };
         if (3..=6).contains(&D) {
             let mut buf = [0.0f64; 64];
             let corners = 1usize << D;
-            for (c, b) in buf.iter_mut().enumerate().take(corners) {
-                *b = v[s.base + self.corner_offsets[c]];
+            for (b, &off) in buf.iter_mut().zip(&self.corner_offsets[..corners]) {
+                // base + off < len: locate keeps the cell inside the grid
+                *b = v[s.base.wrapping_add(off)];
             }
             // the highest corner bit is axis 0
             let mut half = corners >> 1;
@@ -122,11 +131,13 @@ impl Lattice {
         }
         if D == 2 {
             // the common case, written out: bilinear interpolation
+            // the last axis is contiguous (stride 1): two pairs of neighbours
             let (t0, t1) = (s.t[0], s.t[1]);
-            let (o1, o2) = (self.strides[1], self.strides[0]);
             let b = s.base;
-            let lo = (1.0 - t1) * v[b] + t1 * v[b + o1];
-            let hi = (1.0 - t1) * v[b + o2] + t1 * v[b + o2 + o1];
+            let b2 = b.wrapping_add(self.strides[0]);
+            let (r0, r1) = (&v[b..b.wrapping_add(2)], &v[b2..b2.wrapping_add(2)]);
+            let lo = (1.0 - t1) * r0[0] + t1 * r0[1];
+            let hi = (1.0 - t1) * r1[0] + t1 * r1[1];
             return (1.0 - t0) * lo + t0 * hi;
         }
         let mut acc = 0.0;

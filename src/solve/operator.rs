@@ -12,6 +12,19 @@ use rayon::prelude::*;
 /// Foot-point stencils are cached when they take at most this many bytes.
 const STENCIL_CACHE_BYTES: usize = 512 << 20;
 
+/// Nodes per parallel task of a sweep.
+const CHUNK: usize = 4096;
+
+/// Every (node, action)'s foot point, node-major and action-minor: the flat index of the
+/// foot cell's lowest vertex and its local coordinates, exactly what [`Lattice::locate`]
+/// returns (so a sweep over the cache computes what a sweep without it does, to the bit).
+/// Computed once: the feet do not change between sweeps.
+#[derive(Default)]
+struct Feet<const D: usize> {
+    base: Vec<u32>,
+    t: Vec<[f64; D]>,
+}
+
 /// The operator on a D-dimensional grid.
 pub struct Operator<const D: usize> {
     pub grid: Lattice,
@@ -26,8 +39,8 @@ pub struct Operator<const D: usize> {
     mode: Mode,
     /// the reach-cost sign gate: l(x_i) per node of the companion recursion, or `None`
     pub gate: Option<Vec<f64>>,
-    /// node-major, action-minor; empty when not cached
-    cache: Vec<Stencil<D>>,
+    /// the foot points; empty when they would not fit in [`STENCIL_CACHE_BYTES`]
+    feet: Feet<D>,
 }
 
 /// The scalar parameters of an operator.
@@ -74,15 +87,21 @@ impl<const D: usize> Operator<D> {
             kind: p.kind,
             mode: p.mode,
             gate,
-            cache: Vec::new(),
+            feet: Feet::default(),
         };
-        let n = op.grid.len * op.actions.len();
-        if n.saturating_mul(std::mem::size_of::<Stencil<D>>()) <= STENCIL_CACHE_BYTES {
+        let n = op.grid.len.saturating_mul(op.actions.len());
+        let bytes = n.saturating_mul(4 + std::mem::size_of::<[f64; D]>());
+        if bytes <= STENCIL_CACHE_BYTES && u32::try_from(op.grid.len).is_ok() {
             let na = op.actions.len();
-            op.cache = (0..n)
+            let (base, t) = (0..n)
                 .into_par_iter()
-                .map(|j| op.compute_stencil(j / na, j % na))
-                .collect();
+                .map(|j| {
+                    let s = op.compute_stencil(j / na, j % na);
+                    // base < grid.len <= u32::MAX (checked above)
+                    (s.base as u32, s.t)
+                })
+                .unzip();
+            op.feet = Feet { base, t };
         }
         op
     }
@@ -102,10 +121,14 @@ impl<const D: usize> Operator<D> {
 
     #[inline]
     fn stencil(&self, i: usize, a: usize) -> Stencil<D> {
-        if self.cache.is_empty() {
+        if self.feet.base.is_empty() {
             self.compute_stencil(i, a)
         } else {
-            self.cache[i * self.actions.len() + a]
+            let j = i * self.actions.len() + a;
+            Stencil {
+                base: self.feet.base[j] as usize,
+                t: self.feet.t[j],
+            }
         }
     }
 
@@ -178,7 +201,19 @@ impl<const D: usize> Operator<D> {
 
     /// out = T v (synchronous, parallel); writes the greedy policy; returns max |out - v|.
     pub fn apply(&self, v: &[f64], out: &mut [f64], policy: &mut [u16]) -> f64 {
-        const CHUNK: usize = 1024;
+        if self.feet.base.is_empty() {
+            return self.apply_uncached(v, out, policy);
+        }
+        match (self.mode, self.kind) {
+            (Mode::Reach, CostKind::Travel) => self.apply_cached::<true, true>(v, out, policy),
+            (Mode::Reach, CostKind::Reach) => self.apply_cached::<true, false>(v, out, policy),
+            (Mode::Avoid, CostKind::Travel) => self.apply_cached::<false, true>(v, out, policy),
+            (Mode::Avoid, CostKind::Reach) => self.apply_cached::<false, false>(v, out, policy),
+        }
+    }
+
+    /// [`Operator::apply`] without the foot cache: every foot point is located again.
+    fn apply_uncached(&self, v: &[f64], out: &mut [f64], policy: &mut [u16]) -> f64 {
         out.par_chunks_mut(CHUNK)
             .zip(policy.par_chunks_mut(CHUNK))
             .enumerate()
@@ -196,6 +231,72 @@ impl<const D: usize> Operator<D> {
             .reduce(|| 0.0, f64::max)
     }
 
+    /// [`Operator::apply`] over the foot cache, the optimization (`MIN`: reach mode) and the
+    /// cost kind (`TRAVEL`) fixed at compile time: the same operations in the same order as
+    /// [`Operator::backup`], so the same bits.
+    fn apply_cached<const MIN: bool, const TRAVEL: bool>(
+        &self,
+        v: &[f64],
+        out: &mut [f64],
+        policy: &mut [u16],
+    ) -> f64 {
+        let na = self.actions.len();
+        let feet = self
+            .feet
+            .base
+            .par_chunks(CHUNK * na)
+            .zip(self.feet.t.par_chunks(CHUNK * na));
+        out.par_chunks_mut(CHUNK)
+            .zip(policy.par_chunks_mut(CHUNK))
+            .zip(self.cost.par_chunks(CHUNK).zip(v.par_chunks(CHUNK)))
+            .zip(feet)
+            .map(|(((o, p), (cost, old)), (base, t))| {
+                self.sweep_nodes::<MIN, TRAVEL>(v, o, p, cost, old, base, t)
+            })
+            .reduce(|| 0.0, f64::max)
+    }
+
+    /// The nodes of one chunk of [`Operator::apply_cached`]: `o`, `p`, `cost`, `old` are the
+    /// chunk's slices of the output, policy, cost and input; `base`, `t` its feet.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(never)]
+    fn sweep_nodes<const MIN: bool, const TRAVEL: bool>(
+        &self,
+        v: &[f64],
+        o: &mut [f64],
+        p: &mut [u16],
+        cost: &[f64],
+        old: &[f64],
+        base: &[u32],
+        t: &[[f64; D]],
+    ) -> f64 {
+        let na = self.actions.len();
+        let mut change: f64 = 0.0;
+        for j in 0..o.len() {
+            let feet = j * na..(j + 1) * na;
+            let (bs, ts) = (&base[feet.clone()], &t[feet]);
+            let mut best = self.gamma * self.grid.interp_at(v, bs[0] as usize, &ts[0]);
+            let mut arg = 0usize;
+            for a in 1..na {
+                let c = self.gamma * self.grid.interp_at(v, bs[a] as usize, &ts[a]);
+                if (MIN && c < best) || (!MIN && c > best) {
+                    best = c;
+                    arg = a;
+                }
+            }
+            let val = if TRAVEL {
+                cost[j] + best
+            } else {
+                cost[j].min(best)
+            };
+            change = change.max((val - old[j]).abs());
+            o[j] = val;
+            // arg < na <= u16::MAX (the problem's action limit)
+            p[j] = arg as u16;
+        }
+        change
+    }
+
     /// One step of the gated travel recursion and its reach companion (both from step
     /// k - 1): out_v = w h + gamma opt_u [I[r](y_u) < 0] I[v](y_u), out_r = min(l, opt_u
     /// I[r](y_u)); writes the greedy policy of the travel part; returns max |out_v - v|.
@@ -211,7 +312,6 @@ impl<const D: usize> Operator<D> {
         let Some(l) = &self.gate else {
             return self.apply(v, out_v, policy);
         };
-        const CHUNK: usize = 1024;
         let better = |c: f64, best: f64| match self.mode {
             Mode::Reach => c < best,
             Mode::Avoid => c > best,
@@ -342,6 +442,26 @@ mod tests {
                 "{d_out} > {} * {d_in}",
                 op.gamma
             );
+        }
+    }
+
+    #[test]
+    fn the_cached_sweep_is_the_uncached_one_to_the_bit() {
+        for mode in [Mode::Reach, Mode::Avoid] {
+            let op = di(23, mode);
+            assert!(!op.feet.base.is_empty(), "the foot cache is built");
+            let mut bare = di(23, mode);
+            bare.feet = Feet::default(); // every foot located again
+            let n = op.grid.len;
+            let v = pseudo_random(n, 7);
+            let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+            let (mut pa, mut pb) = (vec![0u16; n], vec![0u16; n]);
+            let ca = op.apply(&v, &mut a, &mut pa);
+            let cb = bare.apply(&v, &mut b, &mut pb);
+            let bits = |x: &[f64]| x.iter().map(|y| y.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a), bits(&b));
+            assert_eq!(pa, pb);
+            assert_eq!(ca.to_bits(), cb.to_bits());
         }
     }
 
