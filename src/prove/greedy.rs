@@ -11,6 +11,12 @@
 /// same, proofs-notes/sign_hints.md).
 pub const STALL_STEPS: usize = 400;
 
+/// The most axes a problem has (`format/problem_model.rs` refuses more).
+const MAX_AXES: usize = 16;
+
+/// A state of at most [`MAX_AXES`] coordinates (the first `n` are used).
+type State = [f64; MAX_AXES];
+
 /// The data of a greedy search (all f64, all untrusted).
 #[derive(Clone, Debug)]
 pub struct Greedy {
@@ -38,12 +44,20 @@ impl Greedy {
         }
     }
 
+    /// A state on the stack: problems have at most [`MAX_AXES`] axes, so the searches copy
+    /// small arrays instead of calling the allocator or `memmove` for two to six numbers.
+    fn state(&self, x: &[f64]) -> State {
+        let mut s = [0.0; MAX_AXES];
+        s[..self.n].copy_from_slice(x);
+        s
+    }
+
     /// The multilinear interpolant of the grid at `y`, clamped to the grid box.
     pub fn value_at(&self, y: &[f64]) -> f64 {
         let d = self.n;
         let mut base = 0;
-        // problems have at most 16 axes (problem_model.rs): no allocation per look-up
-        let mut t_buf = [0.0f64; 16];
+        // no allocation per look-up
+        let mut t_buf = [0.0f64; MAX_AXES];
         let t = &mut t_buf[..d];
         for (k, tk) in t.iter_mut().enumerate() {
             let top = (self.nodes[k] - 1) as f64;
@@ -79,13 +93,13 @@ impl Greedy {
     /// the state is within half the radius of the target's center, or, in reach mode, when
     /// its distance to the target has not shrunk for [`STALL_STEPS`] steps).
     pub fn sequence(&self, start: &[f64], max_steps: usize) -> Vec<u16> {
-        let mut x = start.to_vec();
-        let mut next = vec![0.0; self.n];
-        let mut best_next = vec![0.0; self.n];
+        let n = self.n;
+        let mut x = self.state(start);
+        let (mut next, mut best_next) = ([0.0; MAX_AXES], [0.0; MAX_AXES]);
         let mut out = Vec::new();
         let (mut closest, mut since) = (f64::INFINITY, 0usize);
         for _ in 0..max_steps {
-            let d = self.norm_d(&x);
+            let d = self.norm_d(&x[..n]);
             if !self.maximize && d < 0.5 * self.radius {
                 break;
             }
@@ -100,16 +114,16 @@ impl Greedy {
             let mut best = (f64::INFINITY, 0usize);
             let sign = if self.maximize { -1.0 } else { 1.0 };
             for a in 0..self.gamma_u.len() {
-                self.step(&x, a, &mut next);
+                self.step(&x[..n], a, &mut next[..n]);
                 // prefer low value (avoid: high); break ties by distance to the target
-                let v = sign * (self.value_at(&next) + 1e-9 * self.norm_d(&next));
+                let v = sign * (self.value_at(&next[..n]) + 1e-9 * self.norm_d(&next[..n]));
                 if v < best.0 {
                     best = (v, a);
-                    best_next.copy_from_slice(&next);
+                    best_next = next;
                 }
             }
             out.push(best.1 as u16);
-            x.copy_from_slice(&best_next);
+            x = best_next;
         }
         out
     }
@@ -129,33 +143,27 @@ impl Greedy {
     ) -> Option<usize> {
         let n = self.n;
         let count = if corners { 1usize << n } else { 1 };
-        let mut pts: Vec<Vec<f64>> = (0..count)
+        let mut pts: Vec<State> = (0..count)
             .map(|c| {
-                (0..n)
-                    .map(|j| {
-                        if !corners {
-                            start[j]
-                        } else if c >> j & 1 == 1 {
-                            start[j] + half[j]
-                        } else {
-                            start[j] - half[j]
-                        }
-                    })
-                    .collect()
+                let mut x = self.state(start);
+                for j in (0..n).filter(|_| corners) {
+                    x[j] += if c >> j & 1 == 1 { half[j] } else { -half[j] };
+                }
+                x
             })
             .collect();
         let r_sq = self.radius * self.radius;
-        let inside = |x: &[f64]| self.coords.iter().map(|&k| x[k] * x[k]).sum::<f64>() < r_sq;
-        let mut next = vec![0.0; n];
+        let inside = |x: &State| self.coords.iter().map(|&k| x[k] * x[k]).sum::<f64>() < r_sq;
+        let mut next = [0.0; MAX_AXES];
         for k in 0..=seq.len() {
-            if pts.iter().all(|x| inside(x)) {
+            if pts.iter().all(inside) {
                 return Some(k);
             }
             let a = *seq.get(k)?;
             // the center decides first whether the corners are worth stepping
             for x in pts.iter_mut() {
-                self.step(x, a, &mut next);
-                x.copy_from_slice(&next);
+                self.step(&x[..n], a, &mut next[..n]);
+                *x = next;
             }
         }
         None
@@ -171,30 +179,29 @@ impl Greedy {
         let na = self.gamma_u.len();
         let stride = (max_steps / switches.max(1)).max(1);
         let mut best: Option<(f64, usize, usize, usize)> = None;
-        let mut prefix = vec![0.0; self.n];
-        let mut x = vec![0.0; self.n];
-        let mut next = vec![0.0; self.n];
+        let n = self.n;
+        let mut next = [0.0; MAX_AXES];
         for a in 0..na {
             for b in (0..na).filter(|&b| b != a) {
-                prefix.copy_from_slice(start);
+                let mut prefix = self.state(start);
                 let mut s = 0;
                 while s <= max_steps {
                     // prefix = the state after s steps of a
-                    x.copy_from_slice(&prefix);
+                    let mut x = prefix;
                     for k in s..=max_steps {
-                        let depth = self.radius - self.norm_d(&x);
+                        let depth = self.radius - self.norm_d(&x[..n]);
                         if depth > 0.0 && best.is_none_or(|bst| depth > bst.0) {
                             best = Some((depth, a, b, s));
                         }
                         if k == max_steps {
                             break;
                         }
-                        self.step(&x, b, &mut next);
-                        x.copy_from_slice(&next);
+                        self.step(&x[..n], b, &mut next[..n]);
+                        x = next;
                     }
                     for _ in 0..stride.min(max_steps + 1 - s) {
-                        self.step(&prefix, a, &mut next);
-                        prefix.copy_from_slice(&next);
+                        self.step(&prefix[..n], a, &mut next[..n]);
+                        prefix = next;
                     }
                     s += stride;
                 }
