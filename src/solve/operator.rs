@@ -258,6 +258,7 @@ impl<const D: usize> Operator<D> {
 
     /// The nodes of one chunk of [`Operator::apply_cached`]: `o`, `p`, `cost`, `old` are the
     /// chunk's slices of the output, policy, cost and input; `base`, `t` its feet.
+    // a frame of its own per chunk (not inlined), so that a profile names the hot loop
     #[allow(clippy::too_many_arguments)]
     #[inline(never)]
     fn sweep_nodes<const MIN: bool, const TRAVEL: bool>(
