@@ -146,8 +146,10 @@ impl Greedy {
         let mut pts: Vec<State> = (0..count)
             .map(|c| {
                 let mut x = self.state(start);
-                for j in (0..n).filter(|_| corners) {
-                    x[j] += if c >> j & 1 == 1 { half[j] } else { -half[j] };
+                if corners {
+                    for j in 0..n {
+                        x[j] += if c >> j & 1 == 1 { half[j] } else { -half[j] };
+                    }
                 }
                 x
             })

@@ -98,9 +98,9 @@ impl Lattice {
 
     /// The multilinear interpolant of `v` at a located point.
     ///
-    /// D <= 2 and D > 6: the weight form sum_c prod_k w_k(c) v[c]. 3 <= D <= 6: gather the
-    /// 2^D corner values and reduce them axis by axis (2^D - 1 linear interpolations instead
-    /// of D 2^D products).
+    /// D = 2: bilinear interpolation written out. D = 1 and D > 6: the weight form
+    /// sum_c prod_k w_k(c) v[c]. 3 <= D <= 6: gather the 2^D corner values and reduce them
+    /// axis by axis (2^D - 1 linear interpolations instead of D 2^D products).
     #[inline(always)]
     pub fn interp<const D: usize>(&self, v: &[f64], s: &Stencil<D>) -> f64 {
         self.interp_at(v, s.base, &s.t)
@@ -110,6 +110,7 @@ impl Lattice {
     /// (the same operations in the same order: the results agree to the bit).
     #[inline(always)]
     pub fn interp_at<const D: usize>(&self, v: &[f64], base: usize, t: &[f64; D]) -> f64 {
+        debug_assert!(base < self.len, "a base from locate");
         let s = Stencil { base, t: *t };
         if (3..=6).contains(&D) {
             let mut buf = [0.0f64; 64];

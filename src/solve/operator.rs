@@ -201,6 +201,12 @@ impl<const D: usize> Operator<D> {
 
     /// out = T v (synchronous, parallel); writes the greedy policy; returns max |out - v|.
     pub fn apply(&self, v: &[f64], out: &mut [f64], policy: &mut [u16]) -> f64 {
+        // the zipped chunks below stop at the shortest input: a short buffer must not pass
+        let n = self.grid.len;
+        assert!(
+            v.len() == n && out.len() == n && policy.len() == n,
+            "buffers of {n} nodes"
+        );
         if self.feet.base.is_empty() {
             return self.apply_uncached(v, out, policy);
         }
@@ -250,18 +256,23 @@ impl<const D: usize> Operator<D> {
             .zip(policy.par_chunks_mut(CHUNK))
             .zip(self.cost.par_chunks(CHUNK).zip(v.par_chunks(CHUNK)))
             .zip(feet)
-            .map(|(((o, p), (cost, old)), (base, t))| {
-                self.sweep_nodes::<MIN, TRAVEL>(v, o, p, cost, old, base, t)
+            .map(|(((o, p), (cost, old)), (base, t))| match na {
+                // the presets' action counts, unrolled
+                2 => self.sweep_nodes::<MIN, TRAVEL, 2>(v, o, p, cost, old, base, t),
+                4 => self.sweep_nodes::<MIN, TRAVEL, 4>(v, o, p, cost, old, base, t),
+                9 => self.sweep_nodes::<MIN, TRAVEL, 9>(v, o, p, cost, old, base, t),
+                _ => self.sweep_nodes::<MIN, TRAVEL, 0>(v, o, p, cost, old, base, t),
             })
             .reduce(|| 0.0, f64::max)
     }
 
     /// The nodes of one chunk of [`Operator::apply_cached`]: `o`, `p`, `cost`, `old` are the
-    /// chunk's slices of the output, policy, cost and input; `base`, `t` its feet.
+    /// chunk's slices of the output, policy, cost and input; `base`, `t` its feet; `NA` the
+    /// number of actions when it is one of the unrolled counts, else 0.
     // a frame of its own per chunk (not inlined), so that a profile names the hot loop
     #[allow(clippy::too_many_arguments)]
     #[inline(never)]
-    fn sweep_nodes<const MIN: bool, const TRAVEL: bool>(
+    fn sweep_nodes<const MIN: bool, const TRAVEL: bool, const NA: usize>(
         &self,
         v: &[f64],
         o: &mut [f64],
@@ -271,7 +282,9 @@ impl<const D: usize> Operator<D> {
         base: &[u32],
         t: &[[f64; D]],
     ) -> f64 {
-        let na = self.actions.len();
+        // NA > 0: the action count known at compile time (NA == actions.len()); 0: read it
+        let na = if NA > 0 { NA } else { self.actions.len() };
+        debug_assert!(NA == 0 || NA == self.actions.len());
         let mut change: f64 = 0.0;
         for j in 0..o.len() {
             let feet = j * na..(j + 1) * na;
@@ -377,26 +390,42 @@ mod tests {
     use super::*;
 
     fn di(n: usize, mode: Mode) -> Operator<2> {
-        let grid = Lattice::new(vec![-2.5, -2.5], vec![2.5, 2.5], vec![n, n]);
-        let dynamics = Box::new(Linear::new(
-            vec![vec![0.0, 1.0], vec![0.0, 0.0]],
-            vec![vec![0.0], vec![1.0]],
-        ));
+        chain::<2>(n, mode, CostKind::Travel)
+    }
+
+    /// Two double integrators side by side when D = 4 (the planar one, four corner actions),
+    /// one when D = 2 (two actions); `n` nodes per axis on [-2.5, 2.5].
+    fn chain<const D: usize>(n: usize, mode: Mode, kind: CostKind) -> Operator<D> {
+        let grid = Lattice::new(vec![-2.5; D], vec![2.5; D], vec![n; D]);
+        let half = D / 2;
+        let mut a = vec![vec![0.0; D]; D];
+        let mut b = vec![vec![0.0; half]; D];
+        for k in 0..half {
+            a[k][half + k] = 1.0;
+            b[half + k][k] = 1.0;
+        }
+        let actions: Vec<Vec<f64>> = (0..1usize << half)
+            .map(|c| {
+                (0..half)
+                    .map(|k| if c >> k & 1 == 1 { 1.0 } else { -1.0 })
+                    .collect()
+            })
+            .collect();
         let (lambda, dt) = (1.0f64, 0.05f64);
         let gamma = (-lambda * dt).exp();
         Operator::new(
             grid,
-            dynamics,
+            Box::new(Linear::new(a, b)),
             OperatorParams {
-                actions: vec![vec![-1.0], vec![1.0]],
+                actions,
                 dt,
-                gamma,
+                gamma: if kind == CostKind::Reach { 1.0 } else { gamma },
                 w: -(-lambda * dt).exp_m1() / lambda,
-                kind: CostKind::Travel,
+                kind,
                 mode,
                 alpha: 1.0,
                 radius: 0.5,
-                coords: vec![0, 1],
+                coords: (0..half).collect(),
                 sign_gate: false,
             },
         )
@@ -446,23 +475,44 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_cached_sweep_is_the_uncached_one_to_the_bit() {
-        for mode in [Mode::Reach, Mode::Avoid] {
-            let op = di(23, mode);
-            assert!(!op.feet.base.is_empty(), "the foot cache is built");
-            let mut bare = di(23, mode);
-            bare.feet = Feet::default(); // every foot located again
-            let n = op.grid.len;
-            let v = pseudo_random(n, 7);
-            let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
-            let (mut pa, mut pb) = (vec![0u16; n], vec![0u16; n]);
+    /// The cached sweep against the same operator with its cache dropped (every foot
+    /// located again, node by node through `backup`): same values, policy and change to the
+    /// bit, for both modes and cost kinds, over several chunks (67^2 nodes > CHUNK) and in 4-D.
+    fn cached_equals_uncached<const D: usize>(n: usize, mode: Mode, kind: CostKind) {
+        let op = chain::<D>(n, mode, kind);
+        assert!(!op.feet.base.is_empty(), "the foot cache is built");
+        let mut bare = chain::<D>(n, mode, kind);
+        bare.feet = Feet::default();
+        let len = op.grid.len;
+        // a random grid (different actions win) and a flat one (every action ties: the
+        // first one must be taken)
+        for (v, random) in [(pseudo_random(len, 7), true), (vec![0.25; len], false)] {
+            let (mut a, mut b) = (vec![0.0; len], vec![0.0; len]);
+            let (mut pa, mut pb) = (vec![7u16; len], vec![7u16; len]);
             let ca = op.apply(&v, &mut a, &mut pa);
             let cb = bare.apply(&v, &mut b, &mut pb);
             let bits = |x: &[f64]| x.iter().map(|y| y.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&a), bits(&b));
+            assert_eq!(bits(&a), bits(&b), "D = {D}, {mode:?}, {kind:?}");
             assert_eq!(pa, pb);
             assert_eq!(ca.to_bits(), cb.to_bits());
+            if random {
+                assert!(
+                    pa.iter().any(|&p| p != 0),
+                    "different actions win somewhere"
+                );
+            } else {
+                assert!(pa.iter().all(|&p| p == 0), "ties go to the first action");
+            }
+        }
+    }
+
+    #[test]
+    fn the_cached_sweep_is_the_uncached_one_to_the_bit() {
+        for mode in [Mode::Reach, Mode::Avoid] {
+            for kind in [CostKind::Travel, CostKind::Reach] {
+                cached_equals_uncached::<2>(67, mode, kind);
+                cached_equals_uncached::<4>(9, mode, kind);
+            }
         }
     }
 
