@@ -6,7 +6,8 @@
 //! initialisation, the safetensors layout of the certificate), [`task`] (the problem in
 //! f64), [`train`] (the TD loop and the HJB monitor), [`optimizer`] (Adam), [`checkpoint`]
 //! (the loop's state and its file), [`certify`] (the sampled claims and the certificate),
-//! [`eval`] (a plain f64 forward pass for comparisons).
+//! [`eval`] (a plain f64 forward pass for comparisons), [`trig`] (vectorized f32 sin and cos
+//! for the activations).
 
 pub mod certify;
 pub mod checkpoint;
@@ -17,3 +18,4 @@ pub mod optimizer;
 pub mod siren;
 pub mod task;
 pub mod train;
+pub mod trig;

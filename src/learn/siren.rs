@@ -77,7 +77,8 @@ pub fn forward(p: &[(Tensor, Tensor)], w0: f64, z: &Tensor) -> Result<Tensor> {
     for (k, (w, b)) in p.iter().enumerate() {
         h = h.matmul(&w.t()?)?.broadcast_add(b)?;
         if k < last {
-            h = h.affine(w0, 0.0)?.sin()?;
+            // SIREN's activation, vectorized (candle's sin calls libm per element)
+            h = super::trig::sin(&h.affine(w0, 0.0)?)?;
         }
     }
     Ok(h)
