@@ -84,15 +84,18 @@ pub fn cos_into(x: &[f32], out: &mut [f32]) {
     }
 }
 
-/// The elements of a contiguous f32 tensor ([`sin`] makes its argument contiguous).
-fn elements<'a>(s: &'a CpuStorage, l: &Layout) -> Result<&'a [f32]> {
+/// `f` (one of [`sin_into`], [`cos_into`]) over a contiguous f32 tensor, as a new storage
+/// ([`sin`] makes its argument contiguous).
+fn map_f32(s: &CpuStorage, l: &Layout, f: fn(&[f32], &mut [f32])) -> Result<(CpuStorage, Shape)> {
     let CpuStorage::F32(v) = s else {
         candle_core::bail!("the vectorized sin/cos take f32 tensors")
     };
-    match l.contiguous_offsets() {
-        Some((a, b)) => Ok(&v[a..b]),
-        None => candle_core::bail!("the vectorized sin/cos take contiguous tensors"),
-    }
+    let Some((a, b)) = l.contiguous_offsets() else {
+        candle_core::bail!("the vectorized sin/cos take contiguous tensors")
+    };
+    let mut out = vec![0.0f32; b - a];
+    f(&v[a..b], &mut out);
+    Ok((CpuStorage::F32(out), l.shape().clone()))
 }
 
 /// sin of every element of an f32 tensor, differentiable (its gradient is `cos`).
@@ -111,10 +114,7 @@ impl CustomOp1 for Sin {
     }
 
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
-        let x = elements(s, l)?;
-        let mut out = vec![0.0f32; x.len()];
-        sin_into(x, &mut out);
-        Ok((CpuStorage::F32(out), l.shape().clone()))
+        map_f32(s, l, sin_into)
     }
 
     fn bwd(&self, arg: &Tensor, _res: &Tensor, grad_res: &Tensor) -> Result<Option<Tensor>> {
@@ -130,10 +130,7 @@ impl CustomOp1 for Cos {
     }
 
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
-        let x = elements(s, l)?;
-        let mut out = vec![0.0f32; x.len()];
-        cos_into(x, &mut out);
-        Ok((CpuStorage::F32(out), l.shape().clone()))
+        map_f32(s, l, cos_into)
     }
 }
 
