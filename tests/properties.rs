@@ -704,7 +704,7 @@ proptest! {
         let v: Vec<f64> = (0..n).map(|i| vals[i % vals.len()] * (1.0 + i as f64 / 7.0)).collect();
         let im = hjrl::verify::interval_model::IntervalModel::new(&m);
         let iv: Vec<Ival> = v.iter().map(|&x| ival::point(x).unwrap()).collect();
-        let row = hjrl::verify::checks::lipschitz::check_grid(&m, &im, &v, &iv, None);
+        let row = hjrl::verify::checks::lipschitz::check_grid(&m, &im, &hjrl::verify::checks::lipschitz::compute_grid(&m, &im, &v, &iv), None);
         let l: f64 = row.proved.as_deref().unwrap().parse().unwrap();
         let h: Vec<f64> = m.axes.iter().map(|a| a.spacing().to_f64().unwrap()).collect();
         let solver_l = hjrl::solve::write_cert::interpolant_lipschitz(&shape, &v, &h);

@@ -46,3 +46,8 @@ mod network;
 /// The audit's regression tests: every claim consumed, no vacuous pass, no finite-horizon
 /// network, a complete --show-problem, failed outputs are errors, bounded cost.
 mod audit;
+
+/// Sharded checking: `--shard I/N --partial`, `combine`, deploy/local.sh; equal to the
+/// unsharded run for N = 1, 2, 7 on Stage II, a finite horizon with sign, a 4D grid and a
+/// network; partials that do not belong together are refused.
+mod sharding;

@@ -3,9 +3,8 @@
 
 #![forbid(unsafe_code)]
 
-use clap::Parser;
 use hjrl_check::cli;
 
 fn main() -> std::process::ExitCode {
-    cli::run(&cli::Args::parse(), &cli::Extras::default())
+    cli::main_with(&cli::Extras::default())
 }

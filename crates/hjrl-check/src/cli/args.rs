@@ -90,6 +90,18 @@ pub struct Args {
     /// of the HJB partition's cell shape (what `--hjb-plot` draws).
     #[arg(long, value_name = "FILE.npy")]
     pub hjb_cells_out: Option<PathBuf>,
+    /// Check one slice of the work only: shard I of N (0 <= I < N; the slices are fixed by
+    /// the certificate and its hints). Writes the shard's partial result to `--partial`
+    /// instead of a verdict; `hjrl-verify combine` judges all N (proofs-notes/sharding.md).
+    #[arg(long, value_name = "I/N", requires = "partial")]
+    pub shard: Option<String>,
+    /// With `--shard`: where the partial result (`hjrl/partial/v1`) is written (atomically).
+    #[arg(long, value_name = "OUT.partial.json", requires = "shard")]
+    pub partial: Option<PathBuf>,
+    /// Classify every cell of the `sign` check even once its mismatches decide the verdict
+    /// (as `--cells-out` does), so that the counts cover the whole grid.
+    #[arg(long)]
+    pub classify_all: bool,
     /// Most grid nodes accepted.
     #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_NODES)]
     pub max_nodes: u64,
@@ -98,6 +110,41 @@ pub struct Args {
     pub max_bytes: u64,
     /// Most work a check is admitted with, in interval operations (its stated bound is
     /// computed before it starts; proofs-notes/budget.md).
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_WORK)]
+    pub max_work: u64,
+}
+
+/// `hjrl-verify combine`: the verdict of a sharded run from the partial results of all its
+/// shards, exactly as one unsharded run would give it.
+#[derive(Parser, Debug, Clone)]
+#[command(name = "hjrl-verify combine", version)]
+pub struct CombineArgs {
+    /// The partial results of shards 0..N-1 (`--shard I/N --partial FILE`), in any order.
+    #[arg(required = true, value_name = "PARTIAL.json")]
+    pub partials: Vec<PathBuf>,
+    /// The certificate (default: the path the partials name); its sha256 and its files'
+    /// must be those the partials were measured on.
+    #[arg(long, value_name = "CERT.json")]
+    pub cert: Option<PathBuf>,
+    /// Also write the report (`hjrl/report/v1`) to this file (atomically).
+    #[arg(long, value_name = "REPORT.json")]
+    pub json: Option<PathBuf>,
+    /// Also write the checks as JUnit XML.
+    #[arg(long, value_name = "FILE.xml")]
+    pub junit: Option<PathBuf>,
+    /// No table: only the verdict line.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Worker threads (default: one per core).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1024))]
+    pub threads: Option<u64>,
+    /// Most grid nodes accepted.
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_NODES)]
+    pub max_nodes: u64,
+    /// Largest file read, and the largest allocation a check is admitted with, in bytes.
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_BYTES)]
+    pub max_bytes: u64,
+    /// Most work a check is admitted with, in interval operations.
     #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_WORK)]
     pub max_work: u64,
 }

@@ -33,6 +33,19 @@ pub fn write_json(path: &Path, r: &report_v1::Report) -> Result<(), InputError> 
     write_atomic(path, text.as_bytes()).map_err(|e| fail(e.to_string()))
 }
 
+/// `--partial`: a shard's partial result, written atomically.
+pub fn write_partial(path: &Path, p: &verify::partial::Partial) -> Result<(), InputError> {
+    let fail = |msg: String| {
+        InputError::new(
+            "--partial",
+            InputErrorKind::Invalid(format!("cannot write the partial result: {msg}")),
+        )
+        .in_file(path)
+    };
+    let text = serde_json::to_string(p).map_err(|e| fail(e.to_string()))? + "\n";
+    write_atomic(path, text.as_bytes()).map_err(|e| fail(e.to_string()))
+}
+
 fn xml_escape(s: &str) -> String {
     s.chars()
         .map(|c| match c {

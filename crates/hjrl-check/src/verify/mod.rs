@@ -31,10 +31,14 @@ pub mod flow;
 pub mod interp;
 pub mod interval_model;
 pub mod ival;
+pub mod judge;
 pub mod lp;
+pub mod measure;
 pub mod network;
 pub mod operator;
+pub mod partial;
 pub mod report;
+pub mod shard;
 pub mod sign;
 
 #[doc = include_str!("../../../../proofs-notes/README.md")]
@@ -124,33 +128,96 @@ impl Thresholds {
 /// Checks the certificate at `cert_path`.
 pub fn run(cert_path: &Path, opts: &Options) -> Result<Report, InputError> {
     let start = Instant::now();
-    match opts.threads {
-        None => run_inner(cert_path, opts, start),
-        Some(n) => {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(n.max(1))
-                .build()
-                .map_err(|e| {
-                    InputError::new("--threads", InputErrorKind::Invalid(e.to_string()))
-                })?;
-            pool.install(|| run_inner(cert_path, opts, start))
-        }
-    }
+    with_threads(opts, || run_inner(cert_path, opts, start))
 }
 
-fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report, InputError> {
+/// A certificate read, its thresholds applied, its model built and its checks admitted.
+struct Prepared {
+    loaded: checks::integrity::Loaded,
+    m: IntervalModel,
+    gate: Option<crate::format::report_v1::CheckReport>,
+    work: budget::Admitted,
+}
+
+fn prepare(cert_path: &Path, opts: &Options) -> Result<Prepared, InputError> {
     let mut loaded = checks::integrity::load(cert_path, &opts.limits)?;
     let gate = opts.thresholds.apply(&mut loaded.cert.claims);
-    let loaded = loaded;
     check_zero_tolerance(&loaded.cert.claims, opts).map_err(|e| e.in_file(cert_path))?;
     let m = IntervalModel::new(&loaded.problem);
-    if loaded.network.is_some() && m.horizon != HorizonSteps::Infinite {
-        return Err(InputError::invalid(
-            "problem.horizon",
-            "a network value is stationary (it has no time input), so it cannot be the value of a finite horizon; finite-horizon network certificates are refused",
-        )
-        .in_file(cert_path));
+    let work = match &loaded.network {
+        Some(_) if m.horizon != HorizonSteps::Infinite => {
+            return Err(InputError::invalid(
+                "problem.horizon",
+                "a network value is stationary (it has no time input), so it cannot be the value of a finite horizon; finite-horizon network certificates are refused",
+            )
+            .in_file(cert_path));
+        }
+        Some(net) => admit_network(&m, net, opts, &loaded),
+        None => admit_grid(&m, opts, &loaded.cert.claims, ok_hint(&loaded)),
     }
+    .map_err(|e| e.in_file(cert_path))?;
+    Ok(Prepared {
+        loaded,
+        m,
+        gate,
+        work,
+    })
+}
+
+/// What one shard (or the whole run) measured, with the sign classes of a whole run and
+/// the wall time of the measurement.
+struct Measurement {
+    measured: measure::Measured,
+    cells: Option<measure::CellClasses>,
+    /// wall time of the operator sweeps (of all measurements for a network value)
+    sweeps: std::time::Duration,
+}
+
+/// Measures every check of `p` on `shard`'s slice.
+fn measure_all(
+    cert_path: &Path,
+    p: &Prepared,
+    opts: &Options,
+    shard: shard::Shard,
+) -> Result<Measurement, InputError> {
+    let t0 = Instant::now();
+    let (measured, cells, sweeps) = match &p.loaded.network {
+        Some(net) => {
+            let (n, c) = measure::network(&p.loaded, net, &p.m, shard);
+            (measure::Measured::Network(n), c, t0.elapsed())
+        }
+        None => {
+            // the shipped grid as exact point intervals (integrity checked finiteness)
+            let v = operator::points(&p.loaded.values).map_err(|i| {
+                InputError::invalid("value", format!("non-finite value at flat index {i}"))
+                    .in_file(cert_path)
+            })?;
+            let sweeps = match p.m.horizon {
+                HorizonSteps::Infinite => 1,
+                HorizonSteps::Finite { steps } => steps,
+            };
+            let nodes = shard.range(p.m.node_count).len() as u64;
+            let progress = Progress::new(opts.progress, nodes.saturating_mul(sweeps));
+            let (g, c, sweeps) = measure::grid(&p.loaded, &p.m, &v, opts, shard, &progress);
+            progress.finish();
+            (measure::Measured::Grid(g), c, sweeps)
+        }
+    };
+    Ok(Measurement {
+        measured,
+        cells,
+        sweeps,
+    })
+}
+
+/// The report of `p` from what was measured (an unsharded run, or the merge of all shards).
+fn judge_all(p: Prepared, opts: &Options, me: Measurement, start: Instant) -> Report {
+    let Prepared {
+        loaded,
+        m,
+        gate,
+        work,
+    } = p;
     let mut ledger = claims::Ledger::new(loaded.cert.claims.clone());
     let mut out = vec![loaded.check.clone()];
     out.extend(gate);
@@ -163,88 +230,113 @@ fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report,
             "--allow-undecided: a sign claim whose check decides no cell passes vacuously instead of failing as unchecked",
         ));
     }
-    if let Some(p) = &opts.expected_problem {
-        out.push(checks::problem_match(&loaded.cert.problem, p));
+    if let Some(e) = &opts.expected_problem {
+        out.push(checks::problem_match(&loaded.cert.problem, e));
     }
-    if let Some(net) = &loaded.network {
-        let work = admit_network(&m, net, opts, &loaded).map_err(|e| e.in_file(cert_path))?;
-        let t0 = Instant::now();
-        let mut hjb_cells = None;
-        let cells = network_checks(
-            &loaded,
-            net,
-            &m,
-            opts,
-            &mut ledger,
-            &mut out,
-            &mut hjb_cells,
-        )?;
-        out.extend(ledger.finish());
-        out.push(work.row());
-        let sweep = t0.elapsed();
-        let mut r = finish(cells, out, loaded.inputs, start, sweep, 0, 0, 0);
-        r.hjb_cells = hjb_cells;
-        return Ok(r);
-    }
-    // the shipped grid as exact point intervals (integrity checked finiteness)
-    let v = operator::points(&loaded.values).map_err(|i| {
-        InputError::invalid("value", format!("non-finite value at flat index {i}"))
-            .in_file(cert_path)
-    })?;
-    let nodes = u64::try_from(m.node_count).unwrap_or(u64::MAX);
-    let actions = u64::try_from(m.actions.len()).unwrap_or(u64::MAX);
-    let sweeps = match m.horizon {
-        HorizonSteps::Infinite => 1,
-        HorizonSteps::Finite { steps } => steps,
-    };
-    let work = admit_grid(&m, opts, &loaded.cert.claims, ok_hint(&loaded))
-        .map_err(|e| e.in_file(cert_path))?;
-    let progress = Progress::new(opts.progress, nodes.saturating_mul(sweeps));
-    let t0 = Instant::now();
-    let modulus = ledger.contraction_modulus();
-    let residual_claim = ledger.bellman_residual();
-    match m.horizon {
-        HorizonSteps::Infinite => {
-            let r = checks::bellman_residual::compute(&m, &v, &progress);
-            out.push(checks::contraction::check(
-                &m,
-                modulus.as_ref(),
-                &r.structure,
-            ));
-            let residual = checks::bellman_residual::check(&m, residual_claim.as_ref(), &r);
-            let passed = residual.status == crate::format::report_v1::Status::Pass;
-            out.push(residual);
-            out.push(checks::fixed_point_distance::check(&m, &r, passed));
+    let (mut nodes, mut actions, mut sweeps) = (0, 0, 0);
+    let mut hjb_cells = None;
+    match &me.measured {
+        measure::Measured::Network(nm) => {
+            hjb_cells =
+                judge::network(&loaded, &m, opts.allow_undecided, nm, &mut ledger, &mut out);
         }
-        HorizonSteps::Finite { steps } => {
-            let r = checks::finite_horizon::compute(&m, &v, steps, &progress);
-            out.push(checks::contraction::check(
-                &m,
-                modulus.as_ref(),
-                &r.structure,
-            ));
-            out.push(checks::finite_horizon::check(
-                &m,
-                residual_claim.as_ref(),
-                &r,
-            ));
+        measure::Measured::Grid(g) => {
+            nodes = u64::try_from(m.node_count).unwrap_or(u64::MAX);
+            actions = u64::try_from(m.actions.len()).unwrap_or(u64::MAX);
+            sweeps = match m.horizon {
+                HorizonSteps::Infinite => 1,
+                HorizonSteps::Finite { steps } => steps,
+            };
+            judge::grid(&loaded, &m, opts.allow_undecided, g, &mut ledger, &mut out);
         }
     }
-    let sweep_time = t0.elapsed();
-    progress.finish();
-    let cells = grid_tail(&loaded, &m, &v, opts, &mut ledger, &mut out);
     out.extend(ledger.finish());
     out.push(work.row());
-    Ok(finish(
-        cells,
+    let mut r = finish(
+        me.cells,
         out,
         loaded.inputs,
         start,
-        sweep_time,
+        me.sweeps,
         nodes,
         actions,
         sweeps,
-    ))
+    );
+    r.hjb_cells = hjb_cells;
+    r
+}
+
+fn run_inner(cert_path: &Path, opts: &Options, start: Instant) -> Result<Report, InputError> {
+    let p = prepare(cert_path, opts)?;
+    let me = measure_all(cert_path, &p, opts, shard::Shard::WHOLE)?;
+    Ok(judge_all(p, opts, me, start))
+}
+
+/// `--shard I/N`: measures shard I's slice of every check and returns the partial result
+/// (no verdict: `combine` judges the merge of all N).
+pub fn run_shard(
+    cert_path: &Path,
+    opts: &Options,
+    shard: shard::Shard,
+) -> Result<partial::Partial, InputError> {
+    with_threads(opts, || {
+        let p = prepare(cert_path, opts)?;
+        let me = measure_all(cert_path, &p, opts, shard)?;
+        Ok(partial::Partial::new(
+            &p.loaded.inputs,
+            opts,
+            shard,
+            me.measured,
+            me.sweeps,
+        ))
+    })
+}
+
+/// `hjrl-verify combine`: the report of the certificate the partials were measured on (its
+/// path from the partials unless `cert` is given), judged from their merge. Refuses (exit
+/// 2) partials of different inputs, options, checker versions or shard counts, and
+/// missing or repeated shards.
+pub fn combine(
+    partial_paths: &[std::path::PathBuf],
+    cert: Option<&Path>,
+    limits: &Limits,
+    threads: Option<usize>,
+) -> Result<Report, InputError> {
+    let start = Instant::now();
+    let parts = partial::read_all(partial_paths, limits)?;
+    let merged = partial::merge(parts)?;
+    let cert_path = cert
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| std::path::PathBuf::from(&merged.inputs.certificate));
+    let opts = merged.options(*limits, threads)?;
+    with_threads(&opts, || {
+        let p = prepare(&cert_path, &opts)?;
+        partial::same_inputs(&merged.inputs, &p.loaded.inputs)
+            .map_err(|why| InputError::invalid("inputs", why).in_file(&cert_path))?;
+        measure::validate(&merged.measured, &p.loaded, &p.m)
+            .map_err(|why| InputError::invalid("measured", why).in_file(&partial_paths[0]))?;
+        let me = Measurement {
+            measured: merged.measured.clone(),
+            cells: None,
+            sweeps: merged.sweeps,
+        };
+        Ok(judge_all(p, &opts, me, start))
+    })
+}
+
+/// Runs `f` on `opts.threads` worker threads (rayon's default when unset).
+fn with_threads<T: Send>(
+    opts: &Options,
+    f: impl FnOnce() -> Result<T, InputError> + Send,
+) -> Result<T, InputError> {
+    match opts.threads {
+        None => f(),
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n.max(1))
+            .build()
+            .map_err(|e| InputError::new("--threads", InputErrorKind::Invalid(e.to_string())))?
+            .install(f),
+    }
 }
 
 /// The grid's cells (n_k - 1 per axis), saturating.
@@ -401,190 +493,6 @@ fn check_zero_tolerance(
         )),
         _ => Ok(()),
     }
-}
-
-/// The sign check's cells: their grid shape and one class per cell (`--cells-out`).
-type CellClasses = (Vec<usize>, Vec<i8>);
-
-/// The checks of a network value (infinite horizon: `run_inner` refuses a finite one):
-/// `contraction`, the continuum `bellman_residual`, `fixed_point_distance`, `lipschitz`,
-/// `hjb_residual` (travel cost) and `sign` (when claimed). Returns the cell classes for
-/// `--cells-out`.
-fn network_checks(
-    loaded: &checks::integrity::Loaded,
-    net: &crate::format::network::NetworkModel,
-    m: &IntervalModel,
-    opts: &Options,
-    ledger: &mut claims::Ledger,
-    out: &mut Vec<crate::format::report_v1::CheckReport>,
-    hjb_cells: &mut Option<(Vec<usize>, Vec<f64>)>,
-) -> Result<Option<CellClasses>, InputError> {
-    let mut cells = None;
-    out.push(checks::contraction::check_network(
-        m,
-        ledger.contraction_modulus().as_ref(),
-    ));
-    let residual_claim = ledger.bellman_residual();
-    let residual = match usable(&loaded.hints.residual) {
-        Ok(h) => checks::bellman_residual::compute_network(&loaded.problem, m, net, h),
-        Err(why) => Err(why),
-    };
-    let (row, sup) = match &residual {
-        Ok(r) => (
-            checks::bellman_residual::check_network(residual_claim.as_ref(), r),
-            r.out.sup,
-        ),
-        Err(why) => (
-            checks::hint_row(
-                "bellman_residual",
-                residual_claim.as_ref(),
-                "hints.residual",
-                why,
-            ),
-            f64::INFINITY,
-        ),
-    };
-    let passed = row.status == crate::format::report_v1::Status::Pass;
-    out.push(row);
-    out.push(checks::fixed_point_distance::check_network(m, sup, passed));
-    let lip_claim = ledger.lipschitz();
-    let lip = usable(&loaded.hints.lipschitz)
-        .and_then(|h| checks::lipschitz::compute_network(&loaded.problem, m, net, h));
-    match lip {
-        Ok(r) => out.push(checks::lipschitz::check_network(lip_claim.as_ref(), &r)),
-        Err(why) => hint_failure(
-            out,
-            "lipschitz",
-            lip_claim.as_ref(),
-            "hints.lipschitz",
-            &why,
-            &loaded.hints.lipschitz,
-        ),
-    }
-    if m.cost == crate::format::problem_v1::CostKind::Travel {
-        let hjb_claim = ledger.hjb_residual();
-        let r = usable(&loaded.hints.hjb_residual)
-            .and_then(|h| checks::hjb_residual::compute(&loaded.problem, m, net, h));
-        match r {
-            Ok(r) => {
-                out.push(checks::hjb_residual::check(hjb_claim.as_ref(), &r));
-                *hjb_cells = Some((r.roi.cells.clone(), r.out.per_cell.clone()));
-            }
-            Err(why) => hint_failure(
-                out,
-                "hjb_residual",
-                hjb_claim.as_ref(),
-                "hints.hjb_residual",
-                &why,
-                &loaded.hints.hjb_residual,
-            ),
-        }
-    } else {
-        ledger.decline(
-            "hjb_residual",
-            "the HJB residual is defined for the travel cost (the reach cost has no such HJB equation here)",
-        );
-    }
-    if let Some(sign) = ledger.sign() {
-        match &loaded.hints.sign {
-            Some(Err(why)) => out.push(checks::sign::malformed_hint_row(why)),
-            None => out.push(checks::sign::missing_hint_row(
-                &loaded.problem,
-                m,
-                &sign,
-                opts.allow_undecided,
-            )),
-            Some(Ok(hint)) => {
-                let r = checks::sign::compute_network(&loaded.problem, m, net, &sign, hint);
-                out.push(checks::sign::check(m, &sign, &r, opts.allow_undecided));
-                cells = Some((r.shape.clone(), r.classes()));
-            }
-        }
-    }
-    Ok(cells)
-}
-
-/// A box hint as parsed, or why there is none to use.
-fn usable(
-    h: &Option<Result<crate::format::box_hint::BoxHint, String>>,
-) -> Result<&crate::format::box_hint::BoxHint, String> {
-    match h {
-        None => Err("missing".into()),
-        Some(Err(why)) => Err(format!("rejected: {why}")),
-        Some(Ok(h)) => Ok(h),
-    }
-}
-
-/// The failed row of a check without a usable hint; a check that is neither claimed nor
-/// hinted has no row (nothing was claimed and nothing could be looked at).
-fn hint_failure(
-    out: &mut Vec<crate::format::report_v1::CheckReport>,
-    name: &str,
-    claim: Option<&crate::format::decimal::Dec>,
-    role: &str,
-    why: &str,
-    hint: &Option<Result<crate::format::box_hint::BoxHint, String>>,
-) {
-    if claim.is_some() || hint.is_some() {
-        out.push(checks::hint_row(name, claim, role, why));
-    }
-}
-
-/// The checks after the residual of a grid value: `lipschitz`, then `sign` (when claimed);
-/// returns the cell classes for `--cells-out`.
-fn grid_tail(
-    loaded: &checks::integrity::Loaded,
-    m: &IntervalModel,
-    v: &[ival::Ival],
-    opts: &Options,
-    ledger: &mut claims::Ledger,
-    out: &mut Vec<crate::format::report_v1::CheckReport>,
-) -> Option<CellClasses> {
-    out.push(checks::lipschitz::check_grid(
-        &loaded.problem,
-        m,
-        &loaded.values,
-        v,
-        ledger.lipschitz().as_ref(),
-    ));
-    if m.cost == crate::format::problem_v1::CostKind::Travel {
-        ledger.decline(
-            "hjb_residual",
-            "a grid value's interpolant is not differentiable across cells; the HJB residual is checked for network values only",
-        );
-    } else {
-        ledger.decline(
-            "hjb_residual",
-            "the HJB residual is defined for the travel cost of a network value",
-        );
-    }
-    let sign = ledger.sign()?;
-    let hint = match &loaded.hints.sign {
-        Some(Err(why)) => {
-            out.push(checks::sign::malformed_hint_row(why));
-            return None;
-        }
-        None => {
-            out.push(checks::sign::missing_hint_row(
-                &loaded.problem,
-                m,
-                &sign,
-                opts.allow_undecided,
-            ));
-            return None;
-        }
-        Some(Ok(h)) => h,
-    };
-    let r = checks::sign::compute(
-        &loaded.problem,
-        m,
-        v,
-        &sign,
-        (!opts.classify_all).then(|| sign.max_sign_mismatches.unwrap_or(0)),
-        hint,
-    );
-    out.push(checks::sign::check(m, &sign, &r, opts.allow_undecided));
-    Some((r.shape.clone(), r.classes()))
 }
 
 #[allow(clippy::too_many_arguments)]

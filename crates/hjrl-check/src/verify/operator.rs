@@ -21,17 +21,53 @@ use rayon::prelude::*;
 pub const CHUNK: usize = 2048;
 
 /// What the structural checks saw during a sweep (reported by `contraction`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Structure {
     /// Foot boxes examined (nodes x actions).
     pub feet: u64,
     /// Foot boxes that failed a structural property.
     pub bad: u64,
     /// The first (smallest node, then action) failure.
+    #[serde(with = "why_serde")]
     pub first_bad: Option<(usize, usize, &'static str)>,
     /// Foot boxes that met more than two cells on an axis (enclosed by the hull of all
     /// values instead; sound, only coarse).
     pub wide: u64,
+}
+
+/// Every reason a foot box can fail a structural property (the texts of
+/// `PieceError::Structure`), so that a partial's reason reads back as one of them.
+pub const STRUCTURE_FAILURES: [&str; 10] = [
+    "empty foot box",
+    "foot box not in index range",
+    "foot box meets no cell",
+    "cell index too large",
+    "interpolation weight outside [0, 1]",
+    "exact foot coordinate too large",
+    "dimension mismatch",
+    "exact foot outside index range",
+    "table index out of range",
+    "unknown structural failure",
+];
+
+/// serde of a structural failure by its text (read back as one of [`STRUCTURE_FAILURES`]).
+mod why_serde {
+    use super::STRUCTURE_FAILURES;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    type Bad = Option<(usize, usize, &'static str)>;
+
+    pub fn serialize<S: Serializer>(x: &Bad, s: S) -> Result<S::Ok, S::Error> {
+        x.map(|(n, a, w)| (n, a, w.to_string())).serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Bad, D::Error> {
+        let x = Option::<(usize, usize, String)>::deserialize(d)?;
+        Ok(x.map(|(n, a, w)| {
+            let known = STRUCTURE_FAILURES.iter().find(|k| **k == w);
+            (n, a, known.copied().unwrap_or(STRUCTURE_FAILURES[9]))
+        }))
+    }
 }
 
 impl Structure {
@@ -260,16 +296,18 @@ pub fn sweep_gated(
     progress: &Progress,
 ) -> Structure {
     let (v, r) = (Field::new(src), Field::new(companion));
-    for_each_node(m, out, progress, |idx, flat, axes, st| {
+    for_each_node(m, 0, out, progress, |idx, flat, axes, st| {
         let cost = costs.get(flat).copied().unwrap_or(ival::ENTIRE);
         combine(m, cost, continuation_gated(m, v, r, idx, flat, axes, st))
     })
 }
 
-/// Fills `out[i]` with `node(idx, i, axes, st)` for every node, in parallel chunks (each
-/// node independent; the structure counts merged order-independently).
+/// Fills `out[i]` with `node(idx, first + i, axes, st)` for the nodes `first..first +
+/// out.len()`, in parallel chunks (each node independent; the structure counts merged
+/// order-independently).
 fn for_each_node(
     m: &IntervalModel,
+    first: usize,
     out: &mut [Ival],
     progress: &Progress,
     node: impl Fn(&[usize], usize, &mut [AxisPieces; MAX_DIM], &mut Structure) -> Ival + Sync,
@@ -277,7 +315,7 @@ fn for_each_node(
     out.par_chunks_mut(CHUNK)
         .enumerate()
         .map(|(ci, chunk)| {
-            let start = ci * CHUNK;
+            let start = first + ci * CHUNK;
             let mut idx = m.multi_index(start);
             let mut axes = [AxisPieces::default(); MAX_DIM];
             let mut st = Structure::default();
@@ -360,8 +398,31 @@ pub fn sweep(
     out: &mut [Ival],
     progress: &Progress,
 ) -> Structure {
+    sweep_from(m, src, costs, 0, out, progress)
+}
+
+/// [`sweep`] of the nodes `first..first + out.len()` only (a shard's slice), with the cost
+/// parts computed on the fly: `out[i]` encloses (T src)_{first + i}.
+pub fn sweep_slice(
+    m: &IntervalModel,
+    src: &[Ival],
+    first: usize,
+    out: &mut [Ival],
+    progress: &Progress,
+) -> Structure {
+    sweep_from(m, src, None, first, out, progress)
+}
+
+fn sweep_from(
+    m: &IntervalModel,
+    src: &[Ival],
+    costs: Option<&[Ival]>,
+    first: usize,
+    out: &mut [Ival],
+    progress: &Progress,
+) -> Structure {
     let global = global_hull(src);
-    for_each_node(m, out, progress, |idx, flat, axes, st| {
+    for_each_node(m, first, out, progress, |idx, flat, axes, st| {
         let cost = match costs {
             Some(c) => c.get(flat).copied().unwrap_or(ival::ENTIRE),
             None => node_cost(m, idx),

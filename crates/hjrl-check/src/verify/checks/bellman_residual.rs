@@ -6,7 +6,7 @@ use crate::format::report_v1::CheckReport;
 use crate::verify::exact::{le_f64_rat, print_lower, print_upper};
 use crate::verify::interval_model::{index_text, IntervalModel};
 use crate::verify::ival::{self, Ival};
-use crate::verify::network::partition::{bound_hint, CellBox, RoiCells};
+use crate::verify::network::partition::{bound_hint_slice, CellBox, RoiCells};
 use crate::verify::operator::{self, Structure};
 use crate::verify::report::{self, Progress};
 
@@ -14,13 +14,15 @@ use crate::verify::report::{self, Progress};
 pub mod note {}
 
 /// The proved residual.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Residual {
     /// eps_hi >= max_i |V_i - (TV)_i| (an exact f64 bound).
+    #[serde(with = "crate::verify::shard::bits")]
     pub hi: f64,
     /// The smallest flat index attaining `hi`.
     pub node: usize,
     /// A lower bound on |V_node - (TV)_node| (for messages: it can refute a claim).
+    #[serde(with = "crate::verify::shard::bits")]
     pub lo_at_node: f64,
     /// What the sweep saw (for `contraction`).
     pub structure: Structure,
@@ -28,18 +30,46 @@ pub struct Residual {
 
 /// One interval sweep of T over the point values `v`, and the largest distance.
 pub fn compute(m: &IntervalModel, v: &[Ival], progress: &Progress) -> Residual {
-    let mut tv = vec![ival::EMPTY; m.node_count];
-    let structure = operator::sweep(m, v, None, &mut tv, progress);
-    let (hi, node) = operator::max_distance(v, &tv);
-    let lo_at_node = match (v.get(node), tv.get(node)) {
+    compute_slice(m, v, 0..m.node_count, progress)
+}
+
+/// [`compute`] on the nodes `nodes` only (a shard's slice; T still reads every node's
+/// value). An empty slice has `hi` = -inf ([`Residual::merge`]'s identity).
+pub fn compute_slice(
+    m: &IntervalModel,
+    v: &[Ival],
+    nodes: std::ops::Range<usize>,
+    progress: &Progress,
+) -> Residual {
+    let nodes = nodes.start.min(v.len())..nodes.end.min(v.len());
+    let mut tv = vec![ival::EMPTY; nodes.len()];
+    let structure = operator::sweep_slice(m, v, nodes.start, &mut tv, progress);
+    let own = v.get(nodes.clone()).unwrap_or(&[]);
+    let (hi, local) = operator::max_distance(own, &tv);
+    let lo_at_node = match (own.get(local), tv.get(local)) {
         (Some(&a), Some(&b)) => ival::mig(a - b),
         _ => 0.0,
     };
     Residual {
         hi,
-        node,
+        node: nodes.start.saturating_add(local),
         lo_at_node,
         structure,
+    }
+}
+
+impl Residual {
+    /// The residual of `self`'s nodes and `next`'s together: the larger bound, the smaller
+    /// node on a tie (as [`operator::argmax`]).
+    pub fn merge(self, next: Residual) -> Residual {
+        let structure = self.structure.merge(next.structure);
+        let take_next = match next.hi.total_cmp(&self.hi) {
+            std::cmp::Ordering::Greater => true,
+            std::cmp::Ordering::Less => false,
+            std::cmp::Ordering::Equal => next.node < self.node,
+        };
+        let best = if take_next { next } else { self };
+        Residual { structure, ..best }
     }
 }
 
@@ -135,6 +165,22 @@ pub fn compute_network(
     net: &crate::format::network::NetworkModel,
     hint: &BoxHint,
 ) -> Result<NetworkResidual, String> {
+    let out = compute_network_slice(p, m, net, hint, 0..usize::MAX)?.finished();
+    Ok(NetworkResidual {
+        out,
+        roi: RoiCells::of_hint(p, hint)?,
+    })
+}
+
+/// [`compute_network`] on the start cells `cells` of the hint only (a shard's slice): the
+/// raw outcome ([`crate::verify::network::partition::Outcome::merge`]).
+pub fn compute_network_slice(
+    p: &crate::format::problem_model::ProblemModel,
+    m: &IntervalModel,
+    net: &crate::format::network::NetworkModel,
+    hint: &BoxHint,
+    cells: std::ops::Range<usize>,
+) -> Result<crate::verify::network::partition::Outcome, String> {
     use crate::verify::network::residual::BoxResidual;
     if !hint.duals.is_empty() {
         return Err("a residual hint carries no dual words".into());
@@ -142,8 +188,8 @@ pub fn compute_network(
     let op = BoxResidual::new(p, m, net);
     let roi = RoiCells::of_hint(p, hint)?;
     let second = |_: usize, xc: &[f64], r: &[f64]| Some(op.lipschitz_bound(xc, r));
-    let out = bound_hint(&op, &roi, &hint.tokens, Some(&second))?;
-    Ok(NetworkResidual { out, roi })
+    let cells = cells.start.min(roi.count())..cells.end.min(roi.count());
+    bound_hint_slice(&op, &roi, &hint.tokens, Some(&second), cells)
 }
 
 /// "on the box [a, b] x [c, d]".

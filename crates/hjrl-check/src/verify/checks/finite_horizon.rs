@@ -15,16 +15,19 @@ use crate::verify::report::{self, Progress};
 pub mod note {}
 
 /// What the recursion proved.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FiniteResult {
     /// K.
     pub steps: u64,
     /// >= max_i max(|V_i - lo_i|, |V_i - hi_i|) where [lo_i, hi_i] encloses (T^K 0)_i.
+    #[serde(with = "crate::verify::shard::bits")]
     pub distance_hi: f64,
     pub node: usize,
     /// A lower bound on the distance from V_node to the true value (for messages).
+    #[serde(with = "crate::verify::shard::bits")]
     pub lo_at_node: f64,
     /// The widest final enclosure (rounded up) and where.
+    #[serde(with = "crate::verify::shard::bits")]
     pub widest: f64,
     pub widest_node: usize,
     /// What the sweeps saw (for `contraction`).

@@ -12,7 +12,7 @@ use crate::verify::checks::bellman_residual::{box_text, histogram, partition_tex
 use crate::verify::exact::{le_f64_rat, print_lower, print_upper};
 use crate::verify::interval_model::IntervalModel;
 use crate::verify::network::hjb::Hjb;
-use crate::verify::network::partition::{bound_hint, Outcome, RoiCells};
+use crate::verify::network::partition::{bound_hint_slice, Outcome, RoiCells};
 use crate::verify::report;
 
 #[doc = include_str!("../../../../../proofs-notes/hjb_residual.md")]
@@ -33,13 +33,29 @@ pub fn compute(
     net: &NetworkModel,
     hint: &BoxHint,
 ) -> Result<HjbResidual, String> {
+    let out = compute_slice(p, m, net, hint, 0..usize::MAX)?.finished();
+    Ok(HjbResidual {
+        out,
+        roi: RoiCells::of_hint(p, hint)?,
+    })
+}
+
+/// [`compute`] on the start cells `cells` of the hint only (a shard's slice): the raw
+/// outcome.
+pub fn compute_slice(
+    p: &ProblemModel,
+    m: &IntervalModel,
+    net: &NetworkModel,
+    hint: &BoxHint,
+    cells: std::ops::Range<usize>,
+) -> Result<Outcome, String> {
     if !hint.duals.is_empty() {
         return Err("an HJB residual hint carries no dual words".into());
     }
     let hjb = Hjb::new(p, m, net);
     let roi = RoiCells::of_hint(p, hint)?;
-    let out = bound_hint(&hjb, &roi, &hint.tokens, None)?;
-    Ok(HjbResidual { out, roi })
+    let cells = cells.start.min(roi.count())..cells.end.min(roi.count());
+    bound_hint_slice(&hjb, &roi, &hint.tokens, None, cells)
 }
 
 /// The row.

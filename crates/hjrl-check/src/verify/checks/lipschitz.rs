@@ -21,7 +21,7 @@ use crate::verify::interval_model::{step_map, IntervalModel};
 use crate::verify::ival::{self, Ival};
 use crate::verify::network::forward::NetEval;
 use crate::verify::network::gradient::Gradient;
-use crate::verify::network::partition::{bound_hint, CellBox, Outcome, RoiCells};
+use crate::verify::network::partition::{bound_hint_slice, CellBox, Outcome, RoiCells};
 use crate::verify::report;
 use num_rational::BigRational;
 use num_traits::{Signed, Zero};
@@ -263,14 +263,27 @@ fn exact_cell(m: &IntervalModel, values: &[f64], h: &[BigRational], flat: usize)
 /// Whether a claimed constant is proved.
 type ClaimTest = Box<dyn Fn(&BigRational) -> bool>;
 
-/// The check of a grid value.
-pub fn check_grid(
+/// What the grid check measured: the interval bounds over all cells and, when few cells
+/// can attain the maximum, the exact constant (as `p/q`) and its cell.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct GridLipschitz {
+    pub exact: Option<(String, usize)>,
+    #[serde(with = "crate::verify::shard::bits")]
+    pub upper: f64,
+    #[serde(with = "crate::verify::shard::bits")]
+    pub lower: f64,
+    pub cells: usize,
+    pub candidates: usize,
+    pub histogram: Vec<crate::format::report_v1::HistogramBin>,
+}
+
+/// The Lipschitz constant of a grid value's interpolant (all cells).
+pub fn compute_grid(
     p: &ProblemModel,
     m: &IntervalModel,
     values: &[f64],
     v: &[Ival],
-    claim: Option<&Dec>,
-) -> CheckReport {
+) -> GridLipschitz {
     let h: Vec<BigRational> = p.axes.iter().map(|a| a.spacing()).collect();
     let hinv: Vec<Ival> = h.iter().map(|x| ival::ONE / enclose(x)).collect();
     let per = grid_cells(m, v, &hinv);
@@ -278,7 +291,7 @@ pub fn check_grid(
     let upper = per.iter().map(|c| c.0).fold(0.0f64, f64::max);
     let candidates: Vec<usize> = (0..per.len()).filter(|&i| per[i].0 >= lower).collect();
     let exact = (candidates.len() <= EXACT_CANDIDATES).then(|| {
-        candidates
+        let (q, cell) = candidates
             .par_iter()
             .map(|&c| (exact_cell(m, values, &h, c), c))
             .reduce(
@@ -290,41 +303,69 @@ pub fn check_grid(
                         a
                     }
                 },
-            )
+            );
+        (q.to_string(), cell)
     });
     let per_cell: Vec<f64> = per.iter().map(|c| c.0).collect();
-    let (proved, how, pass): (String, String, ClaimTest) = match &exact {
-        Some((q, cell)) => {
-            let e = enclose(q);
+    GridLipschitz {
+        exact,
+        upper,
+        lower,
+        cells: per.len(),
+        candidates: candidates.len(),
+        histogram: histogram_with(&per_cell, &EDGES),
+    }
+}
+
+/// The row of a grid value's Lipschitz check (a malformed `exact` of a partial fails it).
+pub fn check_grid(
+    p: &ProblemModel,
+    m: &IntervalModel,
+    g: &GridLipschitz,
+    claim: Option<&Dec>,
+) -> CheckReport {
+    let upper = g.upper;
+    let exact = g
+        .exact
+        .as_ref()
+        .map(|(q, cell)| (q.parse::<BigRational>().ok(), *cell));
+    let (proved, how, pass): (String, String, ClaimTest) = match exact {
+        Some((Some(q), cell)) => {
+            let e = enclose(&q);
             let qq = q.clone();
             (
                 print_upper(e.sup()),
                 format!(
                     "the multilinear interpolant is L-Lipschitz for the inf-norm on states with L = max over cells and vertices of sum_i |dV_i| / h_i = {} exactly (~{}), attained on the cell with lower corner node {} ({} cells, {} candidate cells evaluated in rationals)",
-                    crate::verify::exact::fmt_rational(q),
+                    crate::verify::exact::fmt_rational(&q),
                     print_upper(e.sup()),
-                    crate::verify::interval_model::index_text(&cell_index(m, *cell)),
-                    per.len(),
-                    candidates.len(),
+                    crate::verify::interval_model::index_text(&cell_index(m, cell)),
+                    g.cells,
+                    g.candidates,
                 ),
                 Box::new(move |c: &BigRational| qq <= *c),
             )
         }
+        Some((None, _)) => (
+            "unreadable".into(),
+            "the measured exact constant is not a rational p/q".into(),
+            Box::new(|_: &BigRational| false),
+        ),
         None => (
             print_upper(upper),
             format!(
                 "the multilinear interpolant is L-Lipschitz for the inf-norm on states with L <= {} (interval bound over {} cells; {} cells could attain it, too many to evaluate exactly)",
                 print_upper(upper),
-                per.len(),
-                candidates.len()
+                g.cells,
+                g.candidates
             ),
             Box::new(move |c: &BigRational| le_f64_rat(upper, c)),
         ),
     };
     let th = theory(p, m);
     let how = format!("{how}; {}", theory_text(&th, upper));
-    let mut row = claim_row(claim, pass, lower, proved, how);
-    row.histogram = Some(histogram_with(&per_cell, &EDGES));
+    let mut row = claim_row(claim, pass, g.lower, proved, how);
+    row.histogram = Some(g.histogram.clone());
     row
 }
 
@@ -351,6 +392,19 @@ impl NetworkLipschitz {
     }
 }
 
+/// What a network's Lipschitz check measured on a slice of the hint's start cells: the
+/// ROI bounds (the same in every slice) and the partition's raw outcome.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct NetLipParts {
+    #[serde(with = "crate::verify::shard::bits")]
+    pub naive: f64,
+    #[serde(with = "crate::verify::shard::bits")]
+    pub roi_interval: f64,
+    #[serde(with = "crate::verify::shard::bits")]
+    pub roi_taylor: f64,
+    pub out: Outcome,
+}
+
 /// Bounds the Lipschitz constant of a network over the ROI on every leaf of the hint
 /// `hints.lipschitz` (a leaf marked 2 also gets the LP bound from its dual vectors, the
 /// hint's next `lp_count * lp_rows` dual words); `Err` says why the hint is rejected.
@@ -360,6 +414,17 @@ pub fn compute_network(
     net: &NetworkModel,
     hint: &BoxHint,
 ) -> Result<NetworkLipschitz, String> {
+    let parts = compute_network_slice(p, net, hint, 0..usize::MAX)?;
+    assemble_network(p, m, hint, parts)
+}
+
+/// [`compute_network`] on the start cells `cells` of the hint only (a shard's slice).
+pub fn compute_network_slice(
+    p: &ProblemModel,
+    net: &NetworkModel,
+    hint: &BoxHint,
+    cells: std::ops::Range<usize>,
+) -> Result<NetLipParts, String> {
     let n = p.dim;
     let g = Gradient::new(NetEval::new(net, n));
     let roi = RoiCells::of_hint(p, hint)?;
@@ -378,15 +443,30 @@ pub fn compute_network(
         let y = hint.duals.get(k * per_leaf..(k + 1) * per_leaf)?;
         Some(g.lp_bound_with(&g.lp_boxes(xc, r), y))
     };
-    let out = bound_hint(&g, &roi, &hint.tokens, Some(&second))?;
-    let naive = g.naive();
+    let cells = cells.start.min(roi.count())..cells.end.min(roi.count());
+    let out = bound_hint_slice(&g, &roi, &hint.tokens, Some(&second), cells)?;
     let (c, r) = RoiCells::new(p, &vec![1; n]).center_radius(&CellBox::root(0, n));
-    Ok(NetworkLipschitz {
-        naive,
+    Ok(NetLipParts {
+        naive: g.naive(),
         roi_interval: g.norm(&g.backward(&c, &r)).sup(),
         roi_taylor: g.model_norm(&g.models(&c, &r)).sup(),
         out,
-        roi,
+    })
+}
+
+/// The check's input from measured parts (all slices merged).
+pub fn assemble_network(
+    p: &ProblemModel,
+    m: &IntervalModel,
+    hint: &BoxHint,
+    parts: NetLipParts,
+) -> Result<NetworkLipschitz, String> {
+    Ok(NetworkLipschitz {
+        naive: parts.naive,
+        roi_interval: parts.roi_interval,
+        roi_taylor: parts.roi_taylor,
+        out: parts.out.finished(),
+        roi: RoiCells::of_hint(p, hint)?,
         theory: theory(p, m),
     })
 }

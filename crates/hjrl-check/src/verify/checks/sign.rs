@@ -74,11 +74,111 @@ pub fn compute(
     stop_after: Option<u64>,
     hint: &SignHint,
 ) -> SignResult {
+    compute_slice(p, m, v, claim, stop_after, hint, 0..usize::MAX)
+}
+
+/// [`compute`] on the cells `cells` (flat, C order; a shard's slice) only; the whole hint
+/// is indexed (and a hint of the wrong shape rejected) as in [`compute`].
+pub fn compute_slice(
+    p: &ProblemModel,
+    m: &IntervalModel,
+    v: &[Ival],
+    claim: &SignClaim,
+    stop_after: Option<u64>,
+    hint: &SignHint,
+    cells: std::ops::Range<usize>,
+) -> SignResult {
     let zeta: BigRational = zero_tolerance(claim).to_rational();
     let shape: Vec<usize> = m.shape.iter().map(|&s| s - 1).collect();
     classified(Classifier::new(p, m), shape, hint, |c, src| {
-        c.run(m, v, m.cost, &zeta, stop_after, src)
+        c.run(m, v, m.cost, &zeta, stop_after, src, cells)
     })
+}
+
+/// What the `sign` row is made of: the counts of a run of consecutive cells (a shard's
+/// slice, or all of them), mergeable in cell order ([`SignTally::merge`]).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SignTally {
+    /// the cell grid's shape (n_k - 1 per axis)
+    pub shape: Vec<usize>,
+    pub depth: u32,
+    pub outside_proved: bool,
+    /// the problem is out of the classifier's scope
+    pub unsupported: Option<Unsupported>,
+    /// the first cell whose hinted proof did not hold
+    pub rejected: Option<HintError>,
+    pub stopped_early: bool,
+    /// cells inside, outside, undecided, mixed, mismatched
+    pub counts: [u64; 5],
+    /// area inside, outside, undecided, in units of 2^(-n depth) cells
+    pub area: [u64; 3],
+    pub mismatched_area: u64,
+    /// every mismatched piece with its cell (flat, C order), in cell order
+    pub mismatches: Vec<(usize, crate::verify::sign::PieceMismatch)>,
+}
+
+/// The tally of `r`, whose cells start at flat cell `first`.
+pub fn tally(r: &SignResult, first: usize) -> SignTally {
+    let mut t = SignTally {
+        shape: r.shape.clone(),
+        depth: r.depth,
+        outside_proved: r.outside_proved,
+        unsupported: r.cells.as_ref().err().cloned(),
+        rejected: r.rejected.clone(),
+        stopped_early: r.stopped_early,
+        counts: [0; 5],
+        area: [0; 3],
+        mismatched_area: 0,
+        mismatches: Vec::new(),
+    };
+    let cells = r.cells.as_deref().unwrap_or(&[]);
+    for (k, c) in cells.iter().enumerate() {
+        let slot = match c.class {
+            CellClass::Inside => 0,
+            CellClass::Outside => 1,
+            CellClass::Undecided => 2,
+            CellClass::Mixed => 3,
+        };
+        t.counts[slot] += 1;
+        for (a, &ca) in t.area.iter_mut().zip(&c.area) {
+            *a += ca;
+        }
+        if !c.mismatches.is_empty() {
+            t.counts[4] += 1;
+        }
+        for pm in &c.mismatches {
+            t.mismatched_area = t
+                .mismatched_area
+                .saturating_add(crate::verify::sign::piece_area(
+                    r.shape.len(),
+                    r.depth,
+                    pm.level,
+                ));
+            t.mismatches.push((first + k, pm.clone()));
+        }
+    }
+    t
+}
+
+impl SignTally {
+    /// The tally of `self`'s cells followed by `next`'s (the first rejection wins: the
+    /// unsharded walk stops there).
+    pub fn merge(mut self, next: SignTally) -> SignTally {
+        if self.rejected.is_some() {
+            return self;
+        }
+        self.rejected = next.rejected;
+        self.stopped_early |= next.stopped_early;
+        for (a, b) in self.counts.iter_mut().zip(next.counts) {
+            *a = a.saturating_add(b);
+        }
+        for (a, b) in self.area.iter_mut().zip(next.area) {
+            *a = a.saturating_add(b);
+        }
+        self.mismatched_area = self.mismatched_area.saturating_add(next.mismatched_area);
+        self.mismatches.extend(next.mismatches);
+        self
+    }
 }
 
 /// The result of running `run` with the classifier and the hint (indexed first: a hint of
@@ -163,13 +263,8 @@ pub fn malformed_hint_row(why: &str) -> CheckReport {
 }
 
 /// The failed row of a rejected hint: which cell, and why.
-fn rejected_row(r: &SignResult, e: &HintError) -> CheckReport {
-    let mut cell = vec![0usize; r.shape.len()];
-    let mut rem = e.cell;
-    for k in (0..r.shape.len()).rev() {
-        cell[k] = rem % r.shape[k].max(1);
-        rem /= r.shape[k].max(1);
-    }
+fn rejected_row(shape: &[usize], e: &HintError) -> CheckReport {
+    let cell = flat_cell(shape, e.cell);
     report::check(
         "sign",
         false,
@@ -196,6 +291,17 @@ fn cell_coords(m: &IntervalModel, cell: &[usize], level: u32, local: &[u64]) -> 
             [print_lower(a.inf()), print_upper(b.sup())]
         })
         .collect()
+}
+
+/// The multi-index of flat cell `flat` (C order) in a grid of `shape` cells.
+fn flat_cell(shape: &[usize], flat: usize) -> Vec<usize> {
+    let mut cell = vec![0usize; shape.len()];
+    let mut rem = flat;
+    for k in (0..shape.len()).rev() {
+        cell[k] = rem % shape[k].max(1);
+        rem /= shape[k].max(1);
+    }
+    cell
 }
 
 /// Why nothing was decided, for a problem out of the classifier's scope.
@@ -245,62 +351,43 @@ fn nothing_decided(claim: &SignClaim, why: &str, cells: u64, allow_undecided: bo
 pub fn check(
     m: &IntervalModel,
     claim: &SignClaim,
-    r: &SignResult,
+    r: &SignTally,
     allow_undecided: bool,
 ) -> CheckReport {
     let allowed = claim.max_sign_mismatches.unwrap_or(0);
     let zeta = zero_tolerance(claim);
-    let ncells = r.classes().len() as u64;
+    let ncells = r.shape.iter().product::<usize>() as u64;
     if let Some(e) = &r.rejected {
-        return rejected_row(r, e);
+        return rejected_row(&r.shape, e);
     }
-    let cells = match &r.cells {
-        Ok(c) => c,
-        Err(why) => {
-            return nothing_decided(claim, unsupported_reason(why), ncells, allow_undecided)
-        }
-    };
-    let mut counts: BTreeMap<String, u64> =
-        ["inside", "outside", "undecided", "mixed", "mismatched"]
-            .iter()
-            .map(|k| (k.to_string(), 0))
-            .collect();
-    let mut area = [0u64; 3];
-    let mut mismatches = Vec::new();
-    let mut cell_idx = vec![0usize; r.shape.len()];
-    for (flat, c) in cells.iter().enumerate() {
-        let key = match c.class {
-            CellClass::Inside => "inside",
-            CellClass::Outside => "outside",
-            CellClass::Undecided => "undecided",
-            CellClass::Mixed => "mixed",
-        };
-        *counts.entry(key.into()).or_default() += 1;
-        for (a, &ca) in area.iter_mut().zip(&c.area) {
-            *a += ca;
-        }
-        if !c.mismatches.is_empty() {
-            *counts.entry("mismatched".into()).or_default() += 1;
-            let mut rem = flat;
-            for k in (0..r.shape.len()).rev() {
-                cell_idx[k] = rem % r.shape[k];
-                rem /= r.shape[k];
-            }
-            for pm in &c.mismatches {
-                mismatches.push(Mismatch {
-                    cell: cell_idx.clone(),
-                    proved: if pm.verdict == Verdict::Inside {
-                        "inside"
-                    } else {
-                        "outside"
-                    }
-                    .into(),
-                    piece: cell_coords(m, &cell_idx, pm.level, &pm.local),
-                    value: [print_lower(pm.value_lo), print_upper(pm.value_hi)],
-                });
-            }
-        }
+    if let Some(why) = &r.unsupported {
+        return nothing_decided(claim, unsupported_reason(why), ncells, allow_undecided);
     }
+    let names = ["inside", "outside", "undecided", "mixed", "mismatched"];
+    let counts: BTreeMap<String, u64> = names
+        .iter()
+        .zip(r.counts)
+        .map(|(k, c)| (k.to_string(), c))
+        .collect();
+    let area = r.area;
+    let mismatches: Vec<Mismatch> = r
+        .mismatches
+        .iter()
+        .map(|(flat, pm)| {
+            let cell_idx = flat_cell(&r.shape, *flat);
+            Mismatch {
+                proved: if pm.verdict == Verdict::Inside {
+                    "inside"
+                } else {
+                    "outside"
+                }
+                .into(),
+                piece: cell_coords(m, &cell_idx, pm.level, &pm.local),
+                value: [print_lower(pm.value_lo), print_upper(pm.value_hi)],
+                cell: cell_idx,
+            }
+        })
+        .collect();
     if area[0] == 0 && area[1] == 0 {
         let why = if r.outside_proved {
             "no cell or piece was proved inside or outside".to_string()
@@ -313,15 +400,7 @@ pub fn check(
     let total: u64 = area.iter().sum::<u64>().max(1);
     // area fractions for the report only (not a verdict): exact integer ratios printed
     let frac = |x: u64| -> f64 { ratio(x, total) };
-    let mismatched_area: u64 = cells
-        .iter()
-        .map(|c| {
-            c.mismatches
-                .iter()
-                .map(|pm| crate::verify::sign::piece_area(r.shape.len(), r.depth, pm.level))
-                .sum::<u64>()
-        })
-        .sum();
+    let mismatched_area = r.mismatched_area;
     let area_fraction = BTreeMap::from([
         ("inside".to_string(), frac(area[0])),
         ("outside".to_string(), frac(area[1])),
@@ -512,6 +591,7 @@ pub fn compute_network(
     net: &crate::format::network::NetworkModel,
     claim: &SignClaim,
     hint: &SignHint,
+    cells: std::ops::Range<usize>,
 ) -> SignResult {
     use crate::verify::network::forward::NetEval;
     use crate::verify::network::partition::{CellBox, RoiCells};
@@ -581,7 +661,7 @@ pub fn compute_network(
         range(&eval, &grid, &piece, refine, zeta_f)
     };
     classified(Classifier::new(p, m), shape, hint, |c, src| {
-        c.run_with(m, m.cost, &zeta, &bound, None, src)
+        c.run_with(m, m.cost, &zeta, &bound, None, src, cells)
     })
 }
 
@@ -657,7 +737,7 @@ mod tests {
                         "{cost}/{mode}/{horizon}: {:?}",
                         r.rejected
                     );
-                    let row = check(&m, &claim, &r, true);
+                    let row = check(&m, &claim, &tally(&r, 0), true);
                     assert!(
                         r.cells.is_err() || row.detail.starts_with("cells:"),
                         "{cost}/{mode}/{horizon}: {}",

@@ -38,7 +38,9 @@ pub trait Bounder: Sync {
 }
 
 /// A box: cell `cell` (flat, C order) bisected `level` times, piece `local` per axis.
-#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[derive(
+    Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize,
+)]
 pub struct CellBox {
     pub cell: usize,
     pub level: u32,
@@ -187,16 +189,19 @@ impl RoiCells {
 }
 
 /// The supremum over a hint's partition.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Outcome {
     /// sup over the ROI of q <= sup
+    #[serde(with = "crate::verify::shard::bits")]
     pub sup: f64,
     /// the first leaf (cell order, then preorder) whose bound is `sup`
     pub worst: CellBox,
     /// q >= lower at the center of `lower_at`
+    #[serde(with = "crate::verify::shard::bits")]
     pub lower: f64,
     pub lower_at: CellBox,
     /// per start cell: the largest bound over its leaves
+    #[serde(with = "crate::verify::shard::bits_vec")]
     pub per_cell: Vec<f64>,
     /// leaves bounded, of them bounded a second way, deepest level
     pub leaves: usize,
@@ -369,26 +374,31 @@ pub fn bound_hint<B: Bounder>(
     tokens: &[u8],
     second: Option<SecondBound<'_>>,
 ) -> Result<Outcome, String> {
+    bound_hint_slice(op, roi, tokens, second, 0..roi.count()).map(Outcome::finished)
+}
+
+/// [`bound_hint`] on the start cells `cells` only (a shard's slice): the whole token stream
+/// is split and checked as in [`bound_hint`], the leaves of the slice's cells are bounded.
+/// The outcome is raw (no leaf: `sup` is -inf); [`Outcome::merge`] of the slices of a
+/// partition of the cells, in order, then [`Outcome::finished`], is [`bound_hint`]'s result.
+pub fn bound_hint_slice<B: Bounder>(
+    op: &B,
+    roi: &RoiCells,
+    tokens: &[u8],
+    second: Option<SecondBound<'_>>,
+    cells: std::ops::Range<usize>,
+) -> Result<Outcome, String> {
     let n = roi.cells.len();
     let starts = cell_starts(n, roi.count(), tokens, second.is_some())?;
     let none = |_: usize, _: &[f64], _: &[f64]| None;
     let second = second.unwrap_or(&none);
-    let per: Vec<CellOutcome> = starts
+    let slice = starts.get(cells.clone()).unwrap_or(&[]);
+    let per: Vec<CellOutcome> = slice
         .par_iter()
         .enumerate()
-        .map(|(cell, &s)| bound_cell(op, roi, cell, s, tokens, second))
+        .map(|(k, &s)| bound_cell(op, roi, cells.start + k, s, tokens, second))
         .collect();
-    let root = CellBox::root(0, n);
-    let mut out = Outcome {
-        sup: f64::NEG_INFINITY,
-        worst: root.clone(),
-        lower: 0.0,
-        lower_at: root,
-        per_cell: Vec::with_capacity(per.len()),
-        leaves: 0,
-        second: 0,
-        deepest: 0,
-    };
+    let mut out = Outcome::empty(n);
     for ((w, wp), (l, lp), leaves, seconds, deepest) in per {
         out.per_cell.push(w);
         if !(w <= out.sup) {
@@ -403,10 +413,50 @@ pub fn bound_hint<B: Bounder>(
         out.second += seconds;
         out.deepest = out.deepest.max(deepest);
     }
-    if out.leaves == 0 {
-        out.sup = f64::INFINITY;
-    }
     Ok(out)
+}
+
+impl Outcome {
+    /// The outcome of no cell (the identity of [`Outcome::merge`]).
+    pub fn empty(n: usize) -> Outcome {
+        let root = CellBox::root(0, n);
+        Outcome {
+            sup: f64::NEG_INFINITY,
+            worst: root.clone(),
+            lower: 0.0,
+            lower_at: root,
+            per_cell: Vec::new(),
+            leaves: 0,
+            second: 0,
+            deepest: 0,
+        }
+    }
+
+    /// The outcome of `self`'s cells followed by `next`'s: the same first maximum (cell
+    /// order, then preorder) and sums as one pass over both.
+    pub fn merge(mut self, next: Outcome) -> Outcome {
+        if !(next.sup <= self.sup) {
+            self.sup = next.sup;
+            self.worst = next.worst;
+        }
+        if next.lower > self.lower {
+            self.lower = next.lower;
+            self.lower_at = next.lower_at;
+        }
+        self.per_cell.extend(next.per_cell);
+        self.leaves += next.leaves;
+        self.second += next.second;
+        self.deepest = self.deepest.max(next.deepest);
+        self
+    }
+
+    /// A partition without a leaf proves nothing: its supremum is +inf.
+    pub fn finished(mut self) -> Outcome {
+        if self.leaves == 0 {
+            self.sup = f64::INFINITY;
+        }
+        self
+    }
 }
 
 #[cfg(test)]

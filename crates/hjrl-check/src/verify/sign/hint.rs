@@ -7,7 +7,7 @@ use super::*;
 use crate::format::sign_hint::{SignHint, INSIDE, OUTSIDE, SPLIT, UNDECIDED};
 
 /// A rejected hint: the level-0 cell (flat, C order) and why.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct HintError {
     pub cell: usize,
     pub why: String,

@@ -59,7 +59,7 @@ pub const RUN_MAX_STEPS: usize = 0xffff;
 pub const CORNER_DIM: usize = 6;
 
 /// A verdict on one box.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Verdict {
     Inside,
     Outside,
@@ -76,13 +76,15 @@ pub enum CellClass {
 }
 
 /// A decided piece whose value contradicts its verdict.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PieceMismatch {
     pub verdict: Verdict,
     /// bisection level and local piece index per axis
     pub level: u32,
     pub local: Vec<u64>,
+    #[serde(with = "crate::verify::shard::bits")]
     pub value_lo: f64,
+    #[serde(with = "crate::verify::shard::bits")]
     pub value_hi: f64,
 }
 
@@ -112,7 +114,7 @@ pub fn effective_depth(n: usize, requested: u32) -> u32 {
 }
 
 /// Why no classification was attempted, if so.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Unsupported {
     NotNilpotent,
     Avoid,

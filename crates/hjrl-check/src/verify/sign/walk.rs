@@ -145,6 +145,7 @@ pub(super) fn violates(
 impl Classifier {
     /// Checks every cell's hinted proofs and the value's sign on every decided piece.
     /// Deterministic: cells are independent and collected in order.
+    #[allow(clippy::too_many_arguments)]
     pub fn run(
         &self,
         m: &IntervalModel,
@@ -153,11 +154,12 @@ impl Classifier {
         zeta: &BigRational,
         stop_after: Option<u64>,
         source: (&SignHint, &HintIndex),
+        cells: std::ops::Range<usize>,
     ) -> Classified {
         let bound = |_: &[usize], base: usize, level: u32, local: &[u64]| {
             piece_bounds(values, &m.strides, base, self.n, level, local)
         };
-        self.run_with(m, cost, zeta, &bound, stop_after, source)
+        self.run_with(m, cost, zeta, &bound, stop_after, source, cells)
     }
 
     /// [`Classifier::run`] for any value: `bound(cell, base node, level, local)` returns
@@ -165,7 +167,9 @@ impl Classifier {
     /// [`CHUNK`] cells; with `stop_after = Some(k)` the run stops after the first chunk that
     /// brings the mismatched cells above k (the verdict is then decided), and at the first
     /// chunk with a rejected hint, so a wrong value or hint costs no more than a right one.
-    /// Deterministic: the chunks do not depend on the number of threads.
+    /// Deterministic: the chunks do not depend on the number of threads. Only the cells in
+    /// `cells` (a shard's slice, C order) are checked; `cells` of the result are theirs.
+    #[allow(clippy::too_many_arguments)]
     pub fn run_with(
         &self,
         m: &IntervalModel,
@@ -174,9 +178,10 @@ impl Classifier {
         bound: &PieceBound<'_>,
         stop_after: Option<u64>,
         source: (&SignHint, &HintIndex),
+        range: std::ops::Range<usize>,
     ) -> Classified {
         let cell_shape: Vec<usize> = m.shape.iter().map(|&s| s.saturating_sub(1)).collect();
-        let cells: usize = cell_shape.iter().product();
+        let cells: usize = range.end.min(cell_shape.iter().product());
         let depth = source.1.depth;
         let mut out = Classified {
             cells: Vec::new(),
@@ -185,7 +190,7 @@ impl Classifier {
             rejected: None,
         };
         let mut mismatched = 0u64;
-        let mut start = 0usize;
+        let mut start = range.start;
         while start < cells {
             let end = cells.min(start.saturating_add(CHUNK));
             let chunk =
