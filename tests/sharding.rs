@@ -146,6 +146,21 @@ fn combine_refuses_partials_that_do_not_belong_together() {
     refused(vec![&pa[0], &pa[1], &pb[2]], "certificate sha256");
     refused(vec![&pa[0], &pa[1], &p2[1]], "shard.count");
     refused(vec![&pa[0], &pa[1], &pz[2]], "options");
+    // partials edited by hand: an index outside the grid is refused before judging, and
+    // huge counts saturate instead of overflowing (no panic: exit 2 or a verdict)
+    let mut bad = read_json(&pa[1]);
+    bad["measured"]["grid"]["residual"]["node"] = serde_json::json!(u64::MAX);
+    let forged = dir.path().join("forged.json");
+    write_json(&forged, &bad);
+    refused(vec![&pa[0], &forged, &pa[2]], "do not fit the certificate");
+    let mut big = read_json(&pa[0]);
+    big["measured"]["grid"]["residual"]["structure"]["feet"] = serde_json::json!(u64::MAX);
+    big["measured"]["grid"]["sign"]["area"] = serde_json::json!([u64::MAX, u64::MAX, 1]);
+    let huge = dir.path().join("huge.json");
+    write_json(&huge, &big);
+    let o = run(hjrl_verify().arg("combine").args([&huge, &pa[1], &pa[2]]));
+    assert!(matches!(code(&o), 0..=2), "{}", text(&o));
+    assert!(!text(&o).contains("panicked"), "{}", text(&o));
     // a partial that is not one, and a flag a shard does not take
     std::fs::write(dir.path().join("junk.json"), "{\"format\": 1}").unwrap();
     refused(vec![&dir.path().join("junk.json")], "junk.json");
@@ -184,4 +199,122 @@ fn deploy_local_runs_shards_and_combines() {
     let whole = dir.path().join("whole.json");
     run(hjrl_verify().arg(&cert).arg("--json").arg(&whole));
     assert_eq!(rows(&out.join("report.json")), rows(&whole));
+}
+
+/// `hjrl prove --shard I/N --partial` on every shard, then `hjrl prove --merge`.
+fn prove_sharded(cert: &Path, n: u64) {
+    let dir = cert.parent().unwrap();
+    let manifests: Vec<PathBuf> = (0..n)
+        .map(|i| {
+            let out = dir.join(format!("proof.{i}.json"));
+            let o = run(hjrl()
+                .arg("prove")
+                .arg(cert)
+                .args(["--quiet", "--shard", &format!("{i}/{n}"), "--partial"])
+                .arg(&out));
+            assert_eq!(code(&o), 0, "{}", text(&o));
+            out
+        })
+        .collect();
+    let o = run(hjrl()
+        .arg("prove")
+        .arg(cert)
+        .arg("--quiet")
+        .arg("--merge")
+        .args(&manifests));
+    assert_eq!(code(&o), 0, "{}", text(&o));
+}
+
+/// Each cell's sign proofs are found alone: the merged hint and certificate are byte for
+/// byte those of the unsharded `hjrl prove`, for a grid with inside and outside cells.
+#[test]
+fn sharded_prove_writes_the_unsharded_sign_hint() {
+    let dir = tempdir();
+    let whole = solve(&coarse_di(dir.path()), dir.path(), "c", &[]);
+    let shards = dir.path().join("sharded");
+    std::fs::create_dir(&shards).unwrap();
+    for f in ["c.cert.json", "c.npy", "c.policy.npy"] {
+        std::fs::copy(dir.path().join(f), shards.join(f)).unwrap();
+    }
+    let cert = shards.join("c.cert.json");
+    // the copy's hint is removed first: the merge must write it
+    std::fs::remove_file(dir.path().join("c.sign.hint")).ok();
+    prove(&whole);
+    prove_sharded(&cert, 4);
+    assert_eq!(
+        std::fs::read(dir.path().join("c.sign.hint")).unwrap(),
+        std::fs::read(shards.join("c.sign.hint")).unwrap()
+    );
+    assert_eq!(read_json(&whole), read_json(&cert));
+    // (this coarse Euler grid is refuted by sign either way: the same verdict)
+    let a = run(hjrl_verify().arg(&whole));
+    let b = run(hjrl_verify().arg(&cert));
+    assert_eq!(code(&a), code(&b), "{}", text(&b));
+}
+
+/// A network's box searches run per slice: the merged partitions differ from one search
+/// but are complete hints; every network check is proved from them.
+#[test]
+fn sharded_prove_of_a_network_gives_complete_hints() {
+    let dir = tempdir();
+    let npz = dir.path().join("siren.npz");
+    siren_npz(&npz, &[2, 16, 16, 1], 3);
+    let cert = dir.path().join("net.cert.json");
+    let o = run(python()
+        .arg(root().join("scripts/export_siren.py"))
+        .arg("--problem")
+        .arg(preset("di2d-stage2"))
+        .arg("--weights")
+        .arg(&npz)
+        .arg("--out")
+        .arg(&cert));
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    prove_sharded(&cert, 3);
+    let report = dir.path().join("r.json");
+    let o = run(hjrl_verify()
+        .arg(&cert)
+        .args(["--max-residual", "1", "--json"])
+        .arg(&report));
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    for name in ["bellman_residual", "lipschitz", "hjb_residual"] {
+        let r = rows(&report);
+        let row = r.iter().find(|r| r["name"] == name).unwrap();
+        assert_eq!(row["status"], "pass", "{row}");
+    }
+    // a missing shard is refused, naming the flag
+    let o = run(hjrl()
+        .arg("prove")
+        .arg(&cert)
+        .arg("--merge")
+        .arg(dir.path().join("proof.0.json")));
+    assert_eq!(code(&o), 2, "{}", text(&o));
+    assert!(text(&o).contains("--merge"), "{}", text(&o));
+}
+
+/// `hjrl experiment scaling --quick`: every family, size and phase measured as a process,
+/// the table, the fits and both plots written.
+#[test]
+fn scaling_experiment_writes_its_table_and_plots() {
+    let dir = tempdir();
+    let out = dir.path().join("scaling");
+    let o = run(hjrl()
+        .args(["experiment", "scaling", "--quick", "--out"])
+        .arg(&out));
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    let csv = std::fs::read_to_string(out.join("scaling.csv")).unwrap();
+    // 2D at 3 sizes, 4D and 6D at 2, three phases each
+    assert_eq!(csv.lines().count(), 1 + 7 * 3, "{csv}");
+    for line in csv.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        assert!(f[4].parse::<f64>().unwrap() > 0.0, "{line}");
+        assert!(["0", "1"].contains(&f[6]), "{line}");
+    }
+    let md = std::fs::read_to_string(out.join("scaling.md")).unwrap();
+    assert!(md.contains("| 6D | verify |"), "{md}");
+    for png in ["scaling_time.png", "scaling_memory.png"] {
+        assert!(
+            std::fs::metadata(out.join(png)).unwrap().len() > 1000,
+            "{png}"
+        );
+    }
 }

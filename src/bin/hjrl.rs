@@ -41,6 +41,19 @@ enum Cmd {
         cert: PathBuf,
         #[command(flatten)]
         search: ProveFlags,
+        /// Search one slice only: shard I of N (the sign cells and every box partition's
+        /// start cells, with that share of each budget); writes partial hints and the
+        /// manifest `--partial`, and leaves the certificate as it is.
+        #[arg(long, value_name = "I/N", requires = "partial")]
+        shard: Option<String>,
+        /// With `--shard`: the manifest to write (`hjrl/prove-partial/v1`; the partial hint
+        /// files go beside it).
+        #[arg(long, value_name = "OUT.json", requires = "shard")]
+        partial: Option<PathBuf>,
+        /// Do not search: merge the manifests of all N shards of a `--shard` run into the
+        /// certificate's hint files and name them in it.
+        #[arg(long, value_name = "MANIFEST.json", num_args = 1.., conflicts_with = "shard")]
+        merge: Vec<PathBuf>,
         /// Refuse input files larger than this many bytes.
         #[arg(long, default_value_t = DEFAULT_MAX_BYTES)]
         max_bytes: u64,
@@ -128,6 +141,15 @@ enum ExperimentCmd {
         config: Option<PathBuf>,
         #[arg(long)]
         iterations: Option<u64>,
+    },
+    /// Wall time and peak memory of solve, prove and verify against the node count for the
+    /// 2D, 4D and 6D presets at several sizes (scaling.md, scaling.csv, log-log PNGs).
+    Scaling {
+        #[arg(long)]
+        out: PathBuf,
+        /// Small sizes only (seconds; what the tests run).
+        #[arg(long)]
+        quick: bool,
     },
     /// The 4D and 6D integrators: TD and HJB loss curves, highdim.json. Default budget:
     /// 100 iterations each (the paper's 10000 / 30000 take hours here: --paper-budget).
@@ -410,9 +432,16 @@ impl ProveFlags {
     }
 }
 
+/// `hjrl prove --shard I/N --partial OUT` or `hjrl prove --merge MANIFESTS...`.
+enum ProveHow {
+    Shard(String, PathBuf),
+    Merge(Vec<PathBuf>),
+}
+
 fn run_prove(
     cert: &std::path::Path,
     opts: &hjrl::prove::ProveOptions,
+    how: Option<ProveHow>,
     max_bytes: u64,
     max_nodes: u64,
     quiet: bool,
@@ -422,7 +451,38 @@ fn run_prove(
         max_bytes,
         ..Default::default()
     };
-    let proved = match hjrl::prove::prove(cert, opts, &limits) {
+    let done = match how {
+        None => hjrl::prove::prove(cert, opts, &limits),
+        Some(ProveHow::Merge(parts)) => hjrl::prove::shard::merge(cert, &parts, &limits),
+        Some(ProveHow::Shard(s, out)) => {
+            let shard =
+                hjrl::verify::shard::Shard::parse(&s).map_err(|why| cli_error("--shard", why))?;
+            if opts.tighten {
+                return Err(cli_error(
+                    "--tighten",
+                    "a shard cannot tighten the claims (that needs every hint): give --tighten to `hjrl prove --merge`'s follow-up `hjrl prove CERT --tighten`, or run unsharded".into(),
+                ));
+            }
+            let m = hjrl::prove::shard::prove_slice(cert, opts, &limits, shard, &out);
+            return match m {
+                Ok(m) => {
+                    if !quiet {
+                        println!(
+                            "proved shard {}/{}: {} partial hint file(s) beside {} (merge with `hjrl prove CERT --merge ...`)",
+                            m.shard.index,
+                            m.shard.count,
+                            m.parts.len(),
+                            out.display()
+                        );
+                    }
+                    Ok(())
+                }
+                Err(hjrl::prove::ProveError::Input(e)) => Err(Failure::Input(e)),
+                Err(e) => Err(Failure::Other(anyhow::anyhow!(e))),
+            };
+        }
+    };
+    let proved = match done {
         Ok(p) => p,
         Err(hjrl::prove::ProveError::Input(e)) => return Err(Failure::Input(e)),
         Err(e) => return Err(Failure::Other(anyhow::anyhow!(e))),
@@ -460,7 +520,16 @@ fn run_prove(
                 c.new
             );
         }
-        for b in &proved.boxes {
+        for b in proved.boxes.iter().filter(|b| b.sup.is_nan()) {
+            println!(
+                "merged: {} ({}: {} leaves, {} with a second bound, from the shards' partitions)",
+                b.path.display(),
+                b.role,
+                b.leaves,
+                b.second
+            );
+        }
+        for b in proved.boxes.iter().filter(|b| !b.sup.is_nan()) {
             println!(
                 "proved: {} ({}: sup <= {:.4e}, >= {:.4e} at a box center; {} leaves, {} with a second bound, {} boxes bounded, stopped: {:?}), {:.3} s",
                 b.path.display(),
@@ -567,7 +636,7 @@ fn run_solve(a: SolveArgs) -> Result<(), Failure> {
             sign: true,
             ..Default::default()
         };
-        run_prove(&a.output, &opts, a.max_bytes, a.max_nodes, true)?;
+        run_prove(&a.output, &opts, None, a.max_bytes, a.max_nodes, true)?;
     }
     if !a.quiet {
         let claims = &written.claims;
@@ -616,10 +685,20 @@ fn main() -> ExitCode {
         Cmd::Prove {
             cert,
             search,
+            shard,
+            partial,
+            merge,
             max_bytes,
             max_nodes,
             quiet,
-        } => run_prove(&cert, &search.options(), max_bytes, max_nodes, quiet),
+        } => {
+            let how = match (shard, partial) {
+                (Some(s), Some(out)) => Some(ProveHow::Shard(s, out)),
+                _ if !merge.is_empty() => Some(ProveHow::Merge(merge)),
+                _ => None,
+            };
+            run_prove(&cert, &search.options(), how, max_bytes, max_nodes, quiet)
+        }
         Cmd::Experiment {
             which:
                 ExperimentCmd::Stage1 {
@@ -678,6 +757,11 @@ fn main() -> ExitCode {
                     iterations,
                 },
         } => hjrl::experiment::sweeps::highdim(&out, paper_budget, iterations)
+            .map(|p| println!("wrote {}", p.display()))
+            .map_err(Failure::Other),
+        Cmd::Experiment {
+            which: ExperimentCmd::Scaling { out, quick },
+        } => hjrl::experiment::scaling::run(&hjrl::experiment::scaling::Options { out, quick })
             .map(|p| println!("wrote {}", p.display()))
             .map_err(Failure::Other),
         Cmd::Train(a) => run_train(a),

@@ -1,6 +1,7 @@
 //! UNTRUSTED: the paper's experiments as commands (`hjrl experiment ...`), with pictures.
 
 pub mod plot;
+pub mod scaling;
 pub mod stage1;
 pub mod stage2;
 pub mod sweeps;

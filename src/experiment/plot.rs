@@ -288,21 +288,59 @@ pub fn loss_curves(
     title: &str,
     series: &[(&str, Vec<(f64, f64)>)],
 ) -> anyhow::Result<()> {
+    let named: Vec<(String, Vec<(f64, f64)>)> = series
+        .iter()
+        .map(|(n, s)| (n.to_string(), s.clone()))
+        .collect();
+    curves(path, title, ("iteration", "log10 loss"), false, &named)
+}
+
+/// Curves on log10-log10 axes (cost against size), one colour per series, with a legend.
+pub fn loglog(
+    path: &Path,
+    title: &str,
+    labels: (&str, &str),
+    series: &[(String, Vec<(f64, f64)>)],
+) -> anyhow::Result<()> {
+    curves(
+        path,
+        title,
+        (&format!("log10 {}", labels.0), labels.1),
+        true,
+        series,
+    )
+}
+
+/// Curves y(x) on a log10 y axis, and a log10 x axis when `log_x`; points with y <= 0 (or
+/// x <= 0 on a log axis) are left out.
+fn curves(
+    path: &Path,
+    title: &str,
+    (x_desc, y_desc): (&str, &str),
+    log_x: bool,
+    series: &[(String, Vec<(f64, f64)>)],
+) -> anyhow::Result<()> {
     init_font()?;
     let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
     root.fill(&WHITE)?;
-    let pts = series
-        .iter()
-        .flat_map(|(_, s)| s.iter())
-        .filter(|p| p.1 > 0.0 && p.1.is_finite());
-    let (mut x1, mut ylo, mut yhi) = (1.0f64, f64::INFINITY, f64::NEG_INFINITY);
-    for &(x, y) in pts {
-        x1 = x1.max(x);
-        ylo = ylo.min(y.log10());
-        yhi = yhi.max(y.log10());
+    let tx = |x: f64| if log_x { x.log10() } else { x };
+    let keep = |p: &&(f64, f64)| p.1 > 0.0 && p.1.is_finite() && (!log_x || p.0 > 0.0);
+    let (mut x0, mut x1) = (
+        if log_x { f64::INFINITY } else { 0.0 },
+        if log_x { f64::NEG_INFINITY } else { 1.0 },
+    );
+    let (mut ylo, mut yhi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for p in series.iter().flat_map(|(_, s)| s.iter()).filter(keep) {
+        x0 = x0.min(tx(p.0));
+        x1 = x1.max(tx(p.0));
+        ylo = ylo.min(p.1.log10());
+        yhi = yhi.max(p.1.log10());
     }
     if !ylo.is_finite() {
         (ylo, yhi) = (-1.0, 0.0);
+    }
+    if x0.partial_cmp(&x1) != Some(std::cmp::Ordering::Less) {
+        (x0, x1) = (x0.min(0.0), x0.max(0.0) + 1.0);
     }
     let (ylo, yhi) = (ylo.floor(), yhi.ceil().max(ylo.floor() + 1.0));
     let mut chart = ChartBuilder::on(&root)
@@ -310,11 +348,11 @@ pub fn loss_curves(
         .margin(10)
         .x_label_area_size(40)
         .y_label_area_size(70)
-        .build_cartesian_2d(0.0..x1, ylo..yhi)?;
+        .build_cartesian_2d(x0..x1, ylo..yhi)?;
     chart
         .configure_mesh()
-        .x_desc("iteration")
-        .y_desc("log10 loss")
+        .x_desc(x_desc)
+        .y_desc(y_desc)
         .draw()?;
     let colours = [
         RGBColor(200, 60, 40),
@@ -322,17 +360,19 @@ pub fn loss_curves(
         RGBColor(40, 150, 60),
         RGBColor(150, 60, 170),
         RGBColor(220, 140, 20),
+        RGBColor(20, 160, 170),
+        RGBColor(120, 120, 120),
+        RGBColor(180, 120, 60),
+        RGBColor(0, 0, 0),
     ];
     for (k, (name, s)) in series.iter().enumerate() {
         let c = colours[k % colours.len()];
         chart
             .draw_series(LineSeries::new(
-                s.iter()
-                    .filter(|p| p.1 > 0.0 && p.1.is_finite())
-                    .map(|&(x, y)| (x, y.log10())),
+                s.iter().filter(keep).map(|&(x, y)| (tx(x), y.log10())),
                 c,
             ))?
-            .label(*name)
+            .label(name.as_str())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
     }
     chart

@@ -34,6 +34,9 @@ pub struct Settings {
     pub claim: Option<f64>,
     /// most boxes on which the second bound is tried (0: never)
     pub tighten_budget: usize,
+    /// the start cells searched (`hjrl prove --shard`: a slice; the hint then holds their
+    /// trees only, in order)
+    pub slice: std::ops::Range<usize>,
 }
 
 impl Settings {
@@ -148,8 +151,10 @@ pub fn search<B: Bounder>(
     tighten: Option<Tighten<'_>>,
 ) -> Searched {
     let n = roi.cells.len();
-    let count = roi.count();
-    let first: Vec<(Leaf, f64)> = (0..count)
+    let slice = s.slice.start.min(roi.count())..s.slice.end.min(roi.count());
+    let count = slice.len();
+    let first: Vec<(Leaf, f64)> = slice
+        .clone()
         .into_par_iter()
         .map(|cell| bound(op, roi, CellBox::root(cell, n)))
         .collect();
@@ -236,7 +241,7 @@ pub fn search<B: Bounder>(
     let sup = leaves.iter().fold(f64::NEG_INFINITY, |m, l| m.max(l.upper));
     let count_leaves = leaves.len();
     Searched {
-        hint: encode(roi, leaves),
+        hint: encode(roi, leaves, slice),
         sup,
         lower,
         bounded,
@@ -246,9 +251,10 @@ pub fn search<B: Bounder>(
     }
 }
 
-/// The final partition as trees in preorder, per start cell in order (a leaf whose second
-/// bound improved it is marked 2 and its dual words go to the dual stream in token order).
-fn encode(roi: &RoiCells, leaves: Vec<Leaf>) -> BoxHint {
+/// The final partition as trees in preorder, per start cell of `slice` in order (a leaf whose
+/// second bound improved it is marked 2 and its dual words go to the dual stream in token
+/// order).
+fn encode(roi: &RoiCells, leaves: Vec<Leaf>, slice: std::ops::Range<usize>) -> BoxHint {
     let n = roi.cells.len();
     let mut at: HashMap<CellBox, Option<Vec<f64>>> = HashMap::with_capacity(leaves.len());
     for l in leaves {
@@ -256,7 +262,7 @@ fn encode(roi: &RoiCells, leaves: Vec<Leaf>) -> BoxHint {
     }
     let mut tokens = Vec::with_capacity(at.len());
     let mut duals = Vec::new();
-    for cell in 0..roi.count() {
+    for cell in slice {
         let mut stack = vec![CellBox::root(cell, n)];
         while let Some(p) = stack.pop() {
             match at.remove(&p) {

@@ -8,6 +8,7 @@
 pub mod boxes;
 pub mod greedy;
 pub mod network;
+pub mod shard;
 pub mod sign;
 pub mod tighten;
 
@@ -245,6 +246,24 @@ fn prove_sign(
     cert: &mut crate::format::cert_v1::Certificate,
     out: &mut Proved,
 ) -> Result<(), ProveError> {
+    match find_sign(loaded, m, depth, 0..usize::MAX) {
+        Some(hint) => install_sign(cert_path, loaded.problem.dim, &hint, cert, out),
+        None => {
+            if let Some(h) = cert.hints.as_mut() {
+                h.sign = None;
+            }
+            Ok(())
+        }
+    }
+}
+
+/// The sign proofs of the cells `cells` (`None`: the classification does not apply).
+fn find_sign(
+    loaded: &integrity::Loaded,
+    m: &IntervalModel,
+    depth: Option<u32>,
+    cells: std::ops::Range<usize>,
+) -> Option<sign_hint::SignHint> {
     let p = &loaded.problem;
     let depth = depth.unwrap_or_else(|| default_depth(p.dim));
     let prover = match &loaded.network {
@@ -254,20 +273,25 @@ fn prove_sign(
         }
         None => sign::SignProver::new(p, m, &loaded.values, depth, None),
     };
-    let Ok(c) = prover else {
-        if let Some(h) = cert.hints.as_mut() {
-            h.sign = None;
-        }
-        return Ok(());
-    };
-    let hint = c.prove(m);
+    prover.ok().map(|c| c.prove_cells(m, cells))
+}
+
+/// Writes the sign hint beside the certificate, names it in `hints.sign` and, when the
+/// certificate claims sign, sets the decided areas it proves as claims.
+fn install_sign(
+    cert_path: &Path,
+    dim: usize,
+    hint: &sign_hint::SignHint,
+    cert: &mut crate::format::cert_v1::Certificate,
+    out: &mut Proved,
+) -> Result<(), ProveError> {
     let (path, file) = write_hint(
         cert_path,
         sign_hint_name(cert_path),
-        &sign_hint::encode(&hint),
+        &sign_hint::encode(hint),
     )?;
     cert.hints.get_or_insert_with(Hints::default).sign = Some(file);
-    let cells = decided_cells(&hint, p.dim, crate::verify::sign::effective_depth(p.dim, 8));
+    let cells = decided_cells(hint, dim, crate::verify::sign::effective_depth(dim, 8));
     if cert.claims.has_sign() {
         // the claims state what the hint decides: a hint changed to decide less fails
         cert.claims.min_sign_inside_cells = Some(cells[0].clone());
@@ -280,8 +304,89 @@ fn prove_sign(
     Ok(())
 }
 
-/// The box hints of a network value: the residual's and the Lipschitz constant's, and the HJB
-/// residual's for the travel cost (`steer`: the searches stop once they decide the claims).
+/// One box search's result: its role in `hints`, the hint file's suffix, what it found.
+pub struct FoundBoxes {
+    pub role: &'static str,
+    pub suffix: &'static str,
+    pub found: boxes::Searched,
+    pub seconds: f64,
+}
+
+/// The box searches of a network value: the residual's and the Lipschitz constant's, and
+/// the HJB residual's for the travel cost (`steer`: the searches stop once they decide the
+/// claims; `s.shard`: a slice of each partition's start cells).
+fn find_boxes(
+    ctx: &NetworkCtx<'_>,
+    s: &network::NetworkSearch,
+    claims: &crate::format::cert_v1::Claims,
+) -> Result<Vec<FoundBoxes>, ProveError> {
+    let NetworkCtx { loaded, m, net, .. } = *ctx;
+    let p = &loaded.problem;
+    let mut out = Vec::new();
+    let t = Instant::now();
+    let found = network::residual(p, m, net, s, &claims.bellman_residual)?;
+    out.push(FoundBoxes {
+        role: "hints.residual",
+        suffix: "residual",
+        found,
+        seconds: t.elapsed().as_secs_f64(),
+    });
+    let t = Instant::now();
+    let found = network::lipschitz(p, net, s, &claims.lipschitz);
+    out.push(FoundBoxes {
+        role: "hints.lipschitz",
+        suffix: "lipschitz",
+        found,
+        seconds: t.elapsed().as_secs_f64(),
+    });
+    if p.cost.kind == crate::format::problem_v1::CostKind::Travel {
+        let t = Instant::now();
+        let found = network::hjb(p, m, net, s, &claims.hjb_residual);
+        out.push(FoundBoxes {
+            role: "hints.hjb_residual",
+            suffix: "hjb",
+            found,
+            seconds: t.elapsed().as_secs_f64(),
+        });
+    }
+    Ok(out)
+}
+
+/// Writes a box hint beside the certificate and names it in `hints`.
+fn install_boxes(
+    cert_path: &Path,
+    f: &FoundBoxes,
+    cert: &mut crate::format::cert_v1::Certificate,
+    out: &mut Proved,
+) -> Result<(), ProveError> {
+    let stem = crate::solve::write_cert::stem(cert_path);
+    let (path, file) = write_hint(
+        cert_path,
+        format!("{stem}.{}.hint", f.suffix),
+        &box_hint::encode(&f.found.hint),
+    )?;
+    let hints = cert.hints.get_or_insert_with(Hints::default);
+    match f.role {
+        "hints.residual" => hints.residual = Some(file),
+        "hints.lipschitz" => hints.lipschitz = Some(file),
+        _ => hints.hjb_residual = Some(file),
+    }
+    let (leaves, second) = f.found.hint.leaf_counts();
+    out.boxes.push(BoxProved {
+        role: f.role,
+        path,
+        sup: f.found.sup,
+        lower: f.found.lower,
+        leaves: leaves as usize,
+        second: second as usize,
+        bounded: f.found.bounded,
+        stop: f.found.stop,
+        seconds: f.seconds,
+    });
+    Ok(())
+}
+
+/// The box hints of a network value, searched and written.
 fn prove_network(
     ctx: &NetworkCtx<'_>,
     s: &network::NetworkSearch,
@@ -289,58 +394,19 @@ fn prove_network(
     cert: &mut crate::format::cert_v1::Certificate,
     out: &mut Proved,
 ) -> Result<(), ProveError> {
-    let NetworkCtx {
-        cert_path,
-        loaded,
-        m,
-        net,
-    } = *ctx;
-    let p = &loaded.problem;
     let claims = if steer {
         cert.claims.clone()
     } else {
         Default::default()
     };
-    let stem = crate::solve::write_cert::stem(cert_path);
-    let travel = p.cost.kind == crate::format::problem_v1::CostKind::Travel;
-    let mut record = |role: &'static str, suffix: &str, t: Instant, found: boxes::Searched| {
-        let (path, file) = write_hint(
-            cert_path,
-            format!("{stem}.{suffix}.hint"),
-            &box_hint::encode(&found.hint),
-        )?;
-        let hints = cert.hints.get_or_insert_with(Hints::default);
-        match role {
-            "hints.residual" => hints.residual = Some(file),
-            "hints.lipschitz" => hints.lipschitz = Some(file),
-            _ => hints.hjb_residual = Some(file),
+    let travel = ctx.loaded.problem.cost.kind == crate::format::problem_v1::CostKind::Travel;
+    for f in find_boxes(ctx, s, &claims)? {
+        install_boxes(ctx.cert_path, &f, cert, out)?;
+    }
+    if !travel {
+        if let Some(h) = cert.hints.as_mut() {
+            h.hjb_residual = None;
         }
-        let (leaves, second) = found.hint.leaf_counts();
-        out.boxes.push(BoxProved {
-            role,
-            path,
-            sup: found.sup,
-            lower: found.lower,
-            leaves: leaves as usize,
-            second: second as usize,
-            bounded: found.bounded,
-            stop: found.stop,
-            seconds: t.elapsed().as_secs_f64(),
-        });
-        Ok::<(), ProveError>(())
-    };
-    let t = Instant::now();
-    let r = network::residual(p, m, net, s, &claims.bellman_residual)?;
-    record("hints.residual", "residual", t, r)?;
-    let t = Instant::now();
-    let l = network::lipschitz(p, net, s, &claims.lipschitz);
-    record("hints.lipschitz", "lipschitz", t, l)?;
-    if travel {
-        let t = Instant::now();
-        let h = network::hjb(p, m, net, s, &claims.hjb_residual);
-        record("hints.hjb_residual", "hjb", t, h)?;
-    } else if let Some(h) = cert.hints.as_mut() {
-        h.hjb_residual = None;
     }
     Ok(())
 }

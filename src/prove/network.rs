@@ -16,6 +16,7 @@ use crate::verify::network::gradient::Gradient;
 use crate::verify::network::hjb::Hjb;
 use crate::verify::network::partition::RoiCells;
 use crate::verify::network::residual::BoxResidual;
+use crate::verify::shard::Shard;
 
 /// How the Lipschitz constant's boxes are bounded while searching.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -47,6 +48,17 @@ pub struct NetworkSearch {
     pub hjb_cells: usize,
     pub hjb_depth: u32,
     pub hjb_budget: usize,
+    /// `hjrl prove --shard I/N`: search this slice of every partition's start cells, with
+    /// the slice's share of each budget
+    pub shard: Shard,
+}
+
+/// The start cells `shard` searches of `roi`, and its share of `budget` (at least one box
+/// per start cell).
+fn share(shard: Shard, roi: &RoiCells, budget: usize) -> (std::ops::Range<usize>, usize) {
+    let slice = shard.range(roi.count());
+    let part = (budget as u128 * slice.len() as u128 / roi.count().max(1) as u128) as usize;
+    (slice.clone(), part.max(slice.len()))
 }
 
 impl Default for NetworkSearch {
@@ -64,6 +76,7 @@ impl Default for NetworkSearch {
             hjb_cells: 64,
             hjb_depth: 10,
             hjb_budget: 400_000,
+            shard: Shard::WHOLE,
         }
     }
 }
@@ -117,10 +130,12 @@ pub fn residual(
 ) -> Result<Searched, InputError> {
     let op = BoxResidual::new(p, m, net);
     let roi = RoiCells::new(p, &residual_cells(p, s)?);
+    let (slice, budget) = share(s.shard, &roi, s.residual_budget);
     let settings = Settings {
         cells: roi.cells.clone(),
         max_depth: s.residual_depth,
-        budget: s.residual_budget,
+        budget,
+        slice,
         ratio: RATIOS[0],
         claim: steering(claim),
         tighten_budget: s.residual_fallback,
@@ -141,11 +156,13 @@ pub fn lipschitz(
         p,
         &start_cells(&vec![s.lipschitz_cells; p.dim], s.lipschitz_budget),
     );
+    let (slice, budget) = share(s.shard, &roi, s.lipschitz_budget);
     let run = |lp: bool| {
         let settings = Settings {
             cells: roi.cells.clone(),
             max_depth: s.lipschitz_depth,
-            budget: s.lipschitz_budget,
+            budget,
+            slice: slice.clone(),
             ratio: RATIOS[1],
             claim: steering(claim),
             tighten_budget: if lp { s.lp_boxes } else { 0 },
@@ -181,10 +198,12 @@ pub fn hjb(
 ) -> Searched {
     let op = Hjb::new(p, m, net);
     let roi = RoiCells::new(p, &start_cells(&vec![s.hjb_cells; p.dim], s.hjb_budget));
+    let (slice, budget) = share(s.shard, &roi, s.hjb_budget);
     let settings = Settings {
         cells: roi.cells.clone(),
         max_depth: s.hjb_depth,
-        budget: s.hjb_budget,
+        budget,
+        slice,
         ratio: RATIOS[2],
         claim: steering(claim),
         tighten_budget: 0,

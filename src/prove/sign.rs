@@ -107,9 +107,18 @@ impl SignProver {
 
     /// Every cell's piece tree and proofs, as a hint (deterministic: cells in C order).
     pub fn prove(&self, m: &IntervalModel) -> SignHint {
+        self.prove_cells(m, 0..usize::MAX)
+    }
+
+    /// [`SignProver::prove`] for the cells `cells` (flat, C order; `hjrl prove --shard`):
+    /// a hint of their trees only, whose `cells` is their number. Each cell's tree is the
+    /// one the whole run writes, so the slices' hints concatenated in order are its hint.
+    pub fn prove_cells(&self, m: &IntervalModel, cells: std::ops::Range<usize>) -> SignHint {
         let shape: Vec<usize> = m.shape.iter().map(|&s| s.saturating_sub(1)).collect();
-        let cells: usize = shape.iter().product();
-        let per_cell: Vec<(Vec<u8>, Vec<u32>)> = (0..cells)
+        let total: usize = shape.iter().product();
+        let cells = cells.start.min(total)..cells.end.min(total);
+        let count = cells.len();
+        let per_cell: Vec<(Vec<u8>, Vec<u32>)> = cells
             .into_par_iter()
             .map(|flat| {
                 let mut idx = vec![0usize; self.n];
@@ -126,7 +135,7 @@ impl SignProver {
             .collect();
         let mut h = SignHint {
             dim: u32::try_from(self.n).unwrap_or(u32::MAX),
-            cells: cells as u64,
+            cells: count as u64,
             ..SignHint::default()
         };
         for (t, w) in per_cell {

@@ -138,13 +138,8 @@ pub struct CombineArgs {
     /// Worker threads (default: one per core).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1024))]
     pub threads: Option<u64>,
-    /// Most grid nodes accepted.
-    #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_NODES)]
-    pub max_nodes: u64,
-    /// Largest file read, and the largest allocation a check is admitted with, in bytes.
+    /// Largest partial result read, in bytes (the certificate is checked under the limits
+    /// the shards ran with, which their partials record).
     #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_BYTES)]
     pub max_bytes: u64,
-    /// Most work a check is admitted with, in interval operations.
-    #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_WORK)]
-    pub max_work: u64,
 }

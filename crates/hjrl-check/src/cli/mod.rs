@@ -260,9 +260,8 @@ fn run_shard(args: &Args, shard: &str, out: &std::path::Path) -> ExitCode {
 pub fn combine(args: &CombineArgs) -> ExitCode {
     let start = Instant::now();
     let limits = Limits {
-        max_nodes: args.max_nodes,
         max_bytes: args.max_bytes,
-        max_work: args.max_work,
+        ..Limits::default()
     };
     let threads = args.threads.and_then(|n| usize::try_from(n).ok());
     let result = verify::combine(&args.partials, args.cert.as_deref(), &limits, threads);

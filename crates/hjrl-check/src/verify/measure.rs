@@ -223,6 +223,10 @@ impl Measured {
     }
 }
 
+/// The longest exact Lipschitz constant (`p/q`) a partial may carry: the constant of a
+/// grid is a sum of f64 differences over rational spacings, a few hundred digits at most.
+const MAX_EXACT_DIGITS: usize = 4096;
+
 /// Whether `b` is a box of a partition with `cells` start cells in dimension `n`.
 fn box_fits(b: &CellBox, cells: usize, n: usize) -> bool {
     b.cell < cells
@@ -281,9 +285,10 @@ pub fn validate(
             let lip_ok = g.lipschitz.as_ref().is_some_and(|l| {
                 l.exact
                     .as_ref()
-                    .is_none_or(|(_, c)| *c < sign_cells(m).max(1))
+                    .is_none_or(|(q, c)| *c < sign_cells(m).max(1) && q.len() <= MAX_EXACT_DIGITS)
             });
-            sweep_ok
+            loaded.network.is_none()
+                && sweep_ok
                 && lip_ok
                 && g.sign.is_some() == claimed_sign
                 && g.sign.as_ref().is_none_or(|t| tally_fits(t, m))

@@ -293,22 +293,23 @@ pub fn run_shard(
 }
 
 /// `hjrl-verify combine`: the report of the certificate the partials were measured on (its
-/// path from the partials unless `cert` is given), judged from their merge. Refuses (exit
-/// 2) partials of different inputs, options, checker versions or shard counts, and
+/// path from the partials unless `cert` is given), judged from their merge under the
+/// shards' options and limits (`read`: the limits for reading the partials). Refuses
+/// (exit 2) partials of different inputs, options, checker builds or shard counts, and
 /// missing or repeated shards.
 pub fn combine(
     partial_paths: &[std::path::PathBuf],
     cert: Option<&Path>,
-    limits: &Limits,
+    read: &Limits,
     threads: Option<usize>,
 ) -> Result<Report, InputError> {
     let start = Instant::now();
-    let parts = partial::read_all(partial_paths, limits)?;
+    let parts = partial::read_all(partial_paths, read)?;
     let merged = partial::merge(parts)?;
     let cert_path = cert
         .map(Path::to_path_buf)
         .unwrap_or_else(|| std::path::PathBuf::from(&merged.inputs.certificate));
-    let opts = merged.options(*limits, threads)?;
+    let opts = merged.options(threads);
     with_threads(&opts, || {
         let p = prepare(&cert_path, &opts)?;
         partial::same_inputs(&merged.inputs, &p.loaded.inputs)
@@ -316,7 +317,7 @@ pub fn combine(
         measure::validate(&merged.measured, &p.loaded, &p.m)
             .map_err(|why| InputError::invalid("measured", why).in_file(&partial_paths[0]))?;
         let me = Measurement {
-            measured: merged.measured.clone(),
+            measured: merged.measured,
             cells: None,
             sweeps: merged.sweeps,
         };

@@ -37,8 +37,11 @@ pub struct Structure {
 
 /// Every reason a foot box can fail a structural property (the texts of
 /// `PieceError::Structure`), so that a partial's reason reads back as one of them.
-pub const STRUCTURE_FAILURES: [&str; 10] = [
+pub const STRUCTURE_FAILURES: [&str; 13] = [
     "empty foot box",
+    "clamped foot box outside the grid box",
+    "foot box misses a cell it was found to touch",
+    "interpolation weights do not sum to 1",
     "foot box not in index range",
     "foot box meets no cell",
     "cell index too large",
@@ -65,7 +68,7 @@ mod why_serde {
         let x = Option::<(usize, usize, String)>::deserialize(d)?;
         Ok(x.map(|(n, a, w)| {
             let known = STRUCTURE_FAILURES.iter().find(|k| **k == w);
-            (n, a, known.copied().unwrap_or(STRUCTURE_FAILURES[9]))
+            (n, a, known.copied().unwrap_or(STRUCTURE_FAILURES[12]))
         }))
     }
 }
@@ -91,10 +94,10 @@ impl Structure {
             (None, y) => y,
         };
         Structure {
-            feet: self.feet + o.feet,
-            bad: self.bad + o.bad,
+            feet: self.feet.saturating_add(o.feet),
+            bad: self.bad.saturating_add(o.bad),
             first_bad,
-            wide: self.wide + o.wide,
+            wide: self.wide.saturating_add(o.wide),
         }
     }
 }
@@ -525,4 +528,36 @@ pub fn enclose_parts(m: &IntervalModel, values: &[f64]) -> Option<Vec<NodeParts>
         advance(&mut idx, &m.shape);
     }
     Some(out)
+}
+
+#[cfg(test)]
+mod structure_tests {
+    use super::STRUCTURE_FAILURES;
+
+    /// Every `PieceError::Structure` text in the sources is in the list a partial's reason is
+    /// read back against (else a combined `contraction` row would read "unknown").
+    #[test]
+    fn every_structural_failure_text_is_listed() {
+        let sources = [include_str!("interp.rs"), include_str!("operator.rs")];
+        let mut seen = 0;
+        for src in sources {
+            for part in src.split("PieceError::Structure(").skip(1) {
+                let Some(open) = part.find('"') else { continue };
+                if !part[..open].trim().is_empty() {
+                    continue; // a pattern such as `Structure(why)` or `Structure(_)`
+                }
+                let rest = &part[open + 1..];
+                let Some(close) = rest.find('"') else {
+                    continue;
+                };
+                let text = &rest[..close];
+                if text.contains('\n') {
+                    continue; // this test's own split pattern
+                }
+                assert!(STRUCTURE_FAILURES.contains(&text), "not listed: {text}");
+                seen += 1;
+            }
+        }
+        assert!(seen >= 12, "{seen}");
+    }
 }

@@ -36,10 +36,14 @@ pub fn checker_id() -> String {
     )
 }
 
-/// The options a row depends on (the rest: threads, limits, progress, do not change one).
+/// The options a row depends on (the rest: threads, progress, do not change one); the
+/// limits too, which the `budget` row prints and `combine` admits the certificate under.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PartialOptions {
+    pub max_nodes: u64,
+    pub max_bytes: u64,
+    pub max_work: u64,
     pub max_residual: Option<Dec>,
     pub zero_tolerance: Option<Dec>,
     pub max_sign_mismatches: Option<u64>,
@@ -77,6 +81,9 @@ impl Partial {
             inputs: inputs.clone(),
             shard,
             options: PartialOptions {
+                max_nodes: opts.limits.max_nodes,
+                max_bytes: opts.limits.max_bytes,
+                max_work: opts.limits.max_work,
                 max_residual: opts.thresholds.bellman_residual.clone(),
                 zero_tolerance: opts.thresholds.zero_tolerance.clone(),
                 max_sign_mismatches: opts.thresholds.max_sign_mismatches,
@@ -158,11 +165,15 @@ pub struct Merged {
 }
 
 impl Merged {
-    /// The checker's options of the sharded run (limits and threads from `combine`'s own).
-    pub fn options(&self, limits: Limits, threads: Option<usize>) -> Result<Options, InputError> {
+    /// The checker's options of the sharded run (threads from `combine`'s own).
+    pub fn options(&self, threads: Option<usize>) -> Options {
         let o = &self.options;
-        Ok(Options {
-            limits,
+        Options {
+            limits: Limits {
+                max_nodes: o.max_nodes,
+                max_bytes: o.max_bytes,
+                max_work: o.max_work,
+            },
             threads,
             expected_problem: o.problem.clone(),
             progress: false,
@@ -173,7 +184,7 @@ impl Merged {
             },
             allow_undecided: o.allow_undecided,
             classify_all: o.classify_all,
-        })
+        }
     }
 }
 

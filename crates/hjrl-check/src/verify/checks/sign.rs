@@ -397,7 +397,7 @@ pub fn check(
         return nothing_decided(claim, &why, ncells, allow_undecided);
     }
     let mismatched = counts.get("mismatched").copied().unwrap_or(0);
-    let total: u64 = area.iter().sum::<u64>().max(1);
+    let total: u64 = area.iter().fold(0u64, |s, &a| s.saturating_add(a)).max(1);
     // area fractions for the report only (not a verdict): exact integer ratios printed
     let frac = |x: u64| -> f64 { ratio(x, total) };
     let mismatched_area = r.mismatched_area;

@@ -444,8 +444,8 @@ impl Outcome {
             self.lower_at = next.lower_at;
         }
         self.per_cell.extend(next.per_cell);
-        self.leaves += next.leaves;
-        self.second += next.second;
+        self.leaves = self.leaves.saturating_add(next.leaves);
+        self.second = self.second.saturating_add(next.second);
         self.deepest = self.deepest.max(next.deepest);
         self
     }
