@@ -6,7 +6,7 @@ secs="${1:-30}"
 export RUSTFLAGS="-Ctarget-cpu=haswell"
 cargo fuzz build --sanitizer none
 # seed folders that may be empty (git does not keep empty folders)
-mkdir -p seeds/bellman seeds/soundness seeds/cert seeds/npy seeds/safetensors seeds/network
+mkdir -p seeds/bellman seeds/soundness seeds/cert seeds/npy seeds/safetensors seeds/network seeds/combine
 for t in $(sed -n 's/^name = "\(.*\)"$/\1/p' Cargo.toml | grep -v hjrl-fuzz); do
   # the seed folders of each target kind (fuzz/README.md); the parsers also read the
   # committed certificates, problems and the bad-input catalogue
@@ -15,6 +15,7 @@ for t in $(sed -n 's/^name = "\(.*\)"$/\1/p' Cargo.toml | grep -v hjrl-fuzz); do
     safetensors_parse) echo seeds/safetensors ../certificates/bad;;
     bellman_differential) echo seeds/bellman;;
     checker_soundness) echo seeds/soundness;;
+    partial_combine) echo seeds/combine;;
     network_soundness|gradient_soundness|box_hint_soundness) echo seeds/network;;
     *) echo seeds/cert ../certificates/problems ../certificates/good ../certificates/bad;;
   esac)"

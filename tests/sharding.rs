@@ -107,12 +107,12 @@ fn pdi4d_small_sharded_is_the_unsharded_run() {
     assert_eq!(sharded_equals_whole(&cert, &[]), 0);
 }
 
-#[test]
-fn network_sharded_is_the_unsharded_run() {
-    let dir = tempdir();
-    let npz = dir.path().join("siren.npz");
+/// A seeded 2-16-16-1 SIREN on the Stage II problem, exported by scripts/export_siren.py
+/// (no hints yet).
+fn exported_siren(dir: &Path) -> PathBuf {
+    let npz = dir.join("siren.npz");
     siren_npz(&npz, &[2, 16, 16, 1], 3);
-    let cert = dir.path().join("net.cert.json");
+    let cert = dir.join("net.cert.json");
     let o = run(python()
         .arg(root().join("scripts/export_siren.py"))
         .arg("--problem")
@@ -122,6 +122,13 @@ fn network_sharded_is_the_unsharded_run() {
         .arg("--out")
         .arg(&cert));
     assert_eq!(code(&o), 0, "{}", text(&o));
+    cert
+}
+
+#[test]
+fn network_sharded_is_the_unsharded_run() {
+    let dir = tempdir();
+    let cert = exported_siren(dir.path());
     prove(&cert);
     sharded_equals_whole(&cert, &["--max-residual", "1"]);
 }
@@ -257,18 +264,7 @@ fn sharded_prove_writes_the_unsharded_sign_hint() {
 #[test]
 fn sharded_prove_of_a_network_gives_complete_hints() {
     let dir = tempdir();
-    let npz = dir.path().join("siren.npz");
-    siren_npz(&npz, &[2, 16, 16, 1], 3);
-    let cert = dir.path().join("net.cert.json");
-    let o = run(python()
-        .arg(root().join("scripts/export_siren.py"))
-        .arg("--problem")
-        .arg(preset("di2d-stage2"))
-        .arg("--weights")
-        .arg(&npz)
-        .arg("--out")
-        .arg(&cert));
-    assert_eq!(code(&o), 0, "{}", text(&o));
+    let cert = exported_siren(dir.path());
     prove_sharded(&cert, 3);
     let report = dir.path().join("r.json");
     let o = run(hjrl_verify()

@@ -150,6 +150,9 @@ enum ExperimentCmd {
         /// Small sizes only (seconds; what the tests run).
         #[arg(long)]
         quick: bool,
+        /// Stop a process after this many seconds (its row records a lower bound).
+        #[arg(long, default_value_t = 600.0)]
+        max_seconds: f64,
     },
     /// The 4D and 6D integrators: TD and HJB loss curves, highdim.json. Default budget:
     /// 100 iterations each (the paper's 10000 / 30000 take hours here: --paper-budget).
@@ -760,10 +763,19 @@ fn main() -> ExitCode {
             .map(|p| println!("wrote {}", p.display()))
             .map_err(Failure::Other),
         Cmd::Experiment {
-            which: ExperimentCmd::Scaling { out, quick },
-        } => hjrl::experiment::scaling::run(&hjrl::experiment::scaling::Options { out, quick })
-            .map(|p| println!("wrote {}", p.display()))
-            .map_err(Failure::Other),
+            which:
+                ExperimentCmd::Scaling {
+                    out,
+                    quick,
+                    max_seconds,
+                },
+        } => hjrl::experiment::scaling::run(&hjrl::experiment::scaling::Options {
+            out,
+            quick,
+            max_seconds,
+        })
+        .map(|p| println!("wrote {}", p.display()))
+        .map_err(Failure::Other),
         Cmd::Train(a) => run_train(a),
         Cmd::Compare {
             net,

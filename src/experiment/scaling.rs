@@ -16,6 +16,9 @@ pub struct Options {
     pub out: PathBuf,
     /// small sizes only (seconds in all; for tests)
     pub quick: bool,
+    /// a process running longer is stopped; its row records the time as a lower bound
+    /// (exit `timeout`) and the size's later phases are skipped
+    pub max_seconds: f64,
 }
 
 /// One family of grids: a preset and the nodes per axis to run it at.
@@ -63,8 +66,12 @@ pub struct Row {
     pub seconds: f64,
     /// the process's peak resident memory (VmHWM), MiB
     pub peak_mib: f64,
+    /// the exit code, or -9 when it was stopped at `max_seconds`
     pub exit: i32,
 }
+
+/// The exit code of a process stopped at the time limit.
+const TIMED_OUT: i32 = -9;
 
 /// The process's VmHWM in KiB, while it runs.
 fn vm_hwm(pid: u32) -> Option<u64> {
@@ -73,9 +80,10 @@ fn vm_hwm(pid: u32) -> Option<u64> {
     line.split_whitespace().nth(1)?.parse().ok()
 }
 
-/// Runs `cmd` to its end: wall seconds, peak memory (the last VmHWM seen, polled every
-/// 5 ms: the high-water mark is monotone, so only the last 5 ms can be missed), exit code.
-fn measure(cmd: &mut Command) -> anyhow::Result<(f64, f64, i32, String)> {
+/// Runs `cmd` to its end or for `limit` seconds: wall seconds, peak memory (the last VmHWM
+/// seen, polled every 5 ms: the high-water mark is monotone, so only the last 5 ms can be
+/// missed), exit code ([`TIMED_OUT`] when stopped).
+fn measure(cmd: &mut Command, limit: f64) -> anyhow::Result<(f64, f64, i32, String)> {
     let start = Instant::now();
     let mut child = cmd.stdout(Stdio::null()).stderr(Stdio::piped()).spawn()?;
     let pid = child.id();
@@ -85,7 +93,12 @@ fn measure(cmd: &mut Command) -> anyhow::Result<(f64, f64, i32, String)> {
             peak = peak.max(kib);
         }
         if let Some(s) = child.try_wait()? {
-            break s;
+            break s.code().unwrap_or(-1);
+        }
+        if start.elapsed().as_secs_f64() > limit {
+            child.kill().ok();
+            child.wait().ok();
+            break TIMED_OUT;
         }
         std::thread::sleep(Duration::from_millis(5));
     };
@@ -94,7 +107,7 @@ fn measure(cmd: &mut Command) -> anyhow::Result<(f64, f64, i32, String)> {
         e.read_to_string(&mut err).ok();
     }
     let secs = start.elapsed().as_secs_f64();
-    Ok((secs, peak as f64 / 1024.0, status.code().unwrap_or(-1), err))
+    Ok((secs, peak as f64 / 1024.0, status, err))
 }
 
 /// The preset `text` with `nodes` per axis, written to `path`; returns the node count.
@@ -176,9 +189,9 @@ pub fn run(o: &Options) -> anyhow::Result<PathBuf> {
                         c
                     }
                 };
-                let (seconds, peak_mib, exit, err) = measure(&mut cmd)?;
+                let (seconds, peak_mib, exit, err) = measure(&mut cmd, o.max_seconds)?;
                 anyhow::ensure!(
-                    exit == 0 || (phase == "verify" && exit == 1),
+                    exit == 0 || exit == TIMED_OUT || (phase == "verify" && exit == 1),
                     "{} {phase} {}: exit {exit}: {err}",
                     f.name,
                     problem.display()
@@ -192,6 +205,11 @@ pub fn run(o: &Options) -> anyhow::Result<PathBuf> {
                     peak_mib,
                     exit,
                 });
+                // the table so far, so that a long run can be read while it goes on
+                write_outputs(&o.out, &rows)?;
+                if exit == TIMED_OUT {
+                    break;
+                }
             }
         }
     }
@@ -203,7 +221,7 @@ pub fn run(o: &Options) -> anyhow::Result<PathBuf> {
 fn exponent(rows: &[Row], family: &str, phase: &str, mem: bool) -> Option<(f64, f64)> {
     let pts: Vec<(f64, f64)> = rows
         .iter()
-        .filter(|r| r.family == family && r.phase == phase)
+        .filter(|r| r.family == family && r.phase == phase && r.exit != TIMED_OUT)
         .map(|r| (r.nodes as f64, if mem { r.peak_mib } else { r.seconds }))
         .collect();
     power_fit(&pts)
@@ -222,7 +240,9 @@ fn write_outputs(out: &Path, rows: &[Row]) -> anyhow::Result<()> {
         "# Scaling: solve, prove and verify against the node count\n\n\
          Each phase is one process of the real binaries (`hjrl solve --no-prove`, `hjrl prove`, \
          `hjrl-verify`) on the preset with the given nodes per axis; peak memory is the \
-         process's VmHWM. Written by `hjrl experiment scaling`.\n\n\
+         process's VmHWM; a process past the time limit is stopped (its time is a lower bound, \
+         left out of the fits) and the size's later phases are skipped. Written by \
+         `hjrl experiment scaling`.\n\n\
          | family | nodes per axis | nodes | phase | seconds | peak MiB | exit |\n|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
@@ -232,9 +252,17 @@ fn write_outputs(out: &Path, rows: &[Row]) -> anyhow::Result<()> {
         } else {
             "n/a".into()
         };
+        let (secs, exit) = if r.exit == TIMED_OUT {
+            (
+                format!("> {:.0} (stopped)", r.seconds),
+                "timeout".to_string(),
+            )
+        } else {
+            (format!("{:.3}", r.seconds), r.exit.to_string())
+        };
         md.push_str(&format!(
-            "| {} | {} | {} | {} | {:.3} | {peak} | {} |\n",
-            r.family, r.axis_nodes, r.nodes, r.phase, r.seconds, r.exit
+            "| {} | {} | {} | {} | {secs} | {peak} | {exit} |\n",
+            r.family, r.axis_nodes, r.nodes, r.phase
         ));
     }
     md.push_str(

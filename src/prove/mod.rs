@@ -41,6 +41,22 @@ pub struct Proved {
     pub seconds: f64,
 }
 
+impl Proved {
+    /// Nothing written yet.
+    pub fn nothing(sign_searched: bool) -> Proved {
+        Proved {
+            sign_searched,
+            sign: None,
+            sign_tokens: 0,
+            sign_words: 0,
+            sign_cells: None,
+            boxes: Vec::new(),
+            tightened: Vec::new(),
+            seconds: 0.0,
+        }
+    }
+}
+
 /// One box hint written.
 #[derive(Clone, Debug)]
 pub struct BoxProved {
@@ -172,16 +188,7 @@ pub fn prove(cert_path: &Path, opts: &ProveOptions, limits: &Limits) -> Result<P
     let loaded = integrity::load_without_hints(cert_path, limits)?;
     let m = IntervalModel::new(&loaded.problem);
     let mut cert = loaded.cert.clone();
-    let mut out = Proved {
-        sign_searched: opts.sign || cert.claims.has_sign(),
-        sign: None,
-        sign_tokens: 0,
-        sign_words: 0,
-        sign_cells: None,
-        boxes: Vec::new(),
-        tightened: Vec::new(),
-        seconds: 0.0,
-    };
+    let mut out = Proved::nothing(opts.sign || cert.claims.has_sign());
     let network_checks = loaded.network.is_some()
         && m.horizon == crate::verify::interval_model::HorizonSteps::Infinite;
     if network_checks {

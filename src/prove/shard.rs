@@ -258,16 +258,7 @@ pub fn merge(
     let m = IntervalModel::new(&loaded.problem);
     let all = read_manifests(manifests, &loaded, limits)?;
     let mut cert = loaded.cert.clone();
-    let mut out = Proved {
-        sign_searched: all[0].1.sign_searched,
-        sign: None,
-        sign_tokens: 0,
-        sign_words: 0,
-        sign_cells: None,
-        boxes: Vec::new(),
-        tightened: Vec::new(),
-        seconds: 0.0,
-    };
+    let mut out = Proved::nothing(all[0].1.sign_searched);
     let cells: usize = m.shape.iter().map(|&s| s.saturating_sub(1)).product();
     if all[0].1.parts.iter().any(|p| p.role == "hints.sign") {
         let mut h = sign_hint::SignHint {

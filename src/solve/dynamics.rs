@@ -19,6 +19,13 @@ pub trait Dynamics: Send + Sync {
             *o = xi + dt * *o;
         }
     }
+    /// The state coordinates that coordinate `k` of [`Dynamics::step`] reads (`k` first),
+    /// when that is known: the others do not enter its arithmetic at all, so the step's
+    /// coordinate k computed with any values of them is the same to the bit. `None`: unknown
+    /// (every coordinate may matter).
+    fn step_reads(&self, _k: usize) -> Option<Vec<usize>> {
+        None
+    }
 }
 
 /// x' = A x + B u, with A (n x n) and B (n x m) dense, row-major.
@@ -113,6 +120,17 @@ impl Dynamics for Linear {
             }
             *o = s;
         }
+    }
+    fn step_reads(&self, k: usize) -> Option<Vec<usize>> {
+        // Euler: x_k + dt (sum of the nonzero A_kj x_j + ...); exact: the nonzero Phi_kj x_j
+        // (`f` and `step` skip zero coefficients, so the others are never read)
+        let row = match &self.exact {
+            None => &self.a[k * self.n..(k + 1) * self.n],
+            Some((phi, _)) => &phi[k * self.n..(k + 1) * self.n],
+        };
+        let mut reads = vec![k];
+        reads.extend((0..self.n).filter(|&j| j != k && row[j] != 0.0));
+        Some(reads)
     }
     fn step(&self, x: &[f64], u: &[f64], dt: f64, out: &mut [f64]) {
         let Some((phi, gamma)) = &self.exact else {

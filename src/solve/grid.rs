@@ -87,13 +87,21 @@ impl Lattice {
         let mut base = 0;
         let mut t = [0.0; D];
         for k in 0..D {
-            let yk = y[k].clamp(self.lo[k], self.hi[k]);
-            let s = (yk - self.lo[k]) / self.h[k];
-            let c = (s.floor().max(0.0) as usize).min(self.n[k] - 2);
-            t[k] = (s - c as f64).clamp(0.0, 1.0);
+            let (c, tk) = self.locate_axis(k, y[k]);
+            t[k] = tk;
             base += c * self.strides[k];
         }
         Stencil { base, t }
+    }
+
+    /// [`Lattice::locate`] on axis `k` alone: the clamped coordinate's cell index and local
+    /// coordinate (the same operations, so the same bits).
+    #[inline]
+    pub fn locate_axis(&self, k: usize, y: f64) -> (usize, f64) {
+        let yk = y.clamp(self.lo[k], self.hi[k]);
+        let s = (yk - self.lo[k]) / self.h[k];
+        let c = (s.floor().max(0.0) as usize).min(self.n[k] - 2);
+        (c, (s - c as f64).clamp(0.0, 1.0))
     }
 
     /// The multilinear interpolant of `v` at a located point.

@@ -6,6 +6,7 @@
 //! Gauss-Seidel, policy iteration, the finite-horizon recursion), [`write_cert`]
 //! (the certificate, written atomically).
 
+pub mod axis_feet;
 pub mod dynamics;
 pub mod grid;
 pub mod iterate;

@@ -4,6 +4,7 @@
 //! (R V)_i = min(l(x_i), opt_u I[V](clamp(x_i + dt f(x_i, u)))) for the reach cost,
 //! opt = min (reach) or max (avoid); see proofs-notes/semantics.md.
 
+use super::axis_feet::AxisFeet;
 use super::dynamics::Dynamics;
 use super::grid::{Lattice, Stencil};
 use crate::format::problem_v1::{CostKind, Mode};
@@ -41,6 +42,8 @@ pub struct Operator<const D: usize> {
     pub gate: Option<Vec<f64>>,
     /// the foot points; empty when they would not fit in [`STENCIL_CACHE_BYTES`]
     feet: Feet<D>,
+    /// without the cache: per-axis foot tables when the step allows them
+    axis: Option<AxisFeet>,
 }
 
 /// The scalar parameters of an operator.
@@ -88,6 +91,7 @@ impl<const D: usize> Operator<D> {
             mode: p.mode,
             gate,
             feet: Feet::default(),
+            axis: None,
         };
         let n = op.grid.len.saturating_mul(op.actions.len());
         let bytes = n.saturating_mul(4 + std::mem::size_of::<[f64; D]>());
@@ -102,6 +106,8 @@ impl<const D: usize> Operator<D> {
                 })
                 .unzip();
             op.feet = Feet { base, t };
+        } else {
+            op.axis = AxisFeet::new(&op.grid, op.dynamics.as_ref(), &op.actions, op.dt);
         }
         op
     }
@@ -122,6 +128,16 @@ impl<const D: usize> Operator<D> {
     #[inline]
     fn stencil(&self, i: usize, a: usize) -> Stencil<D> {
         if self.feet.base.is_empty() {
+            if let Some(axis) = &self.axis {
+                let mut idx = [0usize; D];
+                let mut r = i;
+                for (k, ik) in idx.iter_mut().enumerate() {
+                    *ik = r / self.grid.strides[k];
+                    r %= self.grid.strides[k];
+                }
+                let (base, t) = axis.foot(&idx, a);
+                return Stencil { base, t };
+            }
             self.compute_stencil(i, a)
         } else {
             let j = i * self.actions.len() + a;
@@ -208,7 +224,23 @@ impl<const D: usize> Operator<D> {
             "buffers of {n} nodes"
         );
         if self.feet.base.is_empty() {
-            return self.apply_uncached(v, out, policy);
+            let Some(axis) = &self.axis else {
+                return self.apply_uncached(v, out, policy);
+            };
+            return match (self.mode, self.kind) {
+                (Mode::Reach, CostKind::Travel) => {
+                    self.apply_axis::<true, true>(axis, v, out, policy)
+                }
+                (Mode::Reach, CostKind::Reach) => {
+                    self.apply_axis::<true, false>(axis, v, out, policy)
+                }
+                (Mode::Avoid, CostKind::Travel) => {
+                    self.apply_axis::<false, true>(axis, v, out, policy)
+                }
+                (Mode::Avoid, CostKind::Reach) => {
+                    self.apply_axis::<false, false>(axis, v, out, policy)
+                }
+            };
         }
         match (self.mode, self.kind) {
             (Mode::Reach, CostKind::Travel) => self.apply_cached::<true, true>(v, out, policy),
@@ -231,6 +263,63 @@ impl<const D: usize> Operator<D> {
                     change = change.max((val - v[i]).abs());
                     *oj = val;
                     *pj = arg;
+                }
+                change
+            })
+            .reduce(|| 0.0, f64::max)
+    }
+
+    /// [`Operator::apply`] over the per-axis foot tables (the node's multi-index carried
+    /// along each chunk): the same operations in the same order as [`Operator::backup`].
+    fn apply_axis<const MIN: bool, const TRAVEL: bool>(
+        &self,
+        axis: &AxisFeet,
+        v: &[f64],
+        out: &mut [f64],
+        policy: &mut [u16],
+    ) -> f64 {
+        let na = self.actions.len();
+        out.par_chunks_mut(CHUNK)
+            .zip(policy.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, (o, p))| {
+                let start = c * CHUNK;
+                let mut idx = [0usize; D];
+                for (k, ik) in self.grid.multi_index(start).into_iter().enumerate().take(D) {
+                    idx[k] = ik;
+                }
+                let mut change: f64 = 0.0;
+                for (j, (oj, pj)) in o.iter_mut().zip(p.iter_mut()).enumerate() {
+                    let i = start + j;
+                    let cont = |a: usize| {
+                        let (b, t) = axis.foot(&idx, a);
+                        self.gamma * self.grid.interp_at(v, b, &t)
+                    };
+                    let mut best = cont(0);
+                    let mut arg = 0usize;
+                    for a in 1..na {
+                        let c = cont(a);
+                        if (MIN && c < best) || (!MIN && c > best) {
+                            best = c;
+                            arg = a;
+                        }
+                    }
+                    let val = if TRAVEL {
+                        self.cost[i] + best
+                    } else {
+                        self.cost[i].min(best)
+                    };
+                    change = change.max((val - v[i]).abs());
+                    *oj = val;
+                    // arg < na <= u16::MAX (the problem's action limit)
+                    *pj = arg as u16;
+                    for k in (0..D).rev() {
+                        idx[k] += 1;
+                        if idx[k] < self.grid.n[k] {
+                            break;
+                        }
+                        idx[k] = 0;
+                    }
                 }
                 change
             })
@@ -483,6 +572,15 @@ mod tests {
         assert!(!op.feet.base.is_empty(), "the foot cache is built");
         let mut bare = chain::<D>(n, mode, kind);
         bare.feet = Feet::default();
+        assert!(bare.axis.is_none());
+        // and the per-axis foot tables (what a grid too large for the cache uses)
+        let mut axis = chain::<D>(n, mode, kind);
+        axis.feet = Feet::default();
+        axis.axis = AxisFeet::new(&axis.grid, axis.dynamics.as_ref(), &axis.actions, axis.dt);
+        assert!(
+            axis.axis.is_some(),
+            "an integrator's step reads one other coordinate"
+        );
         let len = op.grid.len;
         // a random grid (different actions win) and a flat one (every action ties: the
         // first one must be taken)
@@ -495,6 +593,18 @@ mod tests {
             assert_eq!(bits(&a), bits(&b), "D = {D}, {mode:?}, {kind:?}");
             assert_eq!(pa, pb);
             assert_eq!(ca.to_bits(), cb.to_bits());
+            let (mut c, mut pc) = (vec![0.0; len], vec![7u16; len]);
+            let cc = axis.apply(&v, &mut c, &mut pc);
+            assert_eq!(
+                bits(&a),
+                bits(&c),
+                "axis tables: D = {D}, {mode:?}, {kind:?}"
+            );
+            assert_eq!((pa.clone(), ca.to_bits()), (pc, cc.to_bits()));
+            for i in (0..len).step_by(7) {
+                let (x, y) = (op.backup(&v, i), axis.backup(&v, i));
+                assert_eq!((x.0.to_bits(), x.1), (y.0.to_bits(), y.1), "backup at {i}");
+            }
             if random {
                 assert!(
                     pa.iter().any(|&p| p != 0),

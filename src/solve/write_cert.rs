@@ -12,6 +12,7 @@ use crate::format::decimal::Dec;
 use crate::format::npy;
 use crate::format::problem_v1::Problem;
 use crate::format::sha256_hex;
+use rayon::prelude::*;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -100,28 +101,32 @@ pub fn interpolant_lipschitz(shape: &[usize], values: &[f64], h: &[f64]) -> f64 
     }
     let cells: Vec<usize> = shape.iter().map(|&s| s.saturating_sub(1)).collect();
     let count: usize = cells.iter().product();
-    let mut best = 0.0f64;
-    for flat in 0..count {
-        let (mut r, mut base) = (flat, 0usize);
-        for k in (0..n).rev() {
-            base += (r % cells[k]) * strides[k];
-            r /= cells[k];
-        }
-        let at = |e: usize| -> f64 {
-            values[base
-                + (0..n)
-                    .filter(|&k| (e >> k) & 1 == 1)
-                    .map(|k| strides[k])
-                    .sum::<usize>()]
-        };
-        for e in 0..(1usize << n) {
-            let s: f64 = (0..n)
-                .map(|i| (at(e | (1 << i)) - at(e & !(1 << i))).abs() / h[i])
-                .sum();
-            best = best.max(s);
-        }
-    }
-    best
+    // the max of exact f64 values: the same for any split (rayon) and order
+    (0..count)
+        .into_par_iter()
+        .map(|flat| {
+            let mut best = 0.0f64;
+            let (mut r, mut base) = (flat, 0usize);
+            for k in (0..n).rev() {
+                base += (r % cells[k]) * strides[k];
+                r /= cells[k];
+            }
+            let at = |e: usize| -> f64 {
+                values[base
+                    + (0..n)
+                        .filter(|&k| (e >> k) & 1 == 1)
+                        .map(|k| strides[k])
+                        .sum::<usize>()]
+            };
+            for e in 0..(1usize << n) {
+                let s: f64 = (0..n)
+                    .map(|i| (at(e | (1 << i)) - at(e & !(1 << i))).abs() / h[i])
+                    .sum();
+                best = best.max(s);
+            }
+            best
+        })
+        .reduce(|| 0.0f64, f64::max)
 }
 
 /// The claims of a solution: a modulus above gamma, a residual above the f64 residual, and
