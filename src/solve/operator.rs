@@ -95,7 +95,13 @@ impl<const D: usize> Operator<D> {
         };
         let n = op.grid.len.saturating_mul(op.actions.len());
         let bytes = n.saturating_mul(4 + std::mem::size_of::<[f64; D]>());
-        if bytes <= STENCIL_CACHE_BYTES && u32::try_from(op.grid.len).is_ok() {
+        // In 6-D the per-axis tables beat a cache past 64 MB (ci6d at 9^6, a 248 MB cache:
+        // 40.7 s cached, 24.8 s on the tables; at 7^6, 55 MB: 5.2 s cached, 5.7 s); in 4-D
+        // the cache wins even at 407 MB (pdi4d-41: 14.0 s cached, 21.1 s). Same bits either way.
+        if D >= 6 && bytes > 64 << 20 {
+            op.axis = AxisFeet::new(&op.grid, op.dynamics.as_ref(), &op.actions, op.dt);
+        }
+        if op.axis.is_none() && bytes <= STENCIL_CACHE_BYTES && u32::try_from(op.grid.len).is_ok() {
             let na = op.actions.len();
             let (base, t) = (0..n)
                 .into_par_iter()
@@ -106,7 +112,7 @@ impl<const D: usize> Operator<D> {
                 })
                 .unzip();
             op.feet = Feet { base, t };
-        } else {
+        } else if op.axis.is_none() {
             op.axis = AxisFeet::new(&op.grid, op.dynamics.as_ref(), &op.actions, op.dt);
         }
         op
