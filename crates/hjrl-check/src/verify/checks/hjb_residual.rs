@@ -25,23 +25,9 @@ pub struct HjbResidual {
     pub roi: RoiCells,
 }
 
-/// Bounds the HJB residual on every leaf of the hint `hints.hjb_residual`; `Err` says why the
-/// hint is rejected.
-pub fn compute(
-    p: &ProblemModel,
-    m: &IntervalModel,
-    net: &NetworkModel,
-    hint: &BoxHint,
-) -> Result<HjbResidual, String> {
-    let out = compute_slice(p, m, net, hint, 0..usize::MAX)?.finished();
-    Ok(HjbResidual {
-        out,
-        roi: RoiCells::of_hint(p, hint)?,
-    })
-}
-
-/// [`compute`] on the start cells `cells` of the hint only (a shard's slice): the raw
-/// outcome.
+/// Bounds the HJB residual on every leaf of the start cells `cells` of the hint
+/// `hints.hjb_residual` (all of them, or a shard's slice): the raw outcome
+/// ([`Outcome::finished`] once every slice is merged); `Err` says why the hint is rejected.
 pub fn compute_slice(
     p: &ProblemModel,
     m: &IntervalModel,

@@ -63,22 +63,11 @@ pub fn zero_tolerance(claim: &SignClaim) -> Dec {
         .unwrap_or_else(|| Dec::literal(DEFAULT_ZERO_TOLERANCE))
 }
 
-/// Checks every cell's hinted proofs and evaluates the value's sign on the decided pieces;
-/// with `stop_after = Some(k)` it stops after the chunk of cells that brings the mismatches
-/// above k (the verdict is then decided and `stopped_early` says so).
-pub fn compute(
-    p: &ProblemModel,
-    m: &IntervalModel,
-    v: &[Ival],
-    claim: &SignClaim,
-    stop_after: Option<u64>,
-    hint: &SignHint,
-) -> SignResult {
-    compute_slice(p, m, v, claim, stop_after, hint, 0..usize::MAX)
-}
-
-/// [`compute`] on the cells `cells` (flat, C order; a shard's slice) only; the whole hint
-/// is indexed (and a hint of the wrong shape rejected) as in [`compute`].
+/// Checks the hinted proofs of the cells `cells` (flat, C order: all of them, or a shard's
+/// slice) and evaluates the value's sign on their decided pieces; the whole hint is indexed
+/// first (a hint of the wrong shape is rejected before any cell). With `stop_after =
+/// Some(k)` it stops after the chunk of cells that brings the mismatches above k (the
+/// verdict is then decided and `stopped_early` says so).
 pub fn compute_slice(
     p: &ProblemModel,
     m: &IntervalModel,
@@ -731,7 +720,7 @@ mod tests {
                             hint.words.push(0);
                         }
                     }
-                    let r = compute(&pm, &m, &v, &claim, None, &hint);
+                    let r = compute_slice(&pm, &m, &v, &claim, None, &hint, 0..usize::MAX);
                     assert!(
                         r.rejected.is_none(),
                         "{cost}/{mode}/{horizon}: {:?}",
