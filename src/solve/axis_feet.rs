@@ -83,6 +83,31 @@ impl AxisFeet {
         Some(AxisFeet { tables })
     }
 
+    /// The other coordinate the step's coordinate `k` reads, if any.
+    pub fn other(&self, k: usize) -> Option<usize> {
+        self.tables[k].other
+    }
+
+    /// Axis `k`'s entry for own index `ik`, other index `ij` (0 when there is no other) and
+    /// action `a`: the foot cell's index times the axis stride, and the local coordinate.
+    #[inline(always)]
+    pub fn entry(&self, k: usize, ik: usize, ij: usize, a: usize) -> (usize, f64) {
+        let tab = &self.tables[k];
+        let j = ik * tab.per_own + ij * tab.per_other + a;
+        (tab.offset[j] as usize, tab.t[j])
+    }
+
+    /// Whether actions `a` and `b` move axis `k` alike: every entry of their columns has the
+    /// same bits.
+    pub fn same_column(&self, k: usize, a: usize, b: usize) -> bool {
+        let tab = &self.tables[k];
+        let step = tab.per_other;
+        (0..tab.offset.len() / step).all(|r| {
+            let (x, y) = (r * step + a, r * step + b);
+            tab.offset[x] == tab.offset[y] && tab.t[x].to_bits() == tab.t[y].to_bits()
+        })
+    }
+
     /// The foot of the node with multi-index `idx` under action `a`: the flat index of its
     /// cell's lowest vertex and its local coordinates, as [`Lattice::locate`] gives them.
     #[inline(always)]

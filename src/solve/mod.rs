@@ -4,13 +4,15 @@
 //! follows the math: [`dynamics`] (the vector field), [`grid`] (interpolation),
 //! [`operator`] (the discrete Bellman operator T), [`iterate`] (value iteration,
 //! Gauss-Seidel, policy iteration, the finite-horizon recursion), [`write_cert`]
-//! (the certificate, written atomically).
+//! (the certificate, written atomically); [`axis_feet`] and [`separable`] (the sweep of a
+//! grid too large for a cache of feet: per-axis tables, one-dimensional passes).
 
 pub mod axis_feet;
 pub mod dynamics;
 pub mod grid;
 pub mod iterate;
 pub mod operator;
+pub mod separable;
 pub mod write_cert;
 
 use crate::format::problem_model::{HorizonModel, ProblemModel};

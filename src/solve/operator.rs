@@ -7,8 +7,10 @@
 use super::axis_feet::AxisFeet;
 use super::dynamics::Dynamics;
 use super::grid::{Lattice, Stencil};
+use super::separable::{Separable, Sweep};
 use crate::format::problem_v1::{CostKind, Mode};
 use rayon::prelude::*;
+use std::sync::Mutex;
 
 /// Foot-point stencils are cached when they take at most this many bytes.
 const STENCIL_CACHE_BYTES: usize = 512 << 20;
@@ -44,6 +46,10 @@ pub struct Operator<const D: usize> {
     feet: Feet<D>,
     /// without the cache: per-axis foot tables when the step allows them
     axis: Option<AxisFeet>,
+    /// with the tables: the sweep's interpolation in two stages, when that saves reads
+    separable: Option<Separable>,
+    /// the stage-1 arrays of the separable sweep, kept between sweeps
+    pool: Mutex<Vec<Vec<f64>>>,
 }
 
 /// The scalar parameters of an operator.
@@ -92,6 +98,8 @@ impl<const D: usize> Operator<D> {
             gate,
             feet: Feet::default(),
             axis: None,
+            separable: None,
+            pool: Mutex::new(Vec::new()),
         };
         let n = op.grid.len.saturating_mul(op.actions.len());
         let bytes = n.saturating_mul(4 + std::mem::size_of::<[f64; D]>());
@@ -115,6 +123,10 @@ impl<const D: usize> Operator<D> {
         } else if op.axis.is_none() {
             op.axis = AxisFeet::new(&op.grid, op.dynamics.as_ref(), &op.actions, op.dt);
         }
+        op.separable = op
+            .axis
+            .as_ref()
+            .and_then(|axis| Separable::new(&op.grid, axis, op.actions.len()));
         op
     }
 
@@ -233,6 +245,9 @@ impl<const D: usize> Operator<D> {
             let Some(axis) = &self.axis else {
                 return self.apply_uncached(v, out, policy);
             };
+            if let Some(plan) = &self.separable {
+                return self.apply_separable(plan, axis, v, out, policy);
+            }
             return match (self.mode, self.kind) {
                 (Mode::Reach, CostKind::Travel) => {
                     self.apply_axis::<true, true>(axis, v, out, policy)
@@ -273,6 +288,40 @@ impl<const D: usize> Operator<D> {
                 change
             })
             .reduce(|| 0.0, f64::max)
+    }
+
+    /// [`Operator::apply`] in two stages ([`Separable`]): the interpolants to rounding, the
+    /// optimum and the lowest optimal action as [`Operator::backup`] takes them.
+    fn apply_separable(
+        &self,
+        plan: &Separable,
+        axis: &AxisFeet,
+        v: &[f64],
+        out: &mut [f64],
+        policy: &mut [u16],
+    ) -> f64 {
+        let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
+        let sweep = Sweep {
+            gamma: self.gamma,
+            cost: &self.cost,
+            v,
+            pool: &mut pool,
+        };
+        let g = &self.grid;
+        match (self.mode, self.kind) {
+            (Mode::Reach, CostKind::Travel) => {
+                plan.apply::<D, true, true>(g, axis, sweep, out, policy)
+            }
+            (Mode::Reach, CostKind::Reach) => {
+                plan.apply::<D, true, false>(g, axis, sweep, out, policy)
+            }
+            (Mode::Avoid, CostKind::Travel) => {
+                plan.apply::<D, false, true>(g, axis, sweep, out, policy)
+            }
+            (Mode::Avoid, CostKind::Reach) => {
+                plan.apply::<D, false, false>(g, axis, sweep, out, policy)
+            }
+        }
     }
 
     /// [`Operator::apply`] over the per-axis foot tables (the node's multi-index carried
@@ -461,21 +510,33 @@ impl<const D: usize> Operator<D> {
             .reduce(|| 0.0, f64::max)
     }
 
-    /// max_i |(T v)_i - v_i| and the node where it is attained.
+    /// max_i |(T v)_i - v_i| and the node where it is attained (the lowest such node).
     pub fn residual(&self, v: &[f64]) -> (f64, usize) {
+        if self.separable.is_some() {
+            // one separable sweep into scratch: (T v)_i to rounding, at a sweep's cost
+            let n = self.grid.len;
+            let (mut out, mut policy) = (vec![0.0; n], vec![0u16; n]);
+            self.apply(v, &mut out, &mut policy);
+            return out
+                .par_iter()
+                .zip(v.par_iter())
+                .enumerate()
+                .map(|(i, (o, x))| ((o - x).abs(), i))
+                .reduce(|| (0.0, 0), max_lowest);
+        }
         (0..self.grid.len)
             .into_par_iter()
             .map(|i| ((self.backup(v, i).0 - v[i]).abs(), i))
-            .reduce(
-                || (0.0, 0),
-                |a, b| {
-                    if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
-                        b
-                    } else {
-                        a
-                    }
-                },
-            )
+            .reduce(|| (0.0, 0), max_lowest)
+    }
+}
+
+/// The larger of two (value, node) pairs, the lower node on a tie.
+fn max_lowest(a: (f64, usize), b: (f64, usize)) -> (f64, usize) {
+    if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
+        b
+    } else {
+        a
     }
 }
 
@@ -587,6 +648,25 @@ mod tests {
             axis.axis.is_some(),
             "an integrator's step reads one other coordinate"
         );
+        // and the two-stage sweep over those tables
+        let mut passes = chain::<D>(n, mode, kind);
+        passes.feet = Feet::default();
+        passes.axis = AxisFeet::new(
+            &passes.grid,
+            passes.dynamics.as_ref(),
+            &passes.actions,
+            passes.dt,
+        );
+        passes.separable = passes
+            .axis
+            .as_ref()
+            .and_then(|t| Separable::new(&passes.grid, t, passes.actions.len()));
+        // (in 2-D two stages read as many corners as one: not taken)
+        assert_eq!(
+            passes.separable.is_some(),
+            D > 2,
+            "an integrator's chains separate"
+        );
         let len = op.grid.len;
         // a random grid (different actions win) and a flat one (every action ties: the
         // first one must be taken)
@@ -607,6 +687,27 @@ mod tests {
                 "axis tables: D = {D}, {mode:?}, {kind:?}"
             );
             assert_eq!((pa.clone(), ca.to_bits()), (pc, cc.to_bits()));
+            // two stages: the same sums in another order (a few ulps), the same actions
+            let (mut e, mut pe) = (vec![0.0; len], vec![7u16; len]);
+            for _ in 0..2 {
+                // twice: the second sweep reuses the pool's arrays
+                let ce = passes.apply(&v, &mut e, &mut pe);
+                let worst = a
+                    .iter()
+                    .zip(&e)
+                    .map(|(x, y)| (x - y).abs())
+                    .fold(0.0, f64::max);
+                assert!(
+                    worst <= 1e-15,
+                    "passes: D = {D}, {mode:?}, {kind:?}: {worst:e}"
+                );
+                assert!((ca - ce).abs() <= 1e-15);
+                assert_eq!(pa, pe, "passes: the same optimal actions");
+            }
+            let (ra, rp) = (op.residual(&v), passes.residual(&v));
+            assert!((ra.0 - rp.0).abs() <= 1e-15, "{ra:?} {rp:?}");
+            // (on the flat grid many nodes tie, and rounding may pick another of them)
+            assert!(!random || ra.1 == rp.1, "{ra:?} {rp:?}");
             for i in (0..len).step_by(7) {
                 let (x, y) = (op.backup(&v, i), axis.backup(&v, i));
                 assert_eq!((x.0.to_bits(), x.1), (y.0.to_bits(), y.1), "backup at {i}");
@@ -627,7 +728,9 @@ mod tests {
         for mode in [Mode::Reach, Mode::Avoid] {
             for kind in [CostKind::Travel, CostKind::Reach] {
                 cached_equals_uncached::<2>(67, mode, kind);
+                cached_equals_uncached::<3>(13, mode, kind);
                 cached_equals_uncached::<4>(9, mode, kind);
+                cached_equals_uncached::<6>(5, mode, kind);
             }
         }
     }

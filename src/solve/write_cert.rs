@@ -93,38 +93,39 @@ pub fn stem(cert: &Path) -> String {
 /// The Lipschitz constant for the inf-norm of the multilinear interpolant of `values`
 /// (C order, `shape`) on a grid with spacings `h`: max over cells and their vertices of
 /// sum_i |edge difference along i| / h_i, in f64 (the checker recomputes it exactly).
+///
+/// Computed per node: the cells at a node pick a side on every axis independently, and the
+/// edge along axis i at the node depends on that side alone, so the best cell at the node
+/// takes the larger edge on every axis. Rounding is monotone, so this sum of maxima, added in
+/// the same order, is the largest of the cells' f64 sums: the same bits as the max over cells
+/// and vertices, with n edge pairs per node instead of n 2^n edges per cell.
 pub fn interpolant_lipschitz(shape: &[usize], values: &[f64], h: &[f64]) -> f64 {
     let n = shape.len();
     let mut strides = vec![1usize; n];
     for k in (0..n.saturating_sub(1)).rev() {
         strides[k] = strides[k + 1] * shape[k + 1];
     }
-    let cells: Vec<usize> = shape.iter().map(|&s| s.saturating_sub(1)).collect();
-    let count: usize = cells.iter().product();
+    let len: usize = shape.iter().product();
+    if n == 0 || shape.iter().any(|&s| s < 2) || values.len() < len {
+        return 0.0;
+    }
     // the max of exact f64 values: the same for any split (rayon) and order
-    (0..count)
+    (0..len)
         .into_par_iter()
         .map(|flat| {
-            let mut best = 0.0f64;
-            let (mut r, mut base) = (flat, 0usize);
-            for k in (0..n).rev() {
-                base += (r % cells[k]) * strides[k];
-                r /= cells[k];
+            let mut s = 0.0f64;
+            for i in 0..n {
+                let ik = (flat / strides[i]) % shape[i];
+                let here = values[flat];
+                let lower = (ik > 0).then(|| (here - values[flat - strides[i]]).abs() / h[i]);
+                let upper =
+                    (ik + 1 < shape[i]).then(|| (values[flat + strides[i]] - here).abs() / h[i]);
+                s += match (lower, upper) {
+                    (Some(l), Some(u)) => l.max(u),
+                    (l, u) => l.or(u).unwrap_or(0.0),
+                };
             }
-            let at = |e: usize| -> f64 {
-                values[base
-                    + (0..n)
-                        .filter(|&k| (e >> k) & 1 == 1)
-                        .map(|k| strides[k])
-                        .sum::<usize>()]
-            };
-            for e in 0..(1usize << n) {
-                let s: f64 = (0..n)
-                    .map(|i| (at(e | (1 << i)) - at(e & !(1 << i))).abs() / h[i])
-                    .sum();
-                best = best.max(s);
-            }
-            best
+            s
         })
         .reduce(|| 0.0f64, f64::max)
 }
@@ -250,6 +251,67 @@ pub fn write_certificate(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The definition: max over cells and their vertices of the vertex's edge sum.
+    fn lipschitz_by_cells(shape: &[usize], values: &[f64], h: &[f64]) -> f64 {
+        let n = shape.len();
+        let mut strides = vec![1usize; n];
+        for k in (0..n.saturating_sub(1)).rev() {
+            strides[k] = strides[k + 1] * shape[k + 1];
+        }
+        let cells: Vec<usize> = shape.iter().map(|&s| s - 1).collect();
+        let mut best = 0.0f64;
+        for flat in 0..cells.iter().product::<usize>() {
+            let (mut r, mut base) = (flat, 0usize);
+            for k in (0..n).rev() {
+                base += (r % cells[k]) * strides[k];
+                r /= cells[k];
+            }
+            let at = |e: usize| -> f64 {
+                let off: usize = (0..n)
+                    .filter(|&k| (e >> k) & 1 == 1)
+                    .map(|k| strides[k])
+                    .sum();
+                values[base + off]
+            };
+            for e in 0..(1usize << n) {
+                let s: f64 = (0..n)
+                    .map(|i| (at(e | (1 << i)) - at(e & !(1 << i))).abs() / h[i])
+                    .sum();
+                best = best.max(s);
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn the_per_node_lipschitz_is_the_per_cell_one_to_the_bit() {
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        for shape in [
+            vec![2],
+            vec![7, 2],
+            vec![5, 4, 3],
+            vec![3, 4, 2, 5],
+            vec![2, 3, 2, 2, 3, 2],
+        ] {
+            let len: usize = shape.iter().product();
+            let values: Vec<f64> = (0..len)
+                .map(|_| {
+                    x ^= x << 13;
+                    x ^= x >> 7;
+                    x ^= x << 17;
+                    (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+                })
+                .collect();
+            let h: Vec<f64> = (0..shape.len()).map(|k| 0.1 + 0.37 * k as f64).collect();
+            let (a, b) = (
+                interpolant_lipschitz(&shape, &values, &h),
+                lipschitz_by_cells(&shape, &values, &h),
+            );
+            assert_eq!(a.to_bits(), b.to_bits(), "{shape:?}: {a} {b}");
+            assert!(a > 0.0);
+        }
+    }
 
     #[test]
     fn dec_above_is_above() {
