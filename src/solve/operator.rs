@@ -290,8 +290,9 @@ impl<const D: usize> Operator<D> {
             .reduce(|| 0.0, f64::max)
     }
 
-    /// [`Operator::apply`] in two stages ([`Separable`]): the interpolants to rounding, the
-    /// optimum and the lowest optimal action as [`Operator::backup`] takes them.
+    /// [`Operator::apply`] in two stages ([`Separable`]): the interpolants to rounding, and
+    /// of those the optimum and the lowest optimal action, by the rule of
+    /// [`Operator::backup`] (on a near-tie, rounding may pick another action than it does).
     fn apply_separable(
         &self,
         plan: &Separable,
