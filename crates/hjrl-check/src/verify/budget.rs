@@ -161,12 +161,15 @@ pub fn grid_sweeps(dim: usize, nodes: usize, actions: usize, sweeps: u64, gated:
     }
 }
 
-/// The grid's exact Lipschitz constant: every cell's 2^n vertices, n edge differences each.
-pub fn grid_lipschitz(dim: usize, cells: u64) -> Cost {
+/// The grid's exact Lipschitz constant: two passes over the nodes, 2n incident edges and n
+/// sums each, and at most 4096 candidate nodes in rationals (n edges each); the candidate
+/// lists hold distinct nodes, so at most N of them in all.
+pub fn grid_lipschitz(dim: usize, nodes: u64) -> Cost {
+    let per_node = u(dim).saturating_mul(3).saturating_add(1);
     Cost {
         what: "lipschitz",
-        work: mul(&[cells, pow2(dim), u(dim).saturating_add(1)]),
-        bytes: mul(&[cells, 16]),
+        work: mul(&[nodes, 2, per_node]).saturating_add(mul(&[4096, u(dim), 256])),
+        bytes: mul(&[nodes, 8]),
     }
 }
 

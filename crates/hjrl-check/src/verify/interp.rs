@@ -274,13 +274,16 @@ pub fn eval(values: &[Ival], strides: &[usize], axes: &[AxisPieces], k: usize, o
     acc
 }
 
-/// [`eval`] for the common case where the box meets one cell per axis and at most 3 axes
-/// need a weighted pair (the others sit exactly on a node): the same operations in the same
-/// order as [`eval`] (innermost axis first; a hull over one piece is that piece), without
-/// the recursion. `None` when the case does not apply.
+/// Most axes with a weighted pair that [`eval_simple`] takes (2^6 corners on the stack).
+pub const SIMPLE_LERPS: usize = 6;
+
+/// [`eval`] for the common case where the box meets one cell per axis and at most
+/// [`SIMPLE_LERPS`] axes need a weighted pair (the others sit exactly on a node): the same
+/// operations in the same order as [`eval`] (innermost axis first; a hull over one piece is
+/// that piece), without the recursion. `None` when the case does not apply.
 pub fn eval_simple(values: &[Ival], strides: &[usize], axes: &[AxisPieces]) -> Option<Ival> {
     let mut off = 0usize;
-    let mut lerp = [(0usize, ival::ONE, ival::ZERO); 3];
+    let mut lerp = [(0usize, ival::ONE, ival::ZERO); SIMPLE_LERPS];
     let mut m = 0usize;
     for (ax, &stride) in axes.iter().zip(strides) {
         if ax.len != 1 {
@@ -289,7 +292,7 @@ pub fn eval_simple(values: &[Ival], strides: &[usize], axes: &[AxisPieces]) -> O
         let p = ax.pieces[0];
         off += p.base * stride;
         if !p.single {
-            if m == 3 {
+            if m == SIMPLE_LERPS {
                 return None;
             }
             lerp[m] = (stride, p.w0, p.w1);
@@ -298,7 +301,7 @@ pub fn eval_simple(values: &[Ival], strides: &[usize], axes: &[AxisPieces]) -> O
     }
     let at = |o: usize| values.get(o).copied().unwrap_or(ival::ENTIRE);
     // corner c: bit (m - 1 - a) says node base + 1 on lerp axis a
-    let mut buf = [ival::EMPTY; 8];
+    let mut buf = [ival::EMPTY; 1 << SIMPLE_LERPS];
     for (c, slot) in buf.iter_mut().enumerate().take(1 << m) {
         let mut o = off;
         for (a, l) in lerp.iter().enumerate().take(m) {
@@ -422,6 +425,48 @@ mod tests {
         ] {
             let mut axes = [AxisPieces::default(); 3];
             for k in 0..3 {
+                let top = p((shape[k] - 1) as f64);
+                axes[k] = axis_pieces(s[k], shape[k], top).unwrap();
+            }
+            let a = eval_simple(&v, &strides, &axes).unwrap();
+            let b = eval(&v, &strides, &axes, 0, 0);
+            assert_eq!(
+                (a.inf().to_bits(), a.sup().to_bits()),
+                (b.inf().to_bits(), b.sup().to_bits())
+            );
+        }
+    }
+
+    #[test]
+    fn simple_path_is_bit_identical_to_the_recursion_in_6d() {
+        let shape = [3usize, 4, 3, 3, 4, 3];
+        let mut strides = [1usize; 6];
+        for k in (0..5).rev() {
+            strides[k] = strides[k + 1] * shape[k + 1];
+        }
+        let v: Vec<Ival> = (0..shape.iter().product::<usize>())
+            .map(|f| {
+                iv(
+                    ((f * 37) % 11) as f64 * 0.37 - 1.5,
+                    ((f * 37) % 11) as f64 * 0.37 - 1.4,
+                )
+            })
+            .collect();
+        // 4, 5 and 6 weighted axes, some on a node
+        for s in [
+            [p(0.5), p(2.25), p(1.0), p(0.125), iv(1.3, 1.31), p(1.75)],
+            [p(1.5), p(0.25), p(0.3), p(1.125), p(2.0), p(1.75)],
+            [
+                iv(0.3, 0.31),
+                iv(1.7, 1.71),
+                iv(1.2, 1.25),
+                p(0.9),
+                p(2.5),
+                iv(0.01, 0.02),
+            ],
+        ] {
+            let mut axes = [AxisPieces::default(); 6];
+            for k in 0..6 {
                 let top = p((shape[k] - 1) as f64);
                 axes[k] = axis_pieces(s[k], shape[k], top).unwrap();
             }

@@ -424,7 +424,7 @@ pub fn index_text(idx: &[usize]) -> String {
 
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::float_cmp)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::format::limits::Limits;
     use crate::format::problem_v1::Problem;

@@ -380,8 +380,7 @@ fn admit_grid(
         sweeps,
         gated,
     ))?;
-    let cells = cell_count(m);
-    a.admit(budget::grid_lipschitz(m.dim, cells))?;
+    a.admit(budget::grid_lipschitz(m.dim, m.node_count as u64))?;
     if let (true, Some(h)) = (claims.has_sign(), hint) {
         let piece = budget::grid_piece_bound(m.dim, sign::effective_depth(m.dim, 8));
         a.admit(hinted_sign_cost(&sign_size(m, finite, piece), h))?;

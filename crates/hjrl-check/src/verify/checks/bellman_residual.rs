@@ -245,12 +245,24 @@ pub fn histogram_with(
 ) -> Vec<crate::format::report_v1::HistogramBin> {
     let mut counts = vec![0u64; edges.len() + 1];
     for &b in per_cell {
-        let slot = edges
-            .iter()
-            .position(|&(edge, _)| b < edge)
-            .unwrap_or(edges.len());
-        counts[slot] += 1;
+        counts[histogram_slot(b, edges)] += 1;
     }
+    histogram_bins(&counts, edges)
+}
+
+/// The bin of one bound: the first whose upper end is above it (the last bin past them all).
+pub fn histogram_slot(b: f64, edges: &[(f64, &str)]) -> usize {
+    edges
+        .iter()
+        .position(|&(edge, _)| b < edge)
+        .unwrap_or(edges.len())
+}
+
+/// The report's bins from counts per slot (`edges.len() + 1` of them; empty bins left out).
+pub fn histogram_bins(
+    counts: &[u64],
+    edges: &[(f64, &str)],
+) -> Vec<crate::format::report_v1::HistogramBin> {
     counts
         .iter()
         .enumerate()

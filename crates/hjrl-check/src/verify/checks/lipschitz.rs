@@ -3,8 +3,9 @@
 //! (Lemma "Lipschitz in state") and its discrete analogue beside it.
 //!
 //! A grid's multilinear interpolant: the exact constant, max over cells and cell vertices of
-//! sum_i |edge difference_i| / h_i, bounded in intervals on every cell and computed in exact
-//! rationals on the cells that can attain the maximum. A network: a bound over the
+//! sum_i |edge difference_i| / h_i, which is max over nodes of sum_i of the larger incident
+//! edge difference over h_i; bounded in intervals at every node and computed in exact
+//! rationals at the nodes that can attain the maximum. A network: a bound over the
 //! ROI of ||grad W||_1 ([`crate::verify::network::gradient`]) on the partition of the hint
 //! `hints.lipschitz`, by the Taylor-model Jacobian and, on the leaves the hint marks, the LP
 //! relaxation bounded from the hint's dual vectors.
@@ -14,8 +15,8 @@ use crate::format::decimal::Dec;
 use crate::format::network::NetworkModel;
 use crate::format::problem_model::{HorizonModel, ProblemModel};
 use crate::format::report_v1::CheckReport;
-use crate::verify::checks::bellman_residual::histogram_with;
 use crate::verify::checks::bellman_residual::partition_text;
+use crate::verify::checks::bellman_residual::{histogram_bins, histogram_slot, histogram_with};
 use crate::verify::exact::{enclose, le_f64_rat, print_lower, print_upper, rat};
 use crate::verify::interval_model::{step_map, IntervalModel};
 use crate::verify::ival::{self, Ival};
@@ -30,7 +31,7 @@ use rayon::prelude::*;
 #[doc = include_str!("../../../../../proofs-notes/lipschitz.md")]
 pub mod note {}
 
-/// Upper ends of the per-cell histogram's bins: 1, 2, 5 per decade from 1e-3 to 1e4.
+/// Upper ends of the histogram's bins (per node for a grid, per leaf for a network): 1, 2, 5 per decade from 1e-3 to 1e4.
 const EDGES: [(f64, &str); 22] = [
     (1e-3, "1e-3"),
     (2e-3, "2e-3"),
@@ -56,7 +57,7 @@ const EDGES: [(f64, &str); 22] = [
     (1e4, "10000"),
 ];
 
-/// Most cells evaluated in exact rationals (those whose interval bound can attain the max).
+/// Most nodes evaluated in exact rationals (those whose interval bound can attain the max).
 const EXACT_CANDIDATES: usize = 4096;
 
 /// The problem's constants and the theoretical bounds on the value's Lipschitz constant.
@@ -186,85 +187,104 @@ fn claim_row(
     }
 }
 
-/// Per cell of a grid: (sup, inf) of the interval enclosure of its constant, max over its
-/// vertices v of sum_i |d_i V(v)| (d_i the edge difference along axis i at v over h_i).
-fn grid_cells(m: &IntervalModel, v: &[Ival], hinv: &[Ival]) -> Vec<(f64, f64)> {
-    let n = m.dim;
-    let cells: Vec<usize> = m.shape.iter().map(|&s| s.saturating_sub(1)).collect();
-    let count: usize = cells.iter().product();
-    (0..count)
+/// The incident edges of node `flat` (multi-index `idx`) along axis k, |dV| / h_k in
+/// intervals: the one below and the one above, where they exist.
+fn edge_pair(
+    m: &IntervalModel,
+    v: &[Ival],
+    hv: Ival,
+    k: usize,
+    idx: &[usize],
+    flat: usize,
+) -> (Option<Ival>, Option<Ival>) {
+    let st = m.strides[k];
+    let here = v[flat];
+    let below = (idx[k] > 0).then(|| ival::abs(here - v[flat - st]) * hv);
+    let above = (idx[k] + 1 < m.shape[k]).then(|| ival::abs(v[flat + st] - here) * hv);
+    (below, above)
+}
+
+/// One node's bound: the enclosure of max over the cells at the node of the cell's vertex
+/// sum at it, which is sum over axes of the larger incident edge (a cell picks its side on
+/// every axis independently). Its sup and inf are the per-cell vertex sums' extremes, bit for
+/// bit: interval max takes the larger end on each side, and rounding is monotone.
+fn node_bound(m: &IntervalModel, v: &[Ival], hinv: &[Ival], idx: &[usize], flat: usize) -> Ival {
+    let mut s = ival::ZERO;
+    for (k, &hv) in hinv.iter().enumerate() {
+        s += match edge_pair(m, v, hv, k, idx, flat) {
+            (Some(a), Some(b)) => ival::max(a, b),
+            (Some(a), None) | (None, Some(a)) => a,
+            (None, None) => ival::ZERO,
+        };
+    }
+    s
+}
+
+/// Visits every node of the grid row by row (rows along the last axis, in parallel), with
+/// its multi-index, folding `f` into one accumulator per row and merging them by `merge`.
+fn fold_nodes<A: Send>(
+    m: &IntervalModel,
+    init: impl Fn() -> A + Sync + Send,
+    f: impl Fn(&mut A, &[usize], usize) + Sync + Send,
+    merge: impl Fn(A, A) -> A + Sync + Send,
+) -> A {
+    let last = m.dim.saturating_sub(1);
+    let row = m.shape.get(last).copied().unwrap_or(1).max(1);
+    (0..m.node_count / row)
         .into_par_iter()
-        .map(|flat| {
-            let corners = corners(m, flat);
-            let vert = |e: usize| v[corners[e]];
-            let (mut hi, mut lo) = (0.0f64, 0.0f64);
-            for e in 0..(1usize << n) {
-                let mut s = ival::ZERO;
-                for (i, &hv) in hinv.iter().enumerate() {
-                    let (a, b) = (vert(e & !(1 << i)), vert(e | (1 << i)));
-                    s += ival::abs(b - a) * hv;
-                }
-                hi = hi.max(s.sup());
-                lo = lo.max(s.inf());
+        .map(|r| {
+            let mut idx = node_index(m, r * row);
+            let mut acc = init();
+            for j in 0..row {
+                idx[last] = j;
+                f(&mut acc, &idx, r * row + j);
             }
-            (hi, lo)
+            acc
         })
-        .collect()
+        .reduce(&init, &merge)
 }
 
-/// The flat node indices of a cell's 2^n vertices (vertex e: +1 on axis k where bit k of e
-/// is set), from its flat cell number (C order over the cells).
-fn corners(m: &IntervalModel, flat: usize) -> Vec<usize> {
-    let base: usize = cell_index(m, flat)
-        .iter()
-        .zip(&m.strides)
-        .map(|(i, s)| i * s)
-        .sum();
-    (0..(1usize << m.dim))
-        .map(|e| {
-            base + (0..m.dim)
-                .filter(|k| (e >> k) & 1 == 1)
-                .map(|k| m.strides[k])
-                .sum::<usize>()
-        })
-        .collect()
-}
-
-/// The multi-index of a cell's lower corner node from its flat cell number (C order).
-fn cell_index(m: &IntervalModel, flat: usize) -> Vec<usize> {
+/// The multi-index of a node from its flat number (C order).
+fn node_index(m: &IntervalModel, flat: usize) -> Vec<usize> {
     let mut idx = vec![0; m.dim];
     let mut r = flat;
     for k in (0..m.dim).rev() {
-        let c = m.shape[k].saturating_sub(1).max(1);
+        let c = m.shape[k].max(1);
         idx[k] = r % c;
         r /= c;
     }
     idx
 }
 
-/// The exact constant of one cell (flat index), in rationals.
-fn exact_cell(m: &IntervalModel, values: &[f64], h: &[BigRational], flat: usize) -> BigRational {
-    let n = m.dim;
-    let corners = corners(m, flat);
-    let vert = |e: usize| rat(values[corners[e]]).unwrap_or_default();
-    let mut best = BigRational::zero();
-    for e in 0..(1usize << n) {
-        let mut s = BigRational::zero();
-        for (i, hi) in h.iter().enumerate() {
-            s += (vert(e | (1 << i)) - vert(e & !(1 << i))).abs() / hi;
+/// The exact constant at one node (flat index), in rationals: sum over axes of the larger
+/// incident |dV| / h.
+fn exact_node(m: &IntervalModel, values: &[f64], h: &[BigRational], flat: usize) -> BigRational {
+    let idx = node_index(m, flat);
+    let val = |i: usize| rat(values[i]).unwrap_or_default();
+    let here = val(flat);
+    let mut s = BigRational::zero();
+    for (k, hk) in h.iter().enumerate() {
+        let st = m.strides[k];
+        let mut best = BigRational::zero();
+        if idx[k] > 0 {
+            best = (&here - val(flat - st)).abs();
         }
-        if s > best {
-            best = s;
+        if idx[k] + 1 < m.shape[k] {
+            let up = (val(flat + st) - &here).abs();
+            if up > best {
+                best = up;
+            }
         }
+        s += best / hk;
     }
-    best
+    s
 }
 
 /// Whether a claimed constant is proved.
 type ClaimTest = Box<dyn Fn(&BigRational) -> bool>;
 
-/// What the grid check measured: the interval bounds over all cells and, when few cells
-/// can attain the maximum, the exact constant (as `p/q`) and its cell.
+/// What the grid check measured: the interval bounds over all nodes and, when few nodes
+/// can attain the maximum, the exact constant (as `p/q`) and its node.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GridLipschitz {
     pub exact: Option<(String, usize)>,
@@ -272,12 +292,22 @@ pub struct GridLipschitz {
     pub upper: f64,
     #[serde(with = "crate::verify::shard::bits")]
     pub lower: f64,
-    pub cells: usize,
+    pub nodes: usize,
     pub candidates: usize,
     pub histogram: Vec<crate::format::report_v1::HistogramBin>,
 }
 
-/// The Lipschitz constant of a grid value's interpolant (all cells).
+/// Pass 1 over the nodes: the largest sup and inf of the node bounds, and the histogram
+/// counts of the sups.
+#[derive(Clone)]
+struct Extremes {
+    upper: f64,
+    lower: f64,
+    counts: Vec<u64>,
+}
+
+/// The Lipschitz constant of a grid value's interpolant (all nodes; two passes, memory
+/// independent of the grid beyond `v`).
 pub fn compute_grid(
     p: &ProblemModel,
     m: &IntervalModel,
@@ -285,15 +315,64 @@ pub fn compute_grid(
     v: &[Ival],
 ) -> GridLipschitz {
     let h: Vec<BigRational> = p.axes.iter().map(|a| a.spacing()).collect();
+    compute_with_spacing(m, values, v, &h)
+}
+
+/// [`compute_grid`] with the spacings given (exact, one per axis).
+fn compute_with_spacing(
+    m: &IntervalModel,
+    values: &[f64],
+    v: &[Ival],
+    h: &[BigRational],
+) -> GridLipschitz {
     let hinv: Vec<Ival> = h.iter().map(|x| ival::ONE / enclose(x)).collect();
-    let per = grid_cells(m, v, &hinv);
-    let lower = per.iter().map(|c| c.1).fold(0.0f64, f64::max);
-    let upper = per.iter().map(|c| c.0).fold(0.0f64, f64::max);
-    let candidates: Vec<usize> = (0..per.len()).filter(|&i| per[i].0 >= lower).collect();
-    let exact = (candidates.len() <= EXACT_CANDIDATES).then(|| {
-        let (q, cell) = candidates
+    let bound = |idx: &[usize], flat: usize| node_bound(m, v, &hinv, idx, flat);
+    let ext = fold_nodes(
+        m,
+        || Extremes {
+            upper: 0.0,
+            lower: 0.0,
+            counts: vec![0; EDGES.len() + 1],
+        },
+        |e, idx, flat| {
+            let b = bound(idx, flat);
+            e.upper = e.upper.max(b.sup());
+            e.lower = e.lower.max(b.inf());
+            e.counts[histogram_slot(b.sup(), &EDGES)] += 1;
+        },
+        |mut a, b| {
+            a.upper = a.upper.max(b.upper);
+            a.lower = a.lower.max(b.lower);
+            a.counts
+                .iter_mut()
+                .zip(&b.counts)
+                .for_each(|(x, y)| *x += y);
+            a
+        },
+    );
+    let lower = ext.lower;
+    // pass 2: the nodes that can attain the maximum (kept only while few enough)
+    let (count, nodes) = fold_nodes(
+        m,
+        || (0usize, Vec::new()),
+        |(c, list), idx, flat| {
+            if bound(idx, flat).sup() >= lower {
+                *c += 1;
+                if list.len() <= EXACT_CANDIDATES {
+                    list.push(flat);
+                }
+            }
+        },
+        |(c1, mut l1), (c2, l2)| {
+            l1.extend(l2);
+            l1.truncate(EXACT_CANDIDATES + 1);
+            (c1 + c2, l1)
+        },
+    );
+    let exact = (count <= EXACT_CANDIDATES).then(|| {
+        let (q, node) = nodes
             .par_iter()
-            .map(|&c| (exact_cell(m, values, &h, c), c))
+            .map(|&c| (exact_node(m, values, h, c), c))
             .reduce(
                 || (BigRational::zero(), 0),
                 |a, b| {
@@ -304,16 +383,15 @@ pub fn compute_grid(
                     }
                 },
             );
-        (q.to_string(), cell)
+        (q.to_string(), node)
     });
-    let per_cell: Vec<f64> = per.iter().map(|c| c.0).collect();
     GridLipschitz {
         exact,
-        upper,
+        upper: ext.upper,
         lower,
-        cells: per.len(),
-        candidates: candidates.len(),
-        histogram: histogram_with(&per_cell, &EDGES),
+        nodes: m.node_count,
+        candidates: count,
+        histogram: histogram_bins(&ext.counts, &EDGES),
     }
 }
 
@@ -328,19 +406,19 @@ pub fn check_grid(
     let exact = g
         .exact
         .as_ref()
-        .map(|(q, cell)| (q.parse::<BigRational>().ok(), *cell));
+        .map(|(q, node)| (q.parse::<BigRational>().ok(), *node));
     let (proved, how, pass): (String, String, ClaimTest) = match exact {
-        Some((Some(q), cell)) => {
+        Some((Some(q), node)) => {
             let e = enclose(&q);
             let qq = q.clone();
             (
                 print_upper(e.sup()),
                 format!(
-                    "the multilinear interpolant is L-Lipschitz for the inf-norm on states with L = max over cells and vertices of sum_i |dV_i| / h_i = {} exactly (~{}), attained on the cell with lower corner node {} ({} cells, {} candidate cells evaluated in rationals)",
+                    "the multilinear interpolant is L-Lipschitz for the inf-norm on states with L = max over cells and vertices of sum_i |dV_i| / h_i = max over nodes of sum_i max(incident |dV_i|) / h_i = {} exactly (~{}), attained at node {} ({} nodes, {} candidate nodes evaluated in rationals)",
                     crate::verify::exact::fmt_rational(&q),
                     print_upper(e.sup()),
-                    crate::verify::interval_model::index_text(&cell_index(m, cell)),
-                    g.cells,
+                    crate::verify::interval_model::index_text(&node_index(m, node)),
+                    g.nodes,
                     g.candidates,
                 ),
                 Box::new(move |c: &BigRational| qq <= *c),
@@ -354,9 +432,9 @@ pub fn check_grid(
         None => (
             print_upper(upper),
             format!(
-                "the multilinear interpolant is L-Lipschitz for the inf-norm on states with L <= {} (interval bound over {} cells; {} cells could attain it, too many to evaluate exactly)",
+                "the multilinear interpolant is L-Lipschitz for the inf-norm on states with L <= {} (interval bound over {} nodes; {} nodes could attain it, too many to evaluate exactly)",
                 print_upper(upper),
-                g.cells,
+                g.nodes,
                 g.candidates
             ),
             Box::new(move |c: &BigRational| le_f64_rat(upper, c)),
@@ -494,4 +572,121 @@ pub fn check_network(claim: Option<&Dec>, r: &NetworkLipschitz) -> CheckReport {
     );
     row.histogram = Some(histogram_with(&r.out.per_cell, &EDGES));
     row
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::float_cmp)]
+mod tests {
+    use super::*;
+    use crate::format::limits::Limits;
+    use num_bigint::BigInt;
+
+    /// The per-cell definition (the checker's former kernel): per cell, (max over vertices
+    /// of the sup, of the inf) of the interval vertex sums, and the exact constant.
+    fn per_cell(
+        m: &IntervalModel,
+        values: &[f64],
+        v: &[Ival],
+        h: &[BigRational],
+    ) -> (f64, f64, BigRational) {
+        let n = m.dim;
+        let hinv: Vec<Ival> = h.iter().map(|x| ival::ONE / enclose(x)).collect();
+        let cells: Vec<usize> = m.shape.iter().map(|s| s - 1).collect();
+        let (mut hi, mut lo, mut ex) = (0.0f64, 0.0f64, BigRational::zero());
+        for flat in 0..cells.iter().product::<usize>() {
+            let mut r = flat;
+            let mut base = 0;
+            for k in (0..n).rev() {
+                base += (r % cells[k]) * m.strides[k];
+                r /= cells[k];
+            }
+            let at = |e: usize| {
+                base + (0..n)
+                    .filter(|k| (e >> k) & 1 == 1)
+                    .map(|k| m.strides[k])
+                    .sum::<usize>()
+            };
+            for e in 0..(1usize << n) {
+                let (mut s, mut q) = (ival::ZERO, BigRational::zero());
+                for i in 0..n {
+                    let (a, b) = (at(e & !(1 << i)), at(e | (1 << i)));
+                    s += ival::abs(v[b] - v[a]) * hinv[i];
+                    q += (rat(values[b]).unwrap() - rat(values[a]).unwrap()).abs() / &h[i];
+                }
+                hi = hi.max(s.sup());
+                lo = lo.max(s.inf());
+                if q > ex {
+                    ex = q;
+                }
+            }
+        }
+        (hi, lo, ex)
+    }
+
+    /// A model with the given shape (only its dimension, shape and strides are read here).
+    fn model(shape: &[usize]) -> IntervalModel {
+        let p = crate::verify::interval_model::tests::di_problem(3);
+        let mut m = IntervalModel::new(&ProblemModel::from_format(&p, &Limits::default()).unwrap());
+        m.dim = shape.len();
+        m.shape = shape.to_vec();
+        m.strides = vec![1; shape.len()];
+        for k in (0..shape.len().saturating_sub(1)).rev() {
+            m.strides[k] = m.strides[k + 1] * shape[k + 1];
+        }
+        m.node_count = shape.iter().product();
+        m
+    }
+
+    #[test]
+    fn per_node_equals_the_per_cell_definition() {
+        let shapes: [&[usize]; 7] = [
+            &[2],
+            &[9],
+            &[5, 2],
+            &[4, 7],
+            &[3, 4, 5],
+            &[2, 3, 2, 4],
+            &[3, 3, 3, 3],
+        ];
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        for (t, shape) in shapes.iter().enumerate() {
+            let m = model(shape);
+            for trial in 0..4 {
+                // few distinct values in some trials, so that ties and zero edges occur
+                let distinct = if trial % 2 == 0 { 3 } else { 1 << 20 };
+                let values: Vec<f64> = (0..m.node_count)
+                    .map(|_| ((next() % distinct) as f64 - 1.5) * 0.37 / (1 + t) as f64)
+                    .collect();
+                let v: Vec<Ival> = values.iter().map(|&x| ival::point(x).unwrap()).collect();
+                let h: Vec<BigRational> = (0..m.dim)
+                    .map(|k| {
+                        BigRational::new(
+                            BigInt::from(1 + (next() % 9) as i64),
+                            BigInt::from(3 + k as i64),
+                        )
+                    })
+                    .collect();
+                let g = compute_with_spacing(&m, &values, &v, &h);
+                let (hi, lo, ex) = per_cell(&m, &values, &v, &h);
+                assert_eq!(g.upper.to_bits(), hi.to_bits(), "{shape:?} trial {trial}");
+                assert_eq!(g.lower.to_bits(), lo.to_bits(), "{shape:?} trial {trial}");
+                let (q, node) = g.exact.clone().unwrap();
+                assert_eq!(
+                    q.parse::<BigRational>().unwrap(),
+                    ex,
+                    "{shape:?} trial {trial}"
+                );
+                assert_eq!(exact_node(&m, &values, &h, node), ex);
+                assert!(g.candidates >= 1 && g.candidates <= m.node_count);
+                let counted: u64 = g.histogram.iter().map(|b| b.cells).sum();
+                assert_eq!(counted, m.node_count as u64);
+            }
+        }
+    }
 }
