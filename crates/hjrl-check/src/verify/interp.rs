@@ -410,10 +410,28 @@ mod tests {
         assert!(h.inf() <= 0.9 + 1.8 && h.sup() >= 1.1 + 2.2);
     }
 
+    /// `eval_simple` on the index box `s` is some and has the bits of `eval`.
+    fn assert_simple_is_the_recursion(v: &[Ival], shape: &[usize], s: &[Ival]) {
+        let mut strides = vec![1usize; shape.len()];
+        for k in (0..shape.len() - 1).rev() {
+            strides[k] = strides[k + 1] * shape[k + 1];
+        }
+        let mut axes = [AxisPieces::default(); MAX_DIM];
+        for k in 0..shape.len() {
+            let top = p((shape[k] - 1) as f64);
+            axes[k] = axis_pieces(s[k], shape[k], top).unwrap();
+        }
+        let axes = &axes[..shape.len()];
+        let a = eval_simple(v, &strides, axes).unwrap();
+        let b = eval(v, &strides, axes, 0, 0);
+        assert_eq!(
+            (a.inf().to_bits(), a.sup().to_bits()),
+            (b.inf().to_bits(), b.sup().to_bits())
+        );
+    }
+
     #[test]
     fn simple_path_is_bit_identical_to_the_recursion() {
-        let shape = [3, 4, 5];
-        let strides = [20, 5, 1];
         let v: Vec<Ival> = (0..60)
             .map(|f| p(((f * 37) % 11) as f64 * 0.37 - 1.5))
             .collect();
@@ -423,33 +441,17 @@ mod tests {
             [iv(0.3, 0.31), iv(1.7, 1.71), iv(2.2, 2.25)],
             [p(2.0), iv(0.1, 0.2), p(4.0)],
         ] {
-            let mut axes = [AxisPieces::default(); 3];
-            for k in 0..3 {
-                let top = p((shape[k] - 1) as f64);
-                axes[k] = axis_pieces(s[k], shape[k], top).unwrap();
-            }
-            let a = eval_simple(&v, &strides, &axes).unwrap();
-            let b = eval(&v, &strides, &axes, 0, 0);
-            assert_eq!(
-                (a.inf().to_bits(), a.sup().to_bits()),
-                (b.inf().to_bits(), b.sup().to_bits())
-            );
+            assert_simple_is_the_recursion(&v, &[3, 4, 5], &s);
         }
     }
 
     #[test]
     fn simple_path_is_bit_identical_to_the_recursion_in_6d() {
         let shape = [3usize, 4, 3, 3, 4, 3];
-        let mut strides = [1usize; 6];
-        for k in (0..5).rev() {
-            strides[k] = strides[k + 1] * shape[k + 1];
-        }
         let v: Vec<Ival> = (0..shape.iter().product::<usize>())
             .map(|f| {
-                iv(
-                    ((f * 37) % 11) as f64 * 0.37 - 1.5,
-                    ((f * 37) % 11) as f64 * 0.37 - 1.4,
-                )
+                let x = ((f * 37) % 11) as f64 * 0.37;
+                iv(x - 1.5, x - 1.4)
             })
             .collect();
         // 4, 5 and 6 weighted axes, some on a node
@@ -465,17 +467,7 @@ mod tests {
                 iv(0.01, 0.02),
             ],
         ] {
-            let mut axes = [AxisPieces::default(); 6];
-            for k in 0..6 {
-                let top = p((shape[k] - 1) as f64);
-                axes[k] = axis_pieces(s[k], shape[k], top).unwrap();
-            }
-            let a = eval_simple(&v, &strides, &axes).unwrap();
-            let b = eval(&v, &strides, &axes, 0, 0);
-            assert_eq!(
-                (a.inf().to_bits(), a.sup().to_bits()),
-                (b.inf().to_bits(), b.sup().to_bits())
-            );
+            assert_simple_is_the_recursion(&v, &shape, &s);
         }
     }
 
