@@ -81,6 +81,18 @@ impl Lattice {
             .collect()
     }
 
+    /// Multi-index of node `flat` as an array (the first `D` axes; `D` is the dimension).
+    #[inline]
+    pub fn multi_index_array<const D: usize>(&self, flat: usize) -> [usize; D] {
+        let mut idx = [0usize; D];
+        let mut r = flat;
+        for (k, ik) in idx.iter_mut().enumerate() {
+            *ik = r / self.strides[k];
+            r %= self.strides[k];
+        }
+        idx
+    }
+
     /// The stencil of `y` after clamping it to the grid box.
     #[inline]
     pub fn locate<const D: usize>(&self, y: &[f64]) -> Stencil<D> {
@@ -128,15 +140,7 @@ impl Lattice {
                 *b = v[s.base.wrapping_add(off)];
             }
             // the highest corner bit is axis 0
-            let mut half = corners >> 1;
-            for k in 0..D {
-                let t = s.t[k];
-                for j in 0..half {
-                    buf[j] = (1.0 - t) * buf[j] + t * buf[j + half];
-                }
-                half >>= 1;
-            }
-            return buf[0];
+            return reduce_corners(&mut buf[..corners], &s.t);
         }
         if D == 2 {
             // the common case, written out: bilinear interpolation
@@ -163,6 +167,25 @@ impl Lattice {
         }
         acc
     }
+}
+
+/// Reduces `2^m` corner values (the highest corner bit the first axis) by linear
+/// interpolation axis by axis, the first axis first, with local coordinates `t[..m]`:
+/// `buf[j] = (1 - t) buf[j] + t buf[j + half]`, the same operations in the same order for
+/// every caller (so interpolants computed this way agree to the bit).
+#[inline(always)]
+pub fn reduce_corners(buf: &mut [f64], t: &[f64]) -> f64 {
+    let mut half = buf.len() >> 1;
+    let mut j = 0;
+    while half > 0 {
+        let tj = t[j];
+        for m in 0..half {
+            buf[m] = (1.0 - tj) * buf[m] + tj * buf[m + half];
+        }
+        half >>= 1;
+        j += 1;
+    }
+    buf[0]
 }
 
 #[cfg(test)]

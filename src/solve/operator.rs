@@ -340,10 +340,7 @@ impl<const D: usize> Operator<D> {
             .enumerate()
             .map(|(c, (o, p))| {
                 let start = c * CHUNK;
-                let mut idx = [0usize; D];
-                for (k, ik) in self.grid.multi_index(start).into_iter().enumerate().take(D) {
-                    idx[k] = ik;
-                }
+                let mut idx = self.grid.multi_index_array::<D>(start);
                 let mut change: f64 = 0.0;
                 for (j, (oj, pj)) in o.iter_mut().zip(p.iter_mut()).enumerate() {
                     let i = start + j;

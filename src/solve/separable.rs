@@ -137,7 +137,7 @@ impl Separable {
                 for (r, (orow, prow)) in o.chunks_mut(n_last).zip(p.chunks_mut(n_last)).enumerate()
                 {
                     let i0 = (c * rows + r) * n_last;
-                    let idx = first_index::<D>(grid, i0);
+                    let idx = grid.multi_index_array::<D>(i0);
                     for a in 0..self.class_of.len() {
                         let stage = &stages[self.class_of[a]];
                         let at = Row {
@@ -186,7 +186,7 @@ impl Separable {
             .for_each(|(c, o)| {
                 for (r, orow) in o.chunks_mut(n_last).enumerate() {
                     let i0 = (c * rows + r) * n_last;
-                    let idx = first_index::<D>(grid, i0);
+                    let idx = grid.multi_index_array::<D>(i0);
                     let at = Row {
                         grid,
                         feet,
@@ -237,16 +237,6 @@ fn corners(grid: &Lattice, axes: &[usize]) -> Vec<usize> {
                 .sum()
         })
         .collect()
-}
-
-fn first_index<const D: usize>(grid: &Lattice, flat: usize) -> [usize; D] {
-    let mut idx = [0usize; D];
-    let mut r = flat;
-    for (k, ik) in idx.iter_mut().enumerate() {
-        *ik = r / grid.strides[k];
-        r %= grid.strides[k];
-    }
-    idx
 }
 
 /// One row of the last axis under one action: the row's first node `i0`, its multi-index
@@ -377,15 +367,5 @@ fn reduce<const D: usize, const C: usize>(
     for (b, &off) in buf.iter_mut().zip(&corner_offsets[..C]) {
         *b = src[base.wrapping_add(off)];
     }
-    let mut half = C >> 1;
-    let mut j = 0;
-    while half > 0 {
-        let tj = t[j];
-        for m in 0..half {
-            buf[m] = (1.0 - tj) * buf[m] + tj * buf[m + half];
-        }
-        half >>= 1;
-        j += 1;
-    }
-    buf[0]
+    crate::solve::grid::reduce_corners(&mut buf, t)
 }
