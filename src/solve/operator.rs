@@ -147,12 +147,7 @@ impl<const D: usize> Operator<D> {
     fn stencil(&self, i: usize, a: usize) -> Stencil<D> {
         if self.feet.base.is_empty() {
             if let Some(axis) = &self.axis {
-                let mut idx = [0usize; D];
-                let mut r = i;
-                for (k, ik) in idx.iter_mut().enumerate() {
-                    *ik = r / self.grid.strides[k];
-                    r %= self.grid.strides[k];
-                }
+                let idx = self.grid.multi_index_array::<D>(i);
                 let (base, t) = axis.foot(&idx, a);
                 return Stencil { base, t };
             }

@@ -1,0 +1,310 @@
+//! Reads a foreign value array: `.npy` (numpy, hj_reachability through `np.save`,
+//! OptimizedDP) with the `npyz` crate, and MATLAB `.mat` level 5 (v5, v7, compressed or
+//! not; helperOC, ToolboxLS) with the `matfile` crate. The result is always C order
+//! (the last index fastest), in the axis order the file's own indexing gives.
+
+use crate::format::error::InputError;
+use std::path::Path;
+
+/// A real array read from a foreign file, converted to f64 in C order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ForeignArray {
+    /// The array's shape in its own index order (`a[i0, i1, ...]` in numpy, `V(i1, i2, ...)`
+    /// in MATLAB).
+    pub shape: Vec<usize>,
+    /// The entries in C order (f32 entries widened exactly).
+    pub data: Vec<f64>,
+    /// `float32` or `float64`.
+    pub dtype: &'static str,
+    /// The field the array came from, for error messages (`V` of a `.mat`, `array` of a
+    /// `.npy`).
+    pub field: String,
+}
+
+/// `PATH[:VAR]`: a `.mat` file may name its variable after a colon.
+pub fn split_var(spec: &str) -> (&str, Option<&str>) {
+    match spec.rsplit_once(':') {
+        Some((path, var)) if path.to_ascii_lowercase().ends_with(".mat") && !var.contains('/') => {
+            (path, Some(var))
+        }
+        _ => (spec, None),
+    }
+}
+
+/// Reads `path` (`.npy` or `.mat` by its extension), refusing files above `max_bytes` before
+/// reading them.
+pub fn read(path: &Path, var: Option<&str>, max_bytes: u64) -> Result<ForeignArray, InputError> {
+    let meta = std::fs::metadata(path).map_err(|e| io_error(path, e))?;
+    if meta.len() > max_bytes {
+        return Err(InputError::new(
+            "",
+            crate::format::error::InputErrorKind::Limit(format!(
+                "{} bytes, above --max-bytes {max_bytes}",
+                meta.len()
+            )),
+        )
+        .in_file(path));
+    }
+    let bytes = std::fs::read(path).map_err(|e| io_error(path, e))?;
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    let read = match ext.as_str() {
+        "npy" => match var {
+            Some(v) => Err(InputError::invalid(
+                "",
+                format!("a .npy file holds one array: drop the `:{v}`"),
+            )),
+            None => read_npy(&bytes),
+        },
+        "mat" => read_mat(&bytes, var),
+        _ => Err(InputError::invalid(
+            "",
+            "expected a .npy or .mat file (by its extension)",
+        )),
+    };
+    read.map_err(|e| e.in_file(path))
+}
+
+fn io_error(path: &Path, e: std::io::Error) -> InputError {
+    InputError::new("", crate::format::error::InputErrorKind::Io(e.to_string())).in_file(path)
+}
+
+/// A `.npy` array of `<f4`, `<f8`, `>f4` or `>f8`, in C or Fortran order.
+pub fn read_npy(bytes: &[u8]) -> Result<ForeignArray, InputError> {
+    let file = npyz::NpyFile::new(bytes)
+        .map_err(|e| InputError::invalid("header", format!("not a readable .npy file: {e}")))?;
+    let shape: Vec<usize> = file
+        .shape()
+        .iter()
+        .map(|&s| usize::try_from(s))
+        .collect::<Result<_, _>>()
+        .map_err(|_| InputError::invalid("header.shape", "an axis too long for this machine"))?;
+    let fortran = file.order() == npyz::Order::Fortran;
+    let descr = file.dtype().descr();
+    let (data, dtype) = match descr.trim_matches('\'') {
+        "<f8" | ">f8" => (file.into_vec::<f64>(), "float64"),
+        "<f4" | ">f4" => (
+            file.into_vec::<f32>()
+                .map(|v| v.into_iter().map(f64::from).collect()),
+            "float32",
+        ),
+        other => {
+            return Err(InputError::invalid(
+                "header.descr",
+                format!("dtype `{other}`: a value grid must be float32 or float64"),
+            ))
+        }
+    };
+    let data = data.map_err(|e| InputError::invalid("data", format!("cannot read: {e}")))?;
+    let expected: usize = shape.iter().product();
+    if data.len() != expected {
+        return Err(InputError::invalid(
+            "data",
+            format!("{} entries for shape {shape:?}", data.len()),
+        ));
+    }
+    let data = if fortran {
+        column_to_row_major(&shape, &data)
+    } else {
+        data
+    };
+    Ok(ForeignArray {
+        shape,
+        data,
+        dtype,
+        field: "array".into(),
+    })
+}
+
+/// The MAT-file level 5 header: 116 bytes of text, 8 of subsystem offset, the version
+/// (0x0100 for v5/v7, 0x0200 for v7.3, which is HDF5) and the endian indicator.
+fn mat_version(bytes: &[u8]) -> Result<(), InputError> {
+    if bytes.len() < 128 || !bytes.starts_with(b"MATLAB") {
+        return Err(InputError::invalid(
+            "header",
+            "not a MAT-file level 5 (v5/v7): MATLAB v4 files are not read; save with `save(file, 'V', '-v7')`",
+        ));
+    }
+    let version = match &bytes[126..128] {
+        b"IM" => u16::from_le_bytes([bytes[124], bytes[125]]),
+        b"MI" => u16::from_be_bytes([bytes[124], bytes[125]]),
+        _ => return Err(InputError::invalid("header", "no endian indicator")),
+    };
+    match version {
+        0x0100 => Ok(()),
+        0x0200 => Err(InputError::invalid(
+            "header",
+            "a MATLAB v7.3 (HDF5) file: not read (no pure-Rust HDF5 reader is well kept enough to trust with it); save with `save(file, 'V', '-v7')` or write a .npy",
+        )),
+        v => Err(InputError::invalid("header", format!("MAT-file version {v:#06x}"))),
+    }
+}
+
+/// A real numeric variable of a level 5 `.mat` (the only one, or `var`).
+pub fn read_mat(bytes: &[u8], var: Option<&str>) -> Result<ForeignArray, InputError> {
+    mat_version(bytes)?;
+    let file = parse_mat_quietly(bytes)?;
+    let names: Vec<&str> = file.arrays().iter().map(|a| a.name()).collect();
+    let array = match var {
+        Some(v) => file.find_by_name(v).ok_or_else(|| {
+            InputError::invalid(
+                v,
+                format!("no numeric variable `{v}` in the file (it has: {names:?})"),
+            )
+        })?,
+        None => match file.arrays() {
+            [one] => one,
+            _ => {
+                return Err(InputError::invalid(
+                    "",
+                    format!("name the variable (`FILE.mat:VAR`): the file has {names:?}"),
+                ))
+            }
+        },
+    };
+    let field = array.name().to_string();
+    let (data, dtype) = match array.data() {
+        matfile::NumericData::Double { real, imag: None } => (real.clone(), "float64"),
+        matfile::NumericData::Single { real, imag: None } => {
+            (real.iter().map(|&x| f64::from(x)).collect(), "float32")
+        }
+        matfile::NumericData::Double { .. } | matfile::NumericData::Single { .. } => {
+            return Err(InputError::invalid(&field, "a complex array"))
+        }
+        _ => {
+            return Err(InputError::invalid(
+                &field,
+                "an integer array: a value grid must be single or double",
+            ))
+        }
+    };
+    let shape = array.size().clone();
+    if data.len() != shape.iter().product::<usize>() {
+        return Err(InputError::invalid(
+            &field,
+            format!("{} entries for size {shape:?}", data.len()),
+        ));
+    }
+    Ok(ForeignArray {
+        data: column_to_row_major(&shape, &data),
+        shape,
+        dtype,
+        field,
+    })
+}
+
+/// `matfile` parses with `nom` and is not written against hostile input: a panic inside it
+/// becomes an input error here, with its message kept off the terminal.
+fn parse_mat_quietly(bytes: &[u8]) -> Result<matfile::MatFile, InputError> {
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let parsed = std::panic::catch_unwind(|| matfile::MatFile::parse(bytes));
+    std::panic::set_hook(hook);
+    match parsed {
+        Ok(Ok(f)) => Ok(f),
+        Ok(Err(e)) => Err(InputError::invalid(
+            "",
+            format!("not a readable MAT-file: {e}"),
+        )),
+        Err(_) => Err(InputError::invalid(
+            "",
+            "not a readable MAT-file (its parser gave up on the bytes)",
+        )),
+    }
+}
+
+/// Column-major (first index fastest) data of `shape` rearranged to C order.
+pub fn column_to_row_major(shape: &[usize], data: &[f64]) -> Vec<f64> {
+    let n = shape.len();
+    let mut col_strides = vec![1usize; n];
+    for k in 1..n {
+        col_strides[k] = col_strides[k - 1] * shape[k - 1];
+    }
+    let mut out = Vec::with_capacity(data.len());
+    let mut idx = vec![0usize; n];
+    for _ in 0..data.len() {
+        let at: usize = idx.iter().zip(&col_strides).map(|(i, s)| i * s).sum();
+        out.push(data[at]);
+        // next C-order index: the last axis fastest
+        for k in (0..n).rev() {
+            idx[k] += 1;
+            if idx[k] < shape[k] {
+                break;
+            }
+            idx[k] = 0;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn column_major_becomes_row_major() {
+        // a[i][j] = 10 i + j for shape [2, 3]; column-major lists a[0][0], a[1][0], a[0][1], ...
+        let col = [0.0, 10.0, 1.0, 11.0, 2.0, 12.0];
+        assert_eq!(
+            column_to_row_major(&[2, 3], &col),
+            vec![0.0, 1.0, 2.0, 10.0, 11.0, 12.0]
+        );
+        // 3-D: a[i][j][k] = 100 i + 10 j + k, shape [2, 2, 2]
+        let col3: Vec<f64> = (0..8)
+            .map(|f| {
+                let (i, j, k) = (f % 2, (f / 2) % 2, f / 4);
+                (100 * i + 10 * j + k) as f64
+            })
+            .collect();
+        assert_eq!(
+            column_to_row_major(&[2, 2, 2], &col3),
+            vec![0.0, 1.0, 10.0, 11.0, 100.0, 101.0, 110.0, 111.0]
+        );
+    }
+
+    #[test]
+    fn mat_variables_follow_a_colon() {
+        assert_eq!(split_var("v.mat:V"), ("v.mat", Some("V")));
+        assert_eq!(split_var("dir/v.MAT:data"), ("dir/v.MAT", Some("data")));
+        assert_eq!(split_var("v.npy"), ("v.npy", None));
+        assert_eq!(split_var("c:/x.npy"), ("c:/x.npy", None));
+        assert_eq!(split_var("v.mat"), ("v.mat", None));
+    }
+
+    #[test]
+    fn npy_orders_and_dtypes() {
+        use crate::format::npy;
+        let c = npy::encode_f32(&[2, 3], &[0.0, 1.0, 2.0, 10.0, 11.0, 12.0]);
+        let a = read_npy(&c).unwrap();
+        assert_eq!((a.shape.clone(), a.dtype), (vec![2, 3], "float32"));
+        assert_eq!(a.data, vec![0.0, 1.0, 2.0, 10.0, 11.0, 12.0]);
+        // the same array in Fortran order
+        let mut f = npy::encode_f64(&[2, 3], &[0.0, 10.0, 1.0, 11.0, 2.0, 12.0]);
+        let text = String::from_utf8_lossy(&f).into_owned();
+        let at = text.find("'fortran_order': False").unwrap();
+        f.splice(at..at + 22, b"'fortran_order': True ".iter().copied());
+        let a = read_npy(&f).unwrap();
+        assert_eq!(a.data, vec![0.0, 1.0, 2.0, 10.0, 11.0, 12.0]);
+        let ints = npy::encode_u16(&[2], &[1, 2]);
+        let e = read_npy(&ints).unwrap_err();
+        assert_eq!(e.field, "header.descr", "{e}");
+    }
+
+    #[test]
+    fn mat_headers_are_checked() {
+        let mut v73 = vec![b' '; 128];
+        v73[..19].copy_from_slice(b"MATLAB 7.3 MAT-file");
+        v73[124..126].copy_from_slice(&0x0200u16.to_le_bytes());
+        v73[126..128].copy_from_slice(b"IM");
+        let e = read_mat(&v73, None).unwrap_err();
+        assert!(e.to_string().contains("v7.3"), "{e}");
+        assert!(read_mat(b"not a mat file", None).is_err());
+        // a valid header with garbage after it: an error, not a panic
+        let mut junk = v73.clone();
+        junk[124..126].copy_from_slice(&0x0100u16.to_le_bytes());
+        junk.extend_from_slice(&[0xff; 64]);
+        assert!(read_mat(&junk, None).is_err());
+    }
+}

@@ -1,0 +1,193 @@
+//! UNTRUSTED: `hjrl import grid`: a value grid computed by another tool (numpy,
+//! hj_reachability, OptimizedDP, helperOC/ToolboxLS) becomes a `hjrl/cert/v1` grid
+//! certificate with the claims the user asks for, then `hjrl prove` writes its hints.
+//!
+//! Nothing here is trusted: the certificate binds the converted `.npy` by its sha256, and
+//! `hjrl-verify` checks the claims against that file alone. A conversion error can only make
+//! the certificate describe a different grid than the user meant (so the axis conventions
+//! are spelled out in proofs-notes/foreign_values.md and checked by tests against files the
+//! tools' own writers produce).
+
+pub mod array;
+pub mod layout;
+
+use crate::format::cert_v1::{Certificate, Claims, ValueKind, ValueRef, CERT_SCHEMA};
+use crate::format::decimal::Dec;
+use crate::format::error::InputError;
+use crate::format::limits::Limits;
+use crate::format::problem_model::ProblemModel;
+use crate::format::{npy, read_problem, sha256_hex};
+use crate::solve::write_cert::{dec_above, stem, write_atomic};
+use layout::TimeSlice;
+use std::path::{Path, PathBuf};
+
+/// What `hjrl import grid` is asked to do.
+#[derive(Clone, Debug)]
+pub struct GridImport {
+    pub problem: PathBuf,
+    /// `PATH` or `PATH.mat:VAR`.
+    pub values: String,
+    pub out: PathBuf,
+    /// `sign`, or `NAME=VALUE` for a claim of `hjrl/cert/v1`.
+    pub claims: Vec<String>,
+    pub time: TimeSlice,
+    pub limits: Limits,
+}
+
+/// What was written.
+#[derive(Clone, Debug)]
+pub struct Imported {
+    pub certificate: PathBuf,
+    pub value: PathBuf,
+    pub shape: Vec<usize>,
+    pub dtype: &'static str,
+    pub claims: Claims,
+    /// the slice taken from a time axis
+    pub time: Option<(layout::TimeAxis, usize)>,
+}
+
+/// Why an import stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum ImportError {
+    #[error("{0}")]
+    Input(#[from] InputError),
+    #[error("cannot write {path}: {source}")]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+/// Reads the problem and the foreign array, fits it to the grid and writes the `.npy` and the
+/// certificate (atomically, the certificate last). Proving is the caller's next step.
+pub fn import_grid(job: &GridImport) -> Result<Imported, ImportError> {
+    let lim = &job.limits;
+    let problem = read_problem(&job.problem, lim.max_bytes)?;
+    let model =
+        ProblemModel::from_format(&problem, lim).map_err(|e| e.in_file(&job.problem))?;
+    let claims = parse_claims(&job.claims, &model)?;
+    let (path, var) = array::split_var(&job.values);
+    let source = Path::new(path);
+    let foreign = array::read(source, var, lim.max_bytes)?;
+    let dtype = foreign.dtype;
+    let source_shape = foreign.shape.clone();
+    let shape: Vec<usize> = model.axes.iter().map(|a| a.nodes).collect();
+    let fitted = layout::fit(foreign, &shape, job.time).map_err(|e| e.in_file(source))?;
+
+    let dir = match job.out.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let write_err = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| ImportError::Write { path, source }
+    };
+    std::fs::create_dir_all(&dir).map_err(write_err(&dir))?;
+    let value_name = format!("{}.npy", stem(&job.out));
+    let bytes = if dtype == "float32" {
+        // exact: the entries were f32 and were widened exactly
+        let v: Vec<f32> = fitted.values.iter().map(|&x| x as f32).collect();
+        npy::encode_f32(&shape, &v)
+    } else {
+        npy::encode_f64(&shape, &fitted.values)
+    };
+    let value_path = dir.join(&value_name);
+    write_atomic(&value_path, &bytes).map_err(write_err(&value_path))?;
+    let provenance = serde_json::json!({
+        "producer": format!("hjrl {} import grid", env!("CARGO_PKG_VERSION")),
+        "source": path,
+        "variable": var,
+        "source_shape": source_shape,
+        "source_dtype": dtype,
+        "time_slice": fitted.time.map(|(axis, i)| serde_json::json!({
+            "axis": format!("{axis:?}").to_lowercase(), "index": i })),
+    });
+    let cert = Certificate {
+        schema: CERT_SCHEMA.to_string(),
+        problem,
+        value: ValueRef {
+            kind: ValueKind::Grid,
+            path: value_name,
+            sha256: sha256_hex(&bytes),
+            input: None,
+            layers: None,
+            output: None,
+        },
+        hints: None,
+        claims: claims.clone(),
+        solver: Some(provenance),
+    };
+    let mut text = serde_json::to_string_pretty(&cert).map_err(|e| ImportError::Write {
+        path: job.out.clone(),
+        source: std::io::Error::other(e),
+    })?;
+    text.push('\n');
+    write_atomic(&job.out, text.as_bytes()).map_err(write_err(&job.out))?;
+    Ok(Imported {
+        certificate: job.out.clone(),
+        value: value_path,
+        shape,
+        dtype,
+        claims,
+        time: fitted.time,
+    })
+}
+
+/// `--claim sign` (the BRT soundness claim: `zero_tolerance` 0 and `max_sign_mismatches` 0,
+/// unless given too) and `--claim NAME=VALUE`. A `bellman_residual` brings a
+/// `contraction_modulus` just above gamma when none is given.
+pub fn parse_claims(args: &[String], model: &ProblemModel) -> Result<Claims, InputError> {
+    let mut c = Claims::default();
+    if args.is_empty() {
+        return Err(InputError::invalid(
+            "--claim",
+            "say what the certificate claims: `--claim sign` (the BRT is sound cell by cell), `--claim bellman_residual=R`, ...",
+        ));
+    }
+    let mut sign = false;
+    for arg in args {
+        let bad = |msg: String| InputError::invalid("--claim", format!("`{arg}`: {msg}"));
+        if arg == "sign" {
+            sign = true;
+            continue;
+        }
+        let (name, value) = arg
+            .split_once('=')
+            .ok_or_else(|| bad("expected `sign` or NAME=VALUE".into()))?;
+        let dec = || Dec::parse(value).map_err(|e| bad(e.to_string()));
+        let count = || value.parse::<u64>().map_err(|e| bad(e.to_string()));
+        match name {
+            "bellman_residual" => c.bellman_residual = Some(dec()?),
+            "contraction_modulus" => c.contraction_modulus = Some(dec()?),
+            "lipschitz" => c.lipschitz = Some(dec()?),
+            "zero_tolerance" => c.zero_tolerance = Some(dec()?),
+            "max_sign_mismatches" => c.max_sign_mismatches = Some(count()?),
+            "min_sign_inside_cells" => c.min_sign_inside_cells = Some(dec()?),
+            "min_sign_outside_cells" => c.min_sign_outside_cells = Some(dec()?),
+            _ => {
+                return Err(bad(
+                    "unknown claim (bellman_residual, contraction_modulus, lipschitz, zero_tolerance, max_sign_mismatches, min_sign_inside_cells, min_sign_outside_cells)".into(),
+                ))
+            }
+        }
+    }
+    if sign {
+        c.zero_tolerance.get_or_insert_with(|| Dec::literal("0"));
+        c.max_sign_mismatches.get_or_insert(0);
+    }
+    if c.bellman_residual.is_some() && c.contraction_modulus.is_none() {
+        c.contraction_modulus = Some(modulus_above_gamma(model));
+    }
+    Ok(c)
+}
+
+/// A decimal just above gamma = e^{-lambda dt} (1 when lambda = 0).
+fn modulus_above_gamma(model: &ProblemModel) -> Dec {
+    use num_traits::{ToPrimitive, Zero};
+    if model.lambda.is_zero() {
+        return Dec::literal("1");
+    }
+    let x = (&model.lambda * &model.dt).to_f64().unwrap_or(0.0);
+    // exp is within an ulp or two; two steps up are above the true gamma
+    dec_above((-x).exp().next_up().next_up())
+}
