@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """Generates certificates/bad/ (the bad-input catalogue) and certificates/README.md.
 
-Deterministic, Python 3 standard library only. Nobody edits certificates/bad/ by hand:
+Deterministic; the Python 3 standard library, plus numpy and scipy for the foreign files of
+the import cases (scripts/make_bad_imports.py). Nobody edits certificates/bad/ by hand:
 change a case here and rerun
 
-    python3 scripts/make_bad_catalogue.py
+    .venv/bin/python scripts/make_bad_catalogue.py
 
 Input: the golden certificate certificates/good/di2d-51.cert.json and its value grid
 certificates/good/di2d-51.npy, made by
@@ -20,10 +21,12 @@ Output (the folder is emptied first):
     value file, and NAME.expect.json;
   - per solve case NAME: NAME.problem.json (certificates/problems/di2d-51.json edited) and
     NAME.expect.json;
+  - per import case NAME: NAME.npy or NAME.mat (a foreign value file, read against the 5 x 4
+    grid of import.problem.json) and NAME.expect.json;
   - certificates/README.md, with the table of every case.
 
-NAME.expect.json = {"command": "verify" | "solve", "exit": 2 (input error) or 1 (a claim is
-false), "message": substring the output must contain (it names the field), "file": the file
+NAME.expect.json = {"command": "verify" | "solve" | "import", "exit": 2 (input error) or 1 (a
+claim is false), ("values": the --values argument of an import case), "message": substring the output must contain (it names the field), "file": the file
 name the message must name}. tests/golden.rs runs every case through the real binary.
 """
 
@@ -464,6 +467,55 @@ solve_case("solve-dimension-9", "grid.axes: the solver handles state dimensions 
                                                    "b": [["1"] for _ in range(9)]}),
                            p["grid"].__setitem__("axes", [{"lo": "-1", "hi": "1", "nodes": 2}] * 9)))
 
+# ---------------------------------------------------------------- import cases: foreign files
+
+# the grid every foreign file is imported against: 5 x 4 nodes (not square, so that reversed
+# axes show in the shape)
+IMPORT_PROBLEM = {
+    "schema": "hjrl/problem/v1",
+    "name": "import-catalogue",
+    "description": "the grid of the catalogue's foreign files: 5 x 4 nodes",
+    "system": {"kind": "double_integrator"},
+    "controls": {"box": {"lo": ["-1"], "hi": ["1"]}, "actions": [["-1"], ["1"]]},
+    "cost": {"kind": "travel", "alpha": "1", "radius": "0.5", "coords": [0, 1]},
+    "mode": "reach", "lambda": "0", "dt": "0.05", "horizon": {"finite": "1"},
+    "grid": {"axes": [{"lo": "-2", "hi": "2", "nodes": 5}, {"lo": "-1.5", "hi": "1.5", "nodes": 4}],
+             "boundary": "clamp"},
+}
+
+
+IMPORT_VALUES = {}  # import case name -> the --values argument (FILE or FILE.mat:VAR)
+
+
+def import_cases():
+    """`hjrl import grid --problem bad/import.problem.json --values bad/FILE[:VAR] --claim
+    sign`; the files come from scripts/make_bad_imports.py (numpy and scipy)."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from make_bad_imports import foreign_files
+    files = foreign_files()
+    cases = [
+        ("import-wrong-shape.npy", "array: shape [5, 5] does not fit the problem's grid [5, 4]",
+         "np.save of a 5 x 5 array for the 5 x 4 grid"),
+        ("import-fortran-mislabeled.npy", "the grid's axes reversed",
+         "np.save(f, V.T): fortran_order True, shape (4, 5), the axes of the 5 x 4 grid reversed"),
+        ("import-nan.npy", "array[1, 2]: NaN at grid node [1, 2]", "a NaN at node (1, 2)"),
+        ("import-integer.npy", "header.descr: dtype `<i4`: a value grid must be float32 or float64",
+         "an int32 array"),
+        ("import-truncated.npy", "data: cannot read", "the last 7 bytes of the data cut off"),
+        ("import-no-variable.mat:V", "V: no numeric variable `V` in the file",
+         "savemat({'data': V}) imported as `:V`"),
+        ("import-several-variables.mat", "name the variable (`FILE.mat:VAR`)",
+         "savemat({'data': V, 'tau': t}) imported without a variable name"),
+        ("import-complex.mat", "data: a complex array", "savemat of a complex V"),
+        ("import-v73.mat", "header: a MATLAB v7.3 (HDF5) file", "a v7.3 (HDF5) header"),
+    ]
+    for values, message, description in cases:
+        fname = values.split(":")[0]
+        name = fname.rsplit(".", 1)[0]
+        CASES.append((name, "import", 2, message, fname, description, {fname: files[fname]}))
+        IMPORT_VALUES[name] = values
+
+
 # ---------------------------------------------------------------- cases made at test time (tests/golden.rs)
 
 RUNTIME = [
@@ -485,37 +537,44 @@ PENDING = [
 
 
 def main():
+    import_cases()
     names = [c[0] for c in CASES]
     assert len(names) == len(set(names)), "duplicate case names"
     os.makedirs(BAD, exist_ok=True)
     for f in os.listdir(BAD):
         os.remove(os.path.join(BAD, f))
-    out = {"base.npy": GOOD_NPY, "base.policy.npy": GOOD_POLICY}
+    out = {"base.npy": GOOD_NPY, "base.policy.npy": GOOD_POLICY,
+           "import.problem.json": dumps(IMPORT_PROBLEM)}
     for name, command, exit, message, file, description, files in CASES:
         out.update(files)
-        out[name + ".expect.json"] = dumps({"command": command, "exit": exit, "message": message, "file": file})
+        expect = {"command": command, "exit": exit, "message": message, "file": file}
+        if command == "import":
+            expect["values"] = IMPORT_VALUES[name]
+        out[name + ".expect.json"] = dumps(expect)
     for fname in sorted(out):
         with open(os.path.join(BAD, fname), "wb") as f:
             f.write(out[fname])
 
     rows = []
     for name, command, exit, message, file, description, files in CASES:
-        main_file = name + (".cert.json" if command == "verify" else ".problem.json")
+        main_file = {"verify": name + ".cert.json", "solve": name + ".problem.json"}.get(command, file)
         extra = [f for f in files if f != main_file]
         shown = "`bad/%s`%s" % (main_file, "".join(" + `%s`" % e for e in extra))
         rows.append("| %s | %s | `%s` | %d | %s: `` %s `` |" % (
-            shown, "make_bad_catalogue.py", "hjrl solve" if command == "solve" else "hjrl-verify",
+            shown, "make_bad_imports.py" if command == "import" else "make_bad_catalogue.py",
+            {"solve": "hjrl solve", "verify": "hjrl-verify"}.get(command, "hjrl import grid"),
             exit, description, message.replace("|", "\\|")))
     runtime_rows = ["| `%s` (no file) | tests/golden.rs at run time | `%s` | %d | %s: `` %s `` |" % (n, cmd, e, d, m)
                     for n, cmd, e, d, m in [(r[0], r[1], r[2], r[4], r[3]) for r in RUNTIME]]
     n_verify = sum(1 for c in CASES if c[1] == "verify")
+    n_import = sum(1 for c in CASES if c[1] == "import")
     readme = """# certificates/
 
 | folder | what |
 |---|---|
 | `problems/` | problem files (`hjrl/problem/v1`): the paper's presets and `di2d-51.json` (the golden certificate's problem) |
 | `good/` | `di2d-51.cert.json` + `di2d-51.npy` + `di2d-51.policy.npy`: a 51x51 Stage II-like certificate that verifies |
-| `bad/` | the bad-input catalogue: one input per case (`NAME.cert.json` or `NAME.problem.json`, with its own `NAME.npy` where the case is about the value file) and `NAME.expect.json` |
+| `bad/` | the bad-input catalogue: one input per case (`NAME.cert.json` or `NAME.problem.json`, with its own `NAME.npy` where the case is about the value file; a foreign `NAME.npy` / `NAME.mat` for `hjrl import grid` against `import.problem.json`) and `NAME.expect.json` |
 | `schema/` | JSON Schemas of the three formats (`hjrl schema problem\\|cert\\|report`) |
 | `training/` | training settings for `hjrl train --config` from the paper's appendix tables (`stage2`, `pdi4d`, `ci6d`) |
 
@@ -524,7 +583,7 @@ def main():
 ```sh
 cargo build --release
 target/release/hjrl solve certificates/problems/di2d-51.json -o certificates/good/di2d-51.cert.json
-python3 scripts/make_bad_catalogue.py     # rewrites certificates/bad/ and this README
+.venv/bin/python scripts/make_bad_catalogue.py   # rewrites certificates/bad/ and this README
 ```
 
 `hjrl solve` is deterministic in the grid (the `solver.seconds` statistic in the certificate
@@ -533,16 +592,18 @@ drop `solver` and `hints` and reference `bad/base.npy`, a byte copy of the golde
 
 ## Sidecars
 
-`NAME.expect.json` = `{"command": "verify" | "solve", "exit": 2 | 1, "message": "...", "file": "..."}`:
+`NAME.expect.json` = `{"command": "verify" | "solve" | "import", "exit": 2 | 1, "message": "...", "file": "..."}`
+(an import case adds `"values"`, the `--values` argument):
 `exit` 2 when the input cannot be checked or solved, 1 when it is readable but a claim is false;
 the output must contain `message` (which names the field) and `file` (the file the message is
 about). `tests/golden.rs` runs every case through the real binary (`hjrl-verify CERT --json
-REPORT` or `hjrl solve PROBLEM -o OUT`) and asserts the exit code, the message, the file name,
-that no output mentions a panic, and that nothing is left behind: for `solve`, neither `OUT` nor
+REPORT`, `hjrl solve PROBLEM -o OUT` or `hjrl import grid --problem bad/import.problem.json
+--values VALUES -o OUT --claim sign`) and asserts the exit code, the message, the file name,
+that no output mentions a panic, and that nothing is left behind: for `solve` and `import`, neither `OUT` nor
 its `.npy` siblings exist afterwards; for `verify`, the only file written is `REPORT`, whose
 verdict is `error` (exit 2, with the message in its `error` field) or `refuted` (exit 1).
 
-## The catalogue (%d cases in `bad/`: %d verify, %d solve; %d more made at test time)
+## The catalogue (%d cases in `bad/`: %d verify, %d solve, %d import; %d more made at test time)
 
 | file | made by | command | exit | case: message (substring) |
 |---|---|---|---|---|
@@ -555,7 +616,7 @@ verdict is `error` (exit 2, with the message in its `error` field) or `refuted` 
 | case | why pending |
 |---|---|
 %s
-""" % (len(CASES), n_verify, len(CASES) - n_verify, len(RUNTIME), "\n".join(rows), "\n".join(runtime_rows),
+""" % (len(CASES), n_verify, len(CASES) - n_verify - n_import, n_import, len(RUNTIME), "\n".join(rows), "\n".join(runtime_rows),
        "\n".join("| %s | %s |" % p for p in PENDING))
     with open(os.path.join(ROOT, "certificates", "README.md"), "w") as f:
         f.write(readme)

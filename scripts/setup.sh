@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Installs what building and testing hjrl needs on a fresh machine; quick when already done.
 #  - m4: needed to build GMP/MPFR from source for inari's `gmp` feature (exp, sin, ...).
-#  - .venv with numpy and safetensors: the independent numpy reference solver and the
-#    Python export path are exercised by the tests.
+#  - .venv with numpy, safetensors and scipy: the independent numpy reference solver, the
+#    Python export path and `hjrl import grid` (files written by np.save and
+#    scipy.io.savemat) are exercised by the tests.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if ! command -v m4 >/dev/null 2>&1; then
@@ -10,8 +11,8 @@ if ! command -v m4 >/dev/null 2>&1; then
   if [ "$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq m4 >/dev/null
   else sudo apt-get update -qq && sudo apt-get install -y -qq m4 >/dev/null; fi
 fi
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import numpy, safetensors" 2>/dev/null; then
-  echo "setup: creating .venv with numpy and safetensors" >&2
-  python3 -m venv .venv
-  .venv/bin/pip install -q --disable-pip-version-check numpy safetensors
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import numpy, safetensors, scipy" 2>/dev/null; then
+  echo "setup: creating .venv with numpy, safetensors and scipy" >&2
+  [ -x .venv/bin/python ] || python3 -m venv .venv
+  .venv/bin/pip install -q --disable-pip-version-check numpy safetensors scipy
 fi

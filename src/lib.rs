@@ -14,6 +14,7 @@
 //!   its results are re-checked, never trusted.
 //! - [`prove`] (untrusted): `hjrl prove`, the searches whose results the checker reads as
 //!   hints (`hints.sign`).
+//! - [`import`] (untrusted): `hjrl import grid`, values of other tools as certificates.
 //! - [`check`] (untrusted): `hjrl check`, the trusted checker run with those extras and
 //!   the pictures (`--plot`, `--hjb-plot`).
 //!
@@ -22,6 +23,7 @@
 
 pub mod check;
 pub mod experiment;
+pub mod import;
 pub mod learn;
 pub mod prove;
 pub mod search;

@@ -3,7 +3,8 @@
 //! - every case of `certificates/bad/` (made by `scripts/make_bad_catalogue.py`, described in
 //!   `certificates/README.md`): the exit code, the message naming the field, the file name,
 //!   no panic text, nothing left behind (`hjrl solve`: no `-o` target and no `.npy`
-//!   siblings; `hjrl-verify --json`: the report is the only file written, with verdict
+//!   siblings; `hjrl import grid` of a foreign file: nothing under `-o`'s folder;
+//!   `hjrl-verify --json`: the report is the only file written, with verdict
 //!   `error` or `refuted`), and the catalogue folder itself unchanged;
 //! - the cases that need the file system at run time: symlinks out of (refused) and inside
 //!   (allowed) the certificate's folder;
@@ -33,6 +34,8 @@ struct Expect {
     exit: i32,
     message: String,
     file: String,
+    /// `hjrl import grid --values`: the foreign file, with `:VAR` for a `.mat` variable.
+    values: Option<String>,
 }
 
 fn catalogue() -> Vec<Expect> {
@@ -55,6 +58,7 @@ fn catalogue() -> Vec<Expect> {
                 exit: v["exit"].as_i64().expect("exit") as i32,
                 message: s("message"),
                 file: s("file"),
+                values: v["values"].as_str().map(str::to_string),
             })
         })
         .collect();
@@ -150,6 +154,18 @@ fn run_case(e: &Expect) -> Result<(), String> {
                 .arg("--quiet"));
             (o, listing(tmp.path()))
         }
+        "import" => {
+            let values = e.values.as_deref().ok_or(format!("{what}: no `values`"))?;
+            let out = tmp.path().join("out");
+            let o = run(hjrl()
+                .args(["import", "grid", "--claim", "sign", "--quiet", "--problem"])
+                .arg(bad.join("import.problem.json"))
+                .arg("--values")
+                .arg(bad.join(values))
+                .arg("-o")
+                .arg(out.join("o.cert.json")));
+            (o, listing(tmp.path()))
+        }
         c => return Err(format!("{what}: unknown command {c}")),
     };
     let t = text(&o);
@@ -172,7 +188,8 @@ fn run_case(e: &Expect) -> Result<(), String> {
     }
     if !leftovers.is_empty() {
         return Err(format!(
-            "{what}: hjrl solve left files behind: {leftovers:?}"
+            "{what}: hjrl {} left files behind: {leftovers:?}",
+            e.command
         ));
     }
     Ok(())
@@ -187,6 +204,7 @@ fn bad_input_catalogue() {
     for e in &cases {
         let input = match e.command.as_str() {
             "verify" => format!("{}.cert.json", e.name),
+            "import" => e.file.clone(),
             _ => format!("{}.problem.json", e.name),
         };
         assert!(before.contains(&input), "{}: no {input}", e.name);

@@ -51,3 +51,8 @@ mod audit;
 /// unsharded run for N = 1, 2, 7 on Stage II, a finite horizon with sign, a 4D grid and a
 /// network; partials that do not belong together are refused.
 mod sharding;
+
+/// `hjrl import grid`: files written by np.save and scipy.io.savemat in hj_reachability's,
+/// helperOC's and OptimizedDP's layouts import equal to the source; a foreign level set gets
+/// a `sign` verdict; claims parsed or refused.
+mod import;

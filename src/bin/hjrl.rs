@@ -67,6 +67,12 @@ enum Cmd {
     /// `--plot` / `--hjb-plot`. It takes every `hjrl-verify` argument and gives the same exit
     /// codes.
     Check(Box<hjrl_check::cli::Args>),
+    /// Turn a value computed by another tool into a certificate with the claims asked for,
+    /// then prove it (proofs-notes/foreign_values.md says what each check means for it).
+    Import {
+        #[command(subcommand)]
+        which: ImportCmd,
+    },
     /// Run one of the paper's experiments (solve, verify, compare, draw).
     Experiment {
         #[command(subcommand)]
@@ -100,6 +106,108 @@ enum Cmd {
         #[arg(value_enum)]
         format: SchemaKind,
     },
+}
+
+#[derive(Subcommand)]
+enum ImportCmd {
+    /// A value grid from numpy, hj_reachability or OptimizedDP (`.npy`, float32 or float64,
+    /// C or Fortran order) or helperOC/ToolboxLS (`.mat` v5/v7): its shape must be the
+    /// problem's grid (nodes per axis, in the problem's axis order, both ends of every axis
+    /// included), optionally with one time axis first or last. Writes DIR/NAME.npy and the
+    /// certificate, then runs `hjrl prove` unless `--no-prove`.
+    Grid(ImportGridArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct ImportGridArgs {
+    /// The problem the values solve (hjrl/problem/v1): its grid fixes the shape.
+    #[arg(long)]
+    problem: PathBuf,
+    /// The values: `V.npy`, or `V.mat` / `V.mat:VAR` (VAR needed when the file has several).
+    #[arg(long, value_name = "V.npy|V.mat[:VAR]")]
+    values: String,
+    /// Where to write the certificate (DIR/NAME.cert.json; the grid goes to DIR/NAME.npy).
+    #[arg(short, long, value_name = "DIR/NAME.cert.json")]
+    output: PathBuf,
+    /// A claim: `sign` (every cell proved inside the true BRT has V < 0, every cell proved
+    /// outside has V >= 0: zero_tolerance 0 and max_sign_mismatches 0 unless given too), or
+    /// NAME=VALUE (bellman_residual, contraction_modulus, lipschitz, zero_tolerance,
+    /// max_sign_mismatches, min_sign_inside_cells, min_sign_outside_cells). Repeatable.
+    #[arg(long = "claim", value_name = "sign|NAME=VALUE", required = true)]
+    claims: Vec<String>,
+    /// With one axis more than the grid: which is time [default: the one that fits].
+    #[arg(long, value_enum)]
+    time_axis: Option<hjrl::import::layout::TimeAxis>,
+    /// The time slice to take (negative from the end; -1, the last, is the final tube in
+    /// helperOC's, OptimizedDP's and hj_reachability's backward-time arrays).
+    #[arg(long, default_value_t = -1, allow_negative_numbers = true)]
+    time_index: i64,
+    /// Bisection depth of undecided cells in the `sign` search (see `hjrl prove`).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=8))]
+    sign_depth: Option<u32>,
+    /// Write the certificate only (run `hjrl prove` on it later).
+    #[arg(long)]
+    no_prove: bool,
+    /// Refuse input files larger than this many bytes.
+    #[arg(long, default_value_t = DEFAULT_MAX_BYTES)]
+    max_bytes: u64,
+    /// Most grid nodes accepted.
+    #[arg(long, default_value_t = DEFAULT_MAX_NODES)]
+    max_nodes: u64,
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+fn run_import_grid(a: ImportGridArgs) -> Result<(), Failure> {
+    let limits = Limits {
+        max_nodes: a.max_nodes,
+        max_bytes: a.max_bytes,
+        ..Default::default()
+    };
+    let job = hjrl::import::GridImport {
+        problem: a.problem,
+        values: a.values,
+        out: a.output,
+        claims: a.claims,
+        time: hjrl::import::layout::TimeSlice {
+            axis: a.time_axis,
+            index: a.time_index,
+        },
+        limits,
+    };
+    let done = match hjrl::import::import_grid(&job) {
+        Ok(d) => d,
+        Err(hjrl::import::ImportError::Input(e)) => return Err(Failure::Input(e)),
+        Err(e) => return Err(Failure::Other(anyhow::anyhow!(e))),
+    };
+    if !a.quiet {
+        let time = done
+            .time
+            .map(|(axis, i)| format!(", time slice {i} of the {axis:?} axis").to_lowercase())
+            .unwrap_or_default();
+        println!(
+            "imported: {} ({} grid {:?}{time}) and {}",
+            done.value.display(),
+            done.dtype,
+            done.shape,
+            done.certificate.display()
+        );
+    }
+    if a.no_prove {
+        return Ok(());
+    }
+    let opts = hjrl::prove::ProveOptions {
+        sign_depth: a.sign_depth,
+        ..Default::default()
+    };
+    run_prove(
+        &done.certificate,
+        &opts,
+        None,
+        limits.max_bytes,
+        limits.max_nodes,
+        a.quiet,
+    )
 }
 
 #[derive(Subcommand)]
@@ -685,6 +793,9 @@ fn main() -> ExitCode {
     let result = match cli.cmd {
         Cmd::Solve(a) => run_solve(a),
         Cmd::Check(a) => return hjrl::check::run(&a),
+        Cmd::Import {
+            which: ImportCmd::Grid(a),
+        } => run_import_grid(a),
         Cmd::Prove {
             cert,
             search,

@@ -136,7 +136,7 @@ fn mat_version(bytes: &[u8]) -> Result<(), InputError> {
         0x0100 => Ok(()),
         0x0200 => Err(InputError::invalid(
             "header",
-            "a MATLAB v7.3 (HDF5) file: not read (no pure-Rust HDF5 reader is well kept enough to trust with it); save with `save(file, 'V', '-v7')` or write a .npy",
+            "a MATLAB v7.3 (HDF5) file: not read (the well-kept HDF5 crates bind the C HDF5 library, which hjrl does not link); save with `save(file, 'V', '-v7')` or write a .npy",
         )),
         v => Err(InputError::invalid("header", format!("MAT-file version {v:#06x}"))),
     }
@@ -154,7 +154,7 @@ pub fn read_mat(bytes: &[u8], var: Option<&str>) -> Result<ForeignArray, InputEr
                 format!("no numeric variable `{v}` in the file (it has: {names:?})"),
             )
         })?,
-        None => match file.arrays() {
+        None => match file.arrays().as_slice() {
             [one] => one,
             _ => {
                 return Err(InputError::invalid(

@@ -182,7 +182,15 @@ mod tests {
         assert_eq!(f.time, Some((TimeAxis::Last, 1)));
         assert_eq!(f.values[..3], [1.0, 3.0, 5.0]);
         // first axis time (hj_reachability): V[t, x, y]
-        let f = fit(arr(&[5, 3, 4]), &[3, 4], TimeSlice { axis: None, index: 0 }).unwrap();
+        let f = fit(
+            arr(&[5, 3, 4]),
+            &[3, 4],
+            TimeSlice {
+                axis: None,
+                index: 0,
+            },
+        )
+        .unwrap();
         assert_eq!(f.time, Some((TimeAxis::First, 0)));
         assert_eq!(f.values[..3], [0.0, 1.0, 2.0]);
         // both readings possible: must be told

@@ -63,9 +63,8 @@ pub enum ImportError {
 pub fn import_grid(job: &GridImport) -> Result<Imported, ImportError> {
     let lim = &job.limits;
     let problem = read_problem(&job.problem, lim.max_bytes)?;
-    let model =
-        ProblemModel::from_format(&problem, lim).map_err(|e| e.in_file(&job.problem))?;
-    let claims = parse_claims(&job.claims, &model)?;
+    let model = ProblemModel::from_format(&problem, lim).map_err(|e| e.in_file(&job.problem))?;
+    let claims = parse_claims(&job.claims)?;
     let (path, var) = array::split_var(&job.values);
     let source = Path::new(path);
     let foreign = array::read(source, var, lim.max_bytes)?;
@@ -73,6 +72,8 @@ pub fn import_grid(job: &GridImport) -> Result<Imported, ImportError> {
     let source_shape = foreign.shape.clone();
     let shape: Vec<usize> = model.axes.iter().map(|a| a.nodes).collect();
     let fitted = layout::fit(foreign, &shape, job.time).map_err(|e| e.in_file(source))?;
+
+    let claims = with_required_claims(claims, &model, &fitted.values)?;
 
     let dir = match job.out.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
@@ -133,10 +134,36 @@ pub fn import_grid(job: &GridImport) -> Result<Imported, ImportError> {
     })
 }
 
+/// Every grid certificate claims a `contraction_modulus` and a `bellman_residual` (the
+/// checker refuses one without them): when the user asked for neither, the modulus is the
+/// problem's gamma rounded up and the residual the measured f64 distance to hjrl's scheme
+/// ([`crate::solve::distance_to_scheme`]) with a margin for rounding, so that the rows report
+/// the gap between the schemes rather than fail on a missing claim.
+fn with_required_claims(
+    mut c: Claims,
+    model: &ProblemModel,
+    values: &[f64],
+) -> Result<Claims, InputError> {
+    c.contraction_modulus
+        .get_or_insert_with(|| modulus_above_gamma(model));
+    if c.bellman_residual.is_none() {
+        let d = crate::solve::distance_to_scheme(model, values)
+            .map_err(|e| InputError::invalid("grid.axes", e.to_string()))?;
+        let steps = match model.horizon {
+            crate::format::problem_model::HorizonModel::Finite { steps, .. } => steps as f64,
+            crate::format::problem_model::HorizonModel::Infinite => 1.0,
+        };
+        let vmax = values.iter().fold(1.0f64, |a, v| a.max(v.abs())) + d;
+        // the f64 recursion and the f64 distance are within this of the exact ones
+        let margin = 1e-12 + steps * 16.0 * f64::EPSILON * vmax + d * 1e-9;
+        c.bellman_residual = Some(dec_above(d + margin));
+    }
+    Ok(c)
+}
+
 /// `--claim sign` (the BRT soundness claim: `zero_tolerance` 0 and `max_sign_mismatches` 0,
-/// unless given too) and `--claim NAME=VALUE`. A `bellman_residual` brings a
-/// `contraction_modulus` just above gamma when none is given.
-pub fn parse_claims(args: &[String], model: &ProblemModel) -> Result<Claims, InputError> {
+/// unless given too) and `--claim NAME=VALUE`.
+pub fn parse_claims(args: &[String]) -> Result<Claims, InputError> {
     let mut c = Claims::default();
     if args.is_empty() {
         return Err(InputError::invalid(
@@ -174,9 +201,6 @@ pub fn parse_claims(args: &[String], model: &ProblemModel) -> Result<Claims, Inp
     if sign {
         c.zero_tolerance.get_or_insert_with(|| Dec::literal("0"));
         c.max_sign_mismatches.get_or_insert(0);
-    }
-    if c.bellman_residual.is_some() && c.contraction_modulus.is_none() {
-        c.contraction_modulus = Some(modulus_above_gamma(model));
     }
     Ok(c)
 }

@@ -112,6 +112,37 @@ pub fn solve(
     }
 }
 
+/// An f64 estimate (not a proof) of the distance the checker's `bellman_residual` /
+/// `finite_horizon` row measures for an arbitrary grid `v` of the problem's shape (one another
+/// tool computed, say): max_i |v_i - (T v)_i| for an infinite horizon, max_i |v_i - (R^K
+/// init)_i| for a finite one (the problem's own K-step recursion, solved here).
+pub fn distance_to_scheme(m: &ProblemModel, v: &[f64]) -> Result<f64, SolveError> {
+    match m.dim {
+        1 => Ok(distance_d::<1>(m, v)),
+        2 => Ok(distance_d::<2>(m, v)),
+        3 => Ok(distance_d::<3>(m, v)),
+        4 => Ok(distance_d::<4>(m, v)),
+        5 => Ok(distance_d::<5>(m, v)),
+        6 => Ok(distance_d::<6>(m, v)),
+        7 => Ok(distance_d::<7>(m, v)),
+        8 => Ok(distance_d::<8>(m, v)),
+        d => Err(SolveError::Dimension(d)),
+    }
+}
+
+fn distance_d<const D: usize>(m: &ProblemModel, v: &[f64]) -> f64 {
+    match m.horizon {
+        HorizonModel::Finite { .. } => {
+            let sol = solve_d::<D>(m, &SolveOptions::from_model(m), &|_, _| {});
+            v.iter()
+                .zip(&sol.values)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+        }
+        HorizonModel::Infinite => build_operator::<D>(m).residual(v).0,
+    }
+}
+
 /// Builds the f64 operator of a validated problem.
 pub fn build_operator<const D: usize>(m: &ProblemModel) -> Operator<D> {
     let grid = Lattice::new(

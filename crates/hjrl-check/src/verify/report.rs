@@ -69,6 +69,10 @@ impl Report {
     }
 }
 
+/// Appended to the grid rows that measure a distance to hjrl's operator (`bellman_residual`,
+/// `finite_horizon`): what that distance means for a value hjrl did not compute.
+pub const SCHEME_GAP: &str = "; the distance to hjrl's own semi-Lagrangian scheme on this grid: for a value computed by another scheme, the gap between the two schemes, not an error (proofs-notes/foreign_values.md)";
+
 /// The `hjrl/report/v1` document of a run that could not check its input.
 pub fn error_wire(inputs: Inputs, err: &InputError, elapsed: Duration) -> report_v1::Report {
     report_v1::Report {

@@ -87,7 +87,7 @@ pub fn check(m: &IntervalModel, claim: Option<&Dec>, r: &Residual) -> CheckRepor
             format!(
                 "claims.bellman_residual: missing; proved max_i |V_i - (TV)_i| <= {} (at {at})",
                 print_upper(r.hi)
-            ),
+            ) + report::SCHEME_GAP,
         );
     };
     let claimed_residual = claim.to_rational();
@@ -113,7 +113,7 @@ pub fn check(m: &IntervalModel, claim: Option<&Dec>, r: &Residual) -> CheckRepor
         pass,
         Some(claim.to_string()),
         proved,
-        detail,
+        detail + report::SCHEME_GAP,
     )
 }
 

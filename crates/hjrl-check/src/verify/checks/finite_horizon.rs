@@ -119,7 +119,7 @@ pub fn check(m: &IntervalModel, claim: Option<&Dec>, r: &FiniteResult) -> CheckR
             format!(
                 "claims.bellman_residual: missing; proved max_i |V_i - {what}| <= {} ({widest})",
                 print_upper(r.distance_hi)
-            ),
+            ) + report::SCHEME_GAP,
         );
     };
     let claimed_residual = claim.to_rational();
@@ -149,6 +149,6 @@ pub fn check(m: &IntervalModel, claim: Option<&Dec>, r: &FiniteResult) -> CheckR
         pass,
         Some(claim.to_string()),
         proved,
-        detail,
+        detail + report::SCHEME_GAP,
     )
 }
