@@ -13,6 +13,7 @@ for t in $(sed -n 's/^name = "\(.*\)"$/\1/p' Cargo.toml | grep -v hjrl-fuzz); do
   seeds="$(case $t in
     npy_parse) echo seeds/npy ../certificates/good ../certificates/bad;;
     safetensors_parse) echo seeds/safetensors ../certificates/bad;;
+    foreign_parse) echo seeds/npy ../certificates/bad;;
     bellman_differential) echo seeds/bellman;;
     checker_soundness) echo seeds/soundness;;
     partial_combine) echo seeds/combine;;

@@ -514,6 +514,15 @@ def import_cases():
         name = fname.rsplit(".", 1)[0]
         CASES.append((name, "import", 2, message, fname, description, {fname: files[fname]}))
         IMPORT_VALUES[name] = values
+    from make_bad_imports import onnx_files
+    models = onnx_files()
+    for fname, message, description in [
+        ("onnx-unsupported-op.onnx", "node `act0` (Relu): unsupported op `Relu`",
+         "a 2-4-1 MLP with a Relu where a SIREN has Sin (the onnx package)"),
+        ("onnx-truncated.onnx", "not a readable ONNX model", "a valid model cut in half"),
+    ]:
+        name = fname.rsplit(".", 1)[0]
+        CASES.append((name, "import-onnx", 2, message, fname, description, {fname: models[fname]}))
 
 
 # ---------------------------------------------------------------- cases made at test time (tests/golden.rs)
@@ -550,6 +559,8 @@ def main():
         expect = {"command": command, "exit": exit, "message": message, "file": file}
         if command == "import":
             expect["values"] = IMPORT_VALUES[name]
+        if command == "import-onnx":
+            expect["values"] = file
         out[name + ".expect.json"] = dumps(expect)
     for fname in sorted(out):
         with open(os.path.join(BAD, fname), "wb") as f:
@@ -561,13 +572,13 @@ def main():
         extra = [f for f in files if f != main_file]
         shown = "`bad/%s`%s" % (main_file, "".join(" + `%s`" % e for e in extra))
         rows.append("| %s | %s | `%s` | %d | %s: `` %s `` |" % (
-            shown, "make_bad_imports.py" if command == "import" else "make_bad_catalogue.py",
-            {"solve": "hjrl solve", "verify": "hjrl-verify"}.get(command, "hjrl import grid"),
+            shown, "make_bad_imports.py" if command.startswith("import") else "make_bad_catalogue.py",
+            {"solve": "hjrl solve", "verify": "hjrl-verify", "import-onnx": "hjrl import onnx"}.get(command, "hjrl import grid"),
             exit, description, message.replace("|", "\\|")))
     runtime_rows = ["| `%s` (no file) | tests/golden.rs at run time | `%s` | %d | %s: `` %s `` |" % (n, cmd, e, d, m)
                     for n, cmd, e, d, m in [(r[0], r[1], r[2], r[4], r[3]) for r in RUNTIME]]
     n_verify = sum(1 for c in CASES if c[1] == "verify")
-    n_import = sum(1 for c in CASES if c[1] == "import")
+    n_import = sum(1 for c in CASES if c[1].startswith("import"))
     readme = """# certificates/
 
 | folder | what |

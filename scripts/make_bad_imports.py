@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """The bad foreign files of the catalogue (certificates/bad/import-*), each written the way
 the tool it imitates writes it (np.save, scipy.io.savemat), for the 5 x 4 grid of
-certificates/bad/import.problem.json. scripts/make_bad_catalogue.py calls `foreign_files()`;
-it needs numpy and scipy (the .venv of scripts/setup.sh has both).
+certificates/bad/import.problem.json, and the bad ONNX models (certificates/bad/onnx-*), written
+by the onnx package. scripts/make_bad_catalogue.py calls `foreign_files()` and `onnx_files()`;
+they need numpy, scipy and onnx (`.venv/bin/pip install onnx`).
 """
 import io
 
@@ -53,4 +54,33 @@ def foreign_files():
                                              "tau": np.linspace(0, 1, 3)}),
         "import-complex.mat": mat({"data": V * (1 + 1j)}),
         "import-v73.mat": v73(),
+    }
+
+
+def onnx_files():
+    """name -> bytes of every bad ONNX model (2-4-1 SIREN-like graphs)."""
+    from onnx import TensorProto as T
+    from onnx import helper as h
+    from onnx import numpy_helper as nh
+
+    rng = np.random.default_rng(3)
+    inits = [nh.from_array(rng.uniform(-1, 1, (4, 2)).astype(np.float32), "W0"),
+             nh.from_array(np.zeros(4, np.float32), "B0"),
+             nh.from_array(rng.uniform(-1, 1, (1, 4)).astype(np.float32), "W1"),
+             nh.from_array(np.zeros(1, np.float32), "B1")]
+
+    def model(act):
+        nodes = [h.make_node("Gemm", ["x", "W0", "B0"], ["g0"], name="fc0", transB=1),
+                 h.make_node(act, ["g0"], ["a0"], name="act0"),
+                 h.make_node("Gemm", ["a0", "W1", "B1"], ["y"], name="fc1", transB=1)]
+        g = h.make_graph(nodes, "net", [h.make_tensor_value_info("x", T.FLOAT, [None, 2])],
+                         [h.make_tensor_value_info("y", T.FLOAT, [None, 1])], inits)
+        m = h.make_model(g, opset_imports=[h.make_opsetid("", 17)], producer_name="make_bad_imports")
+        m.ir_version = 8
+        return m.SerializeToString()
+
+    good = model("Sin")
+    return {
+        "onnx-unsupported-op.onnx": model("Relu"),
+        "onnx-truncated.onnx": good[: len(good) // 2],
     }

@@ -3,7 +3,8 @@
 //! - every case of `certificates/bad/` (made by `scripts/make_bad_catalogue.py`, described in
 //!   `certificates/README.md`): the exit code, the message naming the field, the file name,
 //!   no panic text, nothing left behind (`hjrl solve`: no `-o` target and no `.npy`
-//!   siblings; `hjrl import grid` of a foreign file: nothing under `-o`'s folder;
+//!   siblings; `hjrl import grid` / `hjrl import onnx` of a foreign file: nothing under
+//!   `-o`'s folder;
 //!   `hjrl-verify --json`: the report is the only file written, with verdict
 //!   `error` or `refuted`), and the catalogue folder itself unchanged;
 //! - the cases that need the file system at run time: symlinks out of (refused) and inside
@@ -166,6 +167,17 @@ fn run_case(e: &Expect) -> Result<(), String> {
                 .arg(out.join("o.cert.json")));
             (o, listing(tmp.path()))
         }
+        "import-onnx" => {
+            let out = tmp.path().join("out");
+            let o = run(hjrl()
+                .args(["import", "onnx", "--quiet", "--no-prove"])
+                .arg(bad.join(&e.file))
+                .arg("--problem")
+                .arg(root().join("certificates/problems/di2d-stage2.json"))
+                .arg("-o")
+                .arg(out.join("o.cert.json")));
+            (o, listing(tmp.path()))
+        }
         c => return Err(format!("{what}: unknown command {c}")),
     };
     let t = text(&o);
@@ -204,7 +216,7 @@ fn bad_input_catalogue() {
     for e in &cases {
         let input = match e.command.as_str() {
             "verify" => format!("{}.cert.json", e.name),
-            "import" => e.file.clone(),
+            "import" | "import-onnx" => e.file.clone(),
             _ => format!("{}.problem.json", e.name),
         };
         assert!(before.contains(&input), "{}: no {input}", e.name);

@@ -56,3 +56,7 @@ mod sharding;
 /// helperOC's and OptimizedDP's layouts import equal to the source; a foreign level set gets
 /// a `sign` verdict; claims parsed or refused.
 mod import;
+
+/// `hjrl import onnx`: SIREN-like ONNX models (written by the onnx package) converted and
+/// compared with onnxruntime; proved and verified; unsupported ops refused by node.
+mod import_onnx;

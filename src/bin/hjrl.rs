@@ -116,6 +116,87 @@ enum ImportCmd {
     /// included), optionally with one time axis first or last. Writes DIR/NAME.npy and the
     /// certificate, then runs `hjrl prove` unless `--no-prove`.
     Grid(ImportGridArgs),
+    /// A SIREN-like MLP from an ONNX file (Gemm or MatMul + Add layers, each with an optional
+    /// Mul by a scalar constant and a Sin, the last linear; anything else is refused by node
+    /// name and op type). Writes DIR/NAME.safetensors (the weights as stored) and the
+    /// certificate, then runs `hjrl prove` (with `--tighten` when no residual is claimed: the
+    /// certificate then claims what the checker proves).
+    Onnx(ImportOnnxArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct ImportOnnxArgs {
+    /// The ONNX model: one state input, one value output.
+    model: PathBuf,
+    /// The problem the network is a value of (hjrl/problem/v1, infinite horizon).
+    #[arg(long)]
+    problem: PathBuf,
+    /// Where to write the certificate (DIR/NAME.cert.json; the weights go to
+    /// DIR/NAME.safetensors).
+    #[arg(short, long, value_name = "DIR/NAME.cert.json")]
+    output: PathBuf,
+    /// A claim NAME=VALUE (bellman_residual, lipschitz, hjb_residual, ...). Repeatable.
+    #[arg(long = "claim", value_name = "NAME=VALUE")]
+    claims: Vec<String>,
+    /// The input map z = scale x + offset the network's first layer sees, one decimal per
+    /// state coordinate, comma-separated [default: 1 each].
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    input_scale: Option<Vec<String>>,
+    /// See `--input-scale` [default: 0 each].
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    input_offset: Option<Vec<String>>,
+    /// Write the certificate only (run `hjrl prove` on it later).
+    #[arg(long)]
+    no_prove: bool,
+    /// Refuse input files larger than this many bytes.
+    #[arg(long, default_value_t = DEFAULT_MAX_BYTES)]
+    max_bytes: u64,
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+fn run_import_onnx(a: ImportOnnxArgs) -> Result<(), Failure> {
+    let limits = Limits {
+        max_bytes: a.max_bytes,
+        ..Default::default()
+    };
+    let job = hjrl::import::network::OnnxImport {
+        problem: a.problem,
+        model: a.model,
+        out: a.output,
+        claims: a.claims,
+        input_scale: a.input_scale,
+        input_offset: a.input_offset,
+        limits,
+    };
+    let done = match hjrl::import::network::import_onnx(&job) {
+        Ok(d) => d,
+        Err(hjrl::import::ImportError::Input(e)) => return Err(Failure::Input(e)),
+        Err(e) => return Err(Failure::Other(anyhow::anyhow!(e))),
+    };
+    if !a.quiet {
+        println!(
+            "imported: {} (SIREN {:?}) and {}",
+            done.weights.display(),
+            done.widths,
+            done.certificate.display()
+        );
+    }
+    if a.no_prove {
+        return Ok(());
+    }
+    let opts = hjrl::prove::ProveOptions {
+        tighten: done.tighten,
+        ..Default::default()
+    };
+    run_prove(
+        &done.certificate,
+        &opts,
+        None,
+        limits.max_bytes,
+        limits.max_nodes,
+        a.quiet,
+    )
 }
 
 #[derive(clap::Args, Debug)]
@@ -796,6 +877,9 @@ fn main() -> ExitCode {
         Cmd::Import {
             which: ImportCmd::Grid(a),
         } => run_import_grid(a),
+        Cmd::Import {
+            which: ImportCmd::Onnx(a),
+        } => run_import_onnx(a),
         Cmd::Prove {
             cert,
             search,

@@ -83,19 +83,37 @@ pub fn read_npy(bytes: &[u8]) -> Result<ForeignArray, InputError> {
         .map_err(|_| InputError::invalid("header.shape", "an axis too long for this machine"))?;
     let fortran = file.order() == npyz::Order::Fortran;
     let descr = file.dtype().descr();
-    let (data, dtype) = match descr.trim_matches('\'') {
-        "<f8" | ">f8" => (file.into_vec::<f64>(), "float64"),
-        "<f4" | ">f4" => (
-            file.into_vec::<f32>()
-                .map(|v| v.into_iter().map(f64::from).collect()),
-            "float32",
-        ),
+    let descr = descr.trim_matches('\'');
+    let (item, dtype) = match descr {
+        "<f8" | ">f8" => (8, "float64"),
+        "<f4" | ">f4" => (4, "float32"),
         other => {
             return Err(InputError::invalid(
                 "header.descr",
                 format!("dtype `{other}`: a value grid must be float32 or float64"),
             ))
         }
+    };
+    // the header's shape must fit in the bytes present before anything is allocated for it
+    let fits = shape
+        .iter()
+        .try_fold(1usize, |a, &s| a.checked_mul(s))
+        .and_then(|n| n.checked_mul(item))
+        .is_some_and(|need| need <= bytes.len());
+    if !fits {
+        return Err(InputError::invalid(
+            "header.shape",
+            format!(
+                "shape {shape:?} needs more data than the file's {} bytes",
+                bytes.len()
+            ),
+        ));
+    }
+    let data = if item == 8 {
+        file.into_vec::<f64>()
+    } else {
+        file.into_vec::<f32>()
+            .map(|v| v.into_iter().map(f64::from).collect())
     };
     let data = data.map_err(|e| InputError::invalid("data", format!("cannot read: {e}")))?;
     let expected: usize = shape.iter().product();

@@ -10,6 +10,8 @@
 
 pub mod array;
 pub mod layout;
+pub mod network;
+pub mod onnx;
 
 use crate::format::cert_v1::{Certificate, Claims, ValueKind, ValueRef, CERT_SCHEMA};
 use crate::format::decimal::Dec;
@@ -64,6 +66,13 @@ pub fn import_grid(job: &GridImport) -> Result<Imported, ImportError> {
     let lim = &job.limits;
     let problem = read_problem(&job.problem, lim.max_bytes)?;
     let model = ProblemModel::from_format(&problem, lim).map_err(|e| e.in_file(&job.problem))?;
+    if job.claims.is_empty() {
+        return Err(InputError::invalid(
+            "--claim",
+            "say what the certificate claims: `--claim sign` (the BRT is sound cell by cell), `--claim bellman_residual=R`, ...",
+        )
+        .into());
+    }
     let claims = parse_claims(&job.claims)?;
     let (path, var) = array::split_var(&job.values);
     let source = Path::new(path);
@@ -165,12 +174,6 @@ fn with_required_claims(
 /// unless given too) and `--claim NAME=VALUE`.
 pub fn parse_claims(args: &[String]) -> Result<Claims, InputError> {
     let mut c = Claims::default();
-    if args.is_empty() {
-        return Err(InputError::invalid(
-            "--claim",
-            "say what the certificate claims: `--claim sign` (the BRT is sound cell by cell), `--claim bellman_residual=R`, ...",
-        ));
-    }
     let mut sign = false;
     for arg in args {
         let bad = |msg: String| InputError::invalid("--claim", format!("`{arg}`: {msg}"));
@@ -206,7 +209,7 @@ pub fn parse_claims(args: &[String]) -> Result<Claims, InputError> {
 }
 
 /// A decimal just above gamma = e^{-lambda dt} (1 when lambda = 0).
-fn modulus_above_gamma(model: &ProblemModel) -> Dec {
+pub(crate) fn modulus_above_gamma(model: &ProblemModel) -> Dec {
     use num_traits::{ToPrimitive, Zero};
     if model.lambda.is_zero() {
         return Dec::literal("1");
