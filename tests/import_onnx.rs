@@ -137,7 +137,7 @@ fn onnx_models_convert_to_what_onnxruntime_computes() {
         ("gemm64", "gemm", true),
     ] {
         model(d, name, style, 30.0, double);
-        let o = import(d, name, &["--no-prove"]);
+        let o = import(d, name, &["--no-prove", "--claim", "bellman_residual=1"]);
         assert_eq!(code(&o), 0, "{name}: {}", text(&o));
         assert_matches_ort(d, name);
         let c = read_json(&d.join(format!("out/{name}.cert.json")));
@@ -190,4 +190,15 @@ fn unsupported_ops_and_wrong_inputs_are_refused() {
     let t = text(&o);
     assert_eq!(code(&o), 2, "{t}");
     assert!(t.contains("graph.input") && t.contains("2 inputs"), "{t}");
+    // claims without a residual, or no claim and no proof: refused (no placeholder left)
+    for extra in [&["--claim", "lipschitz=5"][..], &["--no-prove"][..]] {
+        let o = import(d, "two", extra);
+        let t = text(&o);
+        assert_eq!(code(&o), 2, "{extra:?}: {t}");
+        assert!(
+            t.contains("--claim") && t.contains("bellman_residual"),
+            "{t}"
+        );
+    }
+    assert!(!d.join("out").exists(), "nothing written");
 }

@@ -135,7 +135,9 @@ struct ImportOnnxArgs {
     /// DIR/NAME.safetensors).
     #[arg(short, long, value_name = "DIR/NAME.cert.json")]
     output: PathBuf,
-    /// A claim NAME=VALUE (bellman_residual, lipschitz, hjb_residual, ...). Repeatable.
+    /// A claim NAME=VALUE (bellman_residual, lipschitz, hjb_residual, ...). Repeatable. With
+    /// none, the certificate claims what `hjrl prove --tighten` proves; with any, it must
+    /// include bellman_residual.
     #[arg(long = "claim", value_name = "NAME=VALUE")]
     claims: Vec<String>,
     /// The input map z = scale x + offset the network's first layer sees, one decimal per
@@ -165,6 +167,7 @@ fn run_import_onnx(a: ImportOnnxArgs) -> Result<(), Failure> {
         model: a.model,
         out: a.output,
         claims: a.claims,
+        prove: !a.no_prove,
         input_scale: a.input_scale,
         input_offset: a.input_offset,
         limits,
@@ -182,21 +185,25 @@ fn run_import_onnx(a: ImportOnnxArgs) -> Result<(), Failure> {
             done.certificate.display()
         );
     }
-    if a.no_prove {
-        return Ok(());
-    }
     let opts = hjrl::prove::ProveOptions {
         tighten: done.tighten,
         ..Default::default()
     };
-    run_prove(
-        &done.certificate,
-        &opts,
-        None,
-        limits.max_bytes,
-        limits.max_nodes,
-        a.quiet,
-    )
+    prove_imported(&done.certificate, &opts, !a.no_prove, &limits, a.quiet)
+}
+
+/// `hjrl prove` on a certificate `hjrl import` wrote, unless `--no-prove`.
+fn prove_imported(
+    cert: &std::path::Path,
+    opts: &hjrl::prove::ProveOptions,
+    prove: bool,
+    limits: &Limits,
+    quiet: bool,
+) -> Result<(), Failure> {
+    if !prove {
+        return Ok(());
+    }
+    run_prove(cert, opts, None, limits.max_bytes, limits.max_nodes, quiet)
 }
 
 #[derive(clap::Args, Debug)]
@@ -219,8 +226,9 @@ struct ImportGridArgs {
     /// With one axis more than the grid: which is time [default: the one that fits].
     #[arg(long, value_enum)]
     time_axis: Option<hjrl::import::layout::TimeAxis>,
-    /// The time slice to take (negative from the end; -1, the last, is the final tube in
-    /// helperOC's, OptimizedDP's and hj_reachability's backward-time arrays).
+    /// The time slice to take (negative from the end; -1, the last, is the final tube of
+    /// helperOC's and hj_reachability's arrays; OptimizedDP's `HJSolver` stores the initial
+    /// value last and the final tube at 0: pass `--time-index 0`).
     #[arg(long, default_value_t = -1, allow_negative_numbers = true)]
     time_index: i64,
     /// Bisection depth of undecided cells in the `sign` search (see `hjrl prove`).
@@ -274,21 +282,11 @@ fn run_import_grid(a: ImportGridArgs) -> Result<(), Failure> {
             done.certificate.display()
         );
     }
-    if a.no_prove {
-        return Ok(());
-    }
     let opts = hjrl::prove::ProveOptions {
         sign_depth: a.sign_depth,
         ..Default::default()
     };
-    run_prove(
-        &done.certificate,
-        &opts,
-        None,
-        limits.max_bytes,
-        limits.max_nodes,
-        a.quiet,
-    )
+    prove_imported(&done.certificate, &opts, !a.no_prove, &limits, a.quiet)
 }
 
 #[derive(Subcommand)]

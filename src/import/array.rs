@@ -33,7 +33,13 @@ pub fn split_var(spec: &str) -> (&str, Option<&str>) {
 
 /// Reads `path` (`.npy` or `.mat` by its extension), refusing files above `max_bytes` before
 /// reading them.
-pub fn read(path: &Path, var: Option<&str>, max_bytes: u64) -> Result<ForeignArray, InputError> {
+/// A `.mat`'s compressed variables may inflate to at most `max_inflated` bytes.
+pub fn read(
+    path: &Path,
+    var: Option<&str>,
+    max_bytes: u64,
+    max_inflated: u64,
+) -> Result<ForeignArray, InputError> {
     let meta = std::fs::metadata(path).map_err(|e| io_error(path, e))?;
     if meta.len() > max_bytes {
         return Err(InputError::new(
@@ -58,7 +64,7 @@ pub fn read(path: &Path, var: Option<&str>, max_bytes: u64) -> Result<ForeignArr
             )),
             None => read_npy(&bytes),
         },
-        "mat" => read_mat(&bytes, var),
+        "mat" => read_mat(&bytes, var, max_inflated),
         _ => Err(InputError::invalid(
             "",
             "expected a .npy or .mat file (by its extension)",
@@ -73,7 +79,9 @@ fn io_error(path: &Path, e: std::io::Error) -> InputError {
 
 /// A `.npy` array of `<f4`, `<f8`, `>f4` or `>f8`, in C or Fortran order.
 pub fn read_npy(bytes: &[u8]) -> Result<ForeignArray, InputError> {
-    let file = npyz::NpyFile::new(bytes)
+    // npyz multiplies the header's shape unchecked (a panic under overflow checks)
+    let file = quietly(|| npyz::NpyFile::new(bytes))
+        .ok_or_else(|| InputError::invalid("header.shape", "the element count overflows"))?
         .map_err(|e| InputError::invalid("header", format!("not a readable .npy file: {e}")))?;
     let shape: Vec<usize> = file
         .shape()
@@ -161,8 +169,13 @@ fn mat_version(bytes: &[u8]) -> Result<(), InputError> {
 }
 
 /// A real numeric variable of a level 5 `.mat` (the only one, or `var`).
-pub fn read_mat(bytes: &[u8], var: Option<&str>) -> Result<ForeignArray, InputError> {
+pub fn read_mat(
+    bytes: &[u8],
+    var: Option<&str>,
+    max_inflated: u64,
+) -> Result<ForeignArray, InputError> {
     mat_version(bytes)?;
+    check_inflated(bytes, max_inflated)?;
     let file = parse_mat_quietly(bytes)?;
     let names: Vec<&str> = file.arrays().iter().map(|a| a.name()).collect();
     let array = match var {
@@ -199,7 +212,18 @@ pub fn read_mat(bytes: &[u8], var: Option<&str>) -> Result<ForeignArray, InputEr
         }
     };
     let shape = array.size().clone();
-    if data.len() != shape.iter().product::<usize>() {
+    // matfile reads the dimensions as i32 and casts them: a negative one becomes huge
+    let count = shape
+        .iter()
+        .filter(|&&d| d <= i32::MAX as usize)
+        .try_fold(1usize, |a, &d| a.checked_mul(d));
+    if count.is_none() || shape.iter().any(|&d| d > i32::MAX as usize) {
+        return Err(InputError::invalid(
+            &field,
+            format!("size {shape:?}: an invalid dimension"),
+        ));
+    }
+    if Some(data.len()) != count {
         return Err(InputError::invalid(
             &field,
             format!("{} entries for size {shape:?}", data.len()),
@@ -213,20 +237,66 @@ pub fn read_mat(bytes: &[u8], var: Option<&str>) -> Result<ForeignArray, InputEr
     })
 }
 
-/// `matfile` parses with `nom` and is not written against hostile input: a panic inside it
-/// becomes an input error here, with its message kept off the terminal.
-fn parse_mat_quietly(bytes: &[u8]) -> Result<matfile::MatFile, InputError> {
+/// `f()`, or `None` when it panics (the panic's message kept off the terminal): npyz and
+/// matfile are not written against hostile input.
+fn quietly<T>(f: impl FnOnce() -> T + std::panic::UnwindSafe) -> Option<T> {
     let hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(|_| {}));
-    let parsed = std::panic::catch_unwind(|| matfile::MatFile::parse(bytes));
+    let out = std::panic::catch_unwind(f).ok();
     std::panic::set_hook(hook);
-    match parsed {
-        Ok(Ok(f)) => Ok(f),
-        Ok(Err(e)) => Err(InputError::invalid(
+    out
+}
+
+/// Refuses a `.mat` whose compressed elements inflate to more than `max_inflated` bytes,
+/// before `matfile` inflates them without a bound: each top-level element is a tag (type,
+/// byte count) and its data; type 15 is a zlib stream.
+fn check_inflated(bytes: &[u8], max_inflated: u64) -> Result<(), InputError> {
+    use std::io::Read;
+    let big = &bytes[126..128] == b"MI";
+    let word = |b: &[u8]| {
+        let w = [b[0], b[1], b[2], b[3]];
+        if big {
+            u32::from_be_bytes(w)
+        } else {
+            u32::from_le_bytes(w)
+        }
+    };
+    let mut at = 128usize;
+    let mut total = 0u64;
+    while at + 8 <= bytes.len() {
+        let (kind, len) = (word(&bytes[at..]), word(&bytes[at + 4..]) as usize);
+        let end = (at + 8).saturating_add(len).min(bytes.len());
+        if kind == 15 {
+            let mut z = flate2::read::ZlibDecoder::new(&bytes[at + 8..end]);
+            let budget = max_inflated.saturating_sub(total) + 1;
+            total += std::io::copy(&mut z.by_ref().take(budget), &mut std::io::sink()).unwrap_or(0);
+            if total > max_inflated {
+                return Err(InputError::new(
+                    "",
+                    crate::format::error::InputErrorKind::Limit(format!(
+                        "the compressed variables inflate to more than {max_inflated} bytes"
+                    )),
+                ));
+            }
+        }
+        // elements are padded to 8 bytes (compressed ones are not)
+        at = if kind == 15 {
+            end
+        } else {
+            (at + 8).saturating_add(len.div_ceil(8) * 8)
+        };
+    }
+    Ok(())
+}
+
+fn parse_mat_quietly(bytes: &[u8]) -> Result<matfile::MatFile, InputError> {
+    match quietly(|| matfile::MatFile::parse(bytes)) {
+        Some(Ok(f)) => Ok(f),
+        Some(Err(e)) => Err(InputError::invalid(
             "",
             format!("not a readable MAT-file: {e}"),
         )),
-        Err(_) => Err(InputError::invalid(
+        None => Err(InputError::invalid(
             "",
             "not a readable MAT-file (its parser gave up on the bytes)",
         )),
@@ -300,8 +370,8 @@ mod tests {
         assert_eq!(a.data, vec![0.0, 1.0, 2.0, 10.0, 11.0, 12.0]);
         // the same array in Fortran order
         let mut f = npy::encode_f64(&[2, 3], &[0.0, 10.0, 1.0, 11.0, 2.0, 12.0]);
-        let text = String::from_utf8_lossy(&f).into_owned();
-        let at = text.find("'fortran_order': False").unwrap();
+        let key = b"'fortran_order': False";
+        let at = f.windows(key.len()).position(|w| w == key).unwrap();
         f.splice(at..at + 22, b"'fortran_order': True ".iter().copied());
         let a = read_npy(&f).unwrap();
         assert_eq!(a.data, vec![0.0, 1.0, 2.0, 10.0, 11.0, 12.0]);
@@ -311,18 +381,31 @@ mod tests {
     }
 
     #[test]
+    fn npy_shapes_that_overflow_are_errors() {
+        let dict =
+            "{'descr': '<f8', 'fortran_order': False, 'shape': (4294967296, 4294967296, 2), }";
+        let mut header = format!("{dict:<117}\n").into_bytes();
+        let mut b = b"\x93NUMPY\x01\x00".to_vec();
+        b.extend_from_slice(&(header.len() as u16).to_le_bytes());
+        b.append(&mut header);
+        b.extend_from_slice(&[0; 16]);
+        let e = read_npy(&b).unwrap_err();
+        assert!(e.field.starts_with("header"), "{e}");
+    }
+
+    #[test]
     fn mat_headers_are_checked() {
         let mut v73 = vec![b' '; 128];
         v73[..19].copy_from_slice(b"MATLAB 7.3 MAT-file");
         v73[124..126].copy_from_slice(&0x0200u16.to_le_bytes());
         v73[126..128].copy_from_slice(b"IM");
-        let e = read_mat(&v73, None).unwrap_err();
+        let e = read_mat(&v73, None, 1 << 20).unwrap_err();
         assert!(e.to_string().contains("v7.3"), "{e}");
-        assert!(read_mat(b"not a mat file", None).is_err());
+        assert!(read_mat(b"not a mat file", None, 1 << 20).is_err());
         // a valid header with garbage after it: an error, not a panic
         let mut junk = v73.clone();
         junk[124..126].copy_from_slice(&0x0100u16.to_le_bytes());
         junk.extend_from_slice(&[0xff; 64]);
-        assert!(read_mat(&junk, None).is_err());
+        assert!(read_mat(&junk, None, 1 << 20).is_err());
     }
 }

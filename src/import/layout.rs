@@ -9,7 +9,8 @@ use crate::format::error::InputError;
 /// Which axis of an array with one axis more than the grid is time.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum TimeAxis {
-    /// `V(x1, ..., xn, t)`: helperOC's `data`, OptimizedDP's saved tube.
+    /// `V(x1, ..., xn, t)`: helperOC's `data` (final tube last), OptimizedDP's `HJSolver`
+    /// result (final tube at index 0: pass `--time-index 0`).
     Last,
     /// `V[t, x1, ..., xn]`: hj_reachability's `hj.solve` over several times.
     First,
@@ -20,8 +21,8 @@ pub enum TimeAxis {
 pub struct TimeSlice {
     /// `None`: the one that matches the grid's shape (an error when both do).
     pub axis: Option<TimeAxis>,
-    /// The slice; negative counts from the end (-1: the last, which is the final tube in
-    /// all three toolboxes' backward-time convention).
+    /// The slice; negative counts from the end (-1: the last, which is the final tube of
+    /// helperOC's and hj_reachability's arrays; OptimizedDP's is at 0).
     pub index: i64,
 }
 

@@ -76,24 +76,32 @@ pub fn import_grid(job: &GridImport) -> Result<Imported, ImportError> {
     let claims = parse_claims(&job.claims)?;
     let (path, var) = array::split_var(&job.values);
     let source = Path::new(path);
-    let foreign = array::read(source, var, lim.max_bytes)?;
+    // the grid in f64 with up to 16 time slices
+    let max_inflated = lim.max_nodes.saturating_mul(8 * 16).saturating_add(1 << 20);
+    let foreign = array::read(source, var, lim.max_bytes, max_inflated)?;
     let dtype = foreign.dtype;
     let source_shape = foreign.shape.clone();
     let shape: Vec<usize> = model.axes.iter().map(|a| a.nodes).collect();
     let fitted = layout::fit(foreign, &shape, job.time).map_err(|e| e.in_file(source))?;
 
-    let claims = with_required_claims(claims, &model, &fitted.values)?;
+    let claims = with_required_claims(claims, &model, &fitted.values)
+        .map_err(|e| e.in_file(&job.problem))?;
 
-    let dir = match job.out.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let write_err = |path: &Path| {
-        let path = path.to_path_buf();
-        move |source| ImportError::Write { path, source }
-    };
-    std::fs::create_dir_all(&dir).map_err(write_err(&dir))?;
     let value_name = format!("{}.npy", stem(&job.out));
+    let target = job.out.with_file_name(&value_name);
+    if let (Ok(a), Ok(b)) = (source.canonicalize(), target.canonicalize()) {
+        if a == b {
+            return Err(InputError::invalid(
+                "-o",
+                format!(
+                    "{} would overwrite the source file: choose another name",
+                    target.display()
+                ),
+            )
+            .into());
+        }
+    }
+    let dir = out_dir(&job.out)?;
     let bytes = if dtype == "float32" {
         // exact: the entries were f32 and were widened exactly
         let v: Vec<f32> = fitted.values.iter().map(|&x| x as f32).collect();
@@ -143,6 +151,22 @@ pub fn import_grid(job: &GridImport) -> Result<Imported, ImportError> {
     })
 }
 
+/// The folder of `out`, created.
+pub(crate) fn out_dir(out: &Path) -> Result<PathBuf, ImportError> {
+    let dir = match out.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&dir).map_err(write_err(&dir))?;
+    Ok(dir)
+}
+
+/// A write error about `path`.
+pub(crate) fn write_err(path: &Path) -> impl FnOnce(std::io::Error) -> ImportError {
+    let path = path.to_path_buf();
+    move |source| ImportError::Write { path, source }
+}
+
 /// Every grid certificate claims a `contraction_modulus` and a `bellman_residual` (the
 /// checker refuses one without them): when the user asked for neither, the modulus is the
 /// problem's gamma rounded up and the residual the measured f64 distance to hjrl's scheme
@@ -190,13 +214,14 @@ pub fn parse_claims(args: &[String]) -> Result<Claims, InputError> {
             "bellman_residual" => c.bellman_residual = Some(dec()?),
             "contraction_modulus" => c.contraction_modulus = Some(dec()?),
             "lipschitz" => c.lipschitz = Some(dec()?),
+            "hjb_residual" => c.hjb_residual = Some(dec()?),
             "zero_tolerance" => c.zero_tolerance = Some(dec()?),
             "max_sign_mismatches" => c.max_sign_mismatches = Some(count()?),
             "min_sign_inside_cells" => c.min_sign_inside_cells = Some(dec()?),
             "min_sign_outside_cells" => c.min_sign_outside_cells = Some(dec()?),
             _ => {
                 return Err(bad(
-                    "unknown claim (bellman_residual, contraction_modulus, lipschitz, zero_tolerance, max_sign_mismatches, min_sign_inside_cells, min_sign_outside_cells)".into(),
+                    "unknown claim (bellman_residual, contraction_modulus, lipschitz, hjb_residual, zero_tolerance, max_sign_mismatches, min_sign_inside_cells, min_sign_outside_cells)".into(),
                 ))
             }
         }

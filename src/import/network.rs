@@ -5,13 +5,15 @@
 
 use super::onnx::{exact_decimal, read_net, OnnxNet};
 use super::{parse_claims, ImportError};
+use crate::format::cert_v1::Claims;
 use crate::format::cert_v1::{
     Activation, Certificate, InputMap, Layer, OutputMap, ValueKind, ValueRef, CERT_SCHEMA,
 };
 use crate::format::decimal::Dec;
 use crate::format::error::{InputError, InputErrorKind};
 use crate::format::limits::Limits;
-use crate::format::problem_model::ProblemModel;
+use crate::format::network;
+use crate::format::problem_model::{HorizonModel, ProblemModel};
 use crate::format::read_problem;
 use crate::solve::write_cert::{stem, write_atomic};
 use std::path::{Path, PathBuf};
@@ -24,6 +26,8 @@ pub struct OnnxImport {
     pub out: PathBuf,
     /// `NAME=VALUE` claims of `hjrl/cert/v1`.
     pub claims: Vec<String>,
+    /// `hjrl prove` runs next (the placeholder residual of a claim-less import needs it).
+    pub prove: bool,
     /// The input map z = scale x + offset (default: the identity).
     pub input_scale: Option<Vec<String>>,
     pub input_offset: Option<Vec<String>>,
@@ -38,6 +42,28 @@ pub struct ImportedNet {
     pub widths: Vec<usize>,
     /// No residual was claimed: `hjrl prove --tighten` should set it to the proved bound.
     pub tighten: bool,
+}
+
+/// The claims: none given, the modulus and a placeholder residual that `hjrl prove
+/// --tighten` replaces, with every other bound, by what the checker proves (`true`); given,
+/// they are kept as they are and must include `bellman_residual` (a network certificate's
+/// central claim). Without proving (`--no-prove`) a residual must be given.
+fn network_claims(job: &OnnxImport, model: &ProblemModel) -> Result<(Claims, bool), InputError> {
+    let mut claims = parse_claims(&job.claims)?;
+    claims
+        .contraction_modulus
+        .get_or_insert_with(|| super::modulus_above_gamma(model));
+    if claims.bellman_residual.is_some() {
+        return Ok((claims, false));
+    }
+    if !job.claims.is_empty() || !job.prove {
+        return Err(InputError::invalid(
+            "--claim",
+            "give `--claim bellman_residual=R` too (only with no claim at all and without --no-prove does `hjrl prove --tighten` set every bound to what it proves)",
+        ));
+    }
+    claims.bellman_residual = Some(Dec::literal("1e9"));
+    Ok((claims, true))
 }
 
 /// Reads the problem and the model, writes the weights and the certificate.
@@ -58,46 +84,41 @@ pub fn import_onnx(job: &OnnxImport) -> Result<ImportedNet, ImportError> {
         .into());
     }
     let input = input_map(job, model.dim)?;
-    let mut claims = parse_claims(&job.claims)?;
-    claims
-        .contraction_modulus
-        .get_or_insert_with(|| super::modulus_above_gamma(&model));
-    let tighten = claims.bellman_residual.is_none();
-    // a placeholder that `hjrl prove --tighten` replaces by the proved bound
-    claims
-        .bellman_residual
-        .get_or_insert_with(|| Dec::literal("1e9"));
-
-    let dir = match job.out.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
+    let layers = layers(&net).map_err(in_file)?;
+    let output = OutputMap {
+        scale: dec(net.output_scale, "output scale").map_err(in_file)?,
+        offset: dec(net.output_offset, "output offset").map_err(in_file)?,
     };
-    let write_err = |path: &Path| {
-        let path = path.to_path_buf();
-        move |source| ImportError::Write { path, source }
-    };
-    std::fs::create_dir_all(&dir).map_err(write_err(&dir))?;
+    if matches!(model.horizon, HorizonModel::Finite { .. }) {
+        return Err(InputError::invalid(
+            "horizon",
+            "a network value needs an infinite horizon (the checker has no finite-horizon network checks)",
+        )
+        .in_file(&job.problem)
+        .into());
+    }
+    let (claims, tighten) = network_claims(job, &model)?;
     let bytes = weights_bytes(&net).map_err(|e| ImportError::Write {
         path: job.out.clone(),
         source: std::io::Error::other(e),
     })?;
     let weights_name = format!("{}.safetensors", stem(&job.out));
-    let weights = dir.join(&weights_name);
-    write_atomic(&weights, &bytes).map_err(write_err(&weights))?;
+    let value = ValueRef {
+        kind: ValueKind::Network,
+        path: weights_name.clone(),
+        sha256: crate::format::sha256_hex(&bytes),
+        input: Some(input),
+        layers: Some(layers),
+        output: Some(output),
+    };
+    // what the checker will refuse (widths, frequencies, maps, tensors) is refused now,
+    // before anything is written
+    let spec = network::validate_spec(&value, model.dim).map_err(in_file)?;
+    network::build(&value, spec, &bytes, model.dim).map_err(in_file)?;
     let cert = Certificate {
         schema: CERT_SCHEMA.to_string(),
         problem,
-        value: ValueRef {
-            kind: ValueKind::Network,
-            path: weights_name,
-            sha256: crate::format::sha256_hex(&bytes),
-            input: Some(input),
-            layers: Some(layers(&net)),
-            output: Some(OutputMap {
-                scale: dec(net.output_scale),
-                offset: dec(net.output_offset),
-            }),
-        },
+        value,
         hints: None,
         claims,
         solver: Some(serde_json::json!({
@@ -109,7 +130,10 @@ pub fn import_onnx(job: &OnnxImport) -> Result<ImportedNet, ImportError> {
         path: job.out.clone(),
         source: std::io::Error::other(e),
     })? + "\n";
-    write_atomic(&job.out, text.as_bytes()).map_err(write_err(&job.out))?;
+    let dir = super::out_dir(&job.out)?;
+    let weights = dir.join(&weights_name);
+    write_atomic(&weights, &bytes).map_err(super::write_err(&weights))?;
+    write_atomic(&job.out, text.as_bytes()).map_err(super::write_err(&job.out))?;
     let mut widths = vec![net.layers[0].cols];
     widths.extend(net.layers.iter().map(|l| l.rows));
     Ok(ImportedNet {
@@ -134,19 +158,26 @@ fn read_model(path: &Path, max_bytes: u64) -> Result<OnnxNet, InputError> {
     }
     let bytes = std::fs::read(path)
         .map_err(|e| InputError::new("", InputErrorKind::Io(e.to_string())).in_file(path))?;
-    let model = <candle_onnx::onnx::ModelProto as prost::Message>::decode(bytes.as_slice())
-        .map_err(|e| {
-            InputError::invalid("", format!("not a readable ONNX model: {e}")).in_file(path)
-        })?;
+    read_model_bytes(&bytes).map_err(|e| e.in_file(path))
+}
+
+/// The network of an ONNX model's bytes (see [`read_net`]).
+pub fn read_model_bytes(bytes: &[u8]) -> Result<OnnxNet, InputError> {
+    let model = <candle_onnx::onnx::ModelProto as prost::Message>::decode(bytes)
+        .map_err(|e| InputError::invalid("", format!("not a readable ONNX model: {e}")))?;
     let graph = model
         .graph
         .as_ref()
-        .ok_or_else(|| InputError::invalid("graph", "the model has no graph").in_file(path))?;
-    read_net(graph).map_err(|e| e.in_file(path))
+        .ok_or_else(|| InputError::invalid("graph", "the model has no graph"))?;
+    read_net(graph)
 }
 
-fn dec(x: f64) -> Dec {
-    Dec::parse(&exact_decimal(x)).expect("an exact decimal parses")
+/// The exact decimal of a model constant, or an input error naming `what` when it has none
+/// within the format's limits (128 characters, exponents to 400).
+fn dec(x: f64, what: &str) -> Result<Dec, InputError> {
+    Dec::parse(&exact_decimal(x)).map_err(|e| {
+        InputError::invalid(what, format!("the constant {x:e} has no exact decimal within the certificate format's limits: {e}"))
+    })
 }
 
 fn input_map(job: &OnnxImport, dim: usize) -> Result<InputMap, InputError> {
@@ -170,19 +201,28 @@ fn input_map(job: &OnnxImport, dim: usize) -> Result<InputMap, InputError> {
     })
 }
 
-fn layers(net: &OnnxNet) -> Vec<Layer> {
+fn layers(net: &OnnxNet) -> Result<Vec<Layer>, InputError> {
     net.layers
         .iter()
         .enumerate()
-        .map(|(k, l)| Layer {
-            weight: format!("layers.{k}.weight"),
-            bias: l.bias.as_ref().map(|_| format!("layers.{k}.bias")),
-            activation: if l.sine {
-                Activation::Sine
-            } else {
-                Activation::Identity
-            },
-            frequency: l.sine.then(|| dec(l.frequency.unwrap_or(1.0))),
+        .map(|(k, l)| {
+            let frequency = match l.sine {
+                true => Some(dec(
+                    l.frequency.unwrap_or(1.0),
+                    &format!("layer {k} frequency"),
+                )?),
+                false => None,
+            };
+            Ok(Layer {
+                weight: format!("layers.{k}.weight"),
+                bias: l.bias.as_ref().map(|_| format!("layers.{k}.bias")),
+                activation: if l.sine {
+                    Activation::Sine
+                } else {
+                    Activation::Identity
+                },
+                frequency,
+            })
         })
         .collect()
 }

@@ -62,6 +62,16 @@ fn decode(t: &TensorProto, field: &str) -> Result<Constant, InputError> {
         .try_fold(1usize, |a, &d| a.checked_mul(d))
         .ok_or_else(|| bad(field, "the element count overflows"))?;
     let (data, f32) = match t.data_type {
+        FLOAT | DOUBLE
+            if !t.raw_data.is_empty()
+                && t.raw_data.len()
+                    != len.saturating_mul(if t.data_type == FLOAT { 4 } else { 8 }) =>
+        {
+            return Err(bad(
+                field,
+                format!("{} raw bytes for dims {dims:?}", t.raw_data.len()),
+            ))
+        }
         FLOAT if !t.raw_data.is_empty() => (
             t.raw_data
                 .chunks_exact(4)
@@ -211,7 +221,8 @@ pub fn read_net(g: &GraphProto) -> Result<OnnxNet, InputError> {
     };
     let mut current = state.to_string();
     let mut layers: Vec<OnnxLayer> = Vec::new();
-    let (mut scale, mut offset) = (1.0, 0.0);
+    // a scalar Add after the last layer's bias (and its Mul, the output scale)
+    let mut offset: Option<f64> = None;
     for n in g.node.iter().filter(|n| n.op_type != "Constant") {
         let field = node_field(n);
         let open = layers.last_mut().filter(|l| !l.sine);
@@ -244,8 +255,8 @@ pub fn read_net(g: &GraphProto) -> Result<OnnxNet, InputError> {
                 };
                 let f32 = c.f32 && bias.as_ref().is_none_or(|b| b.f32);
                 let bias = bias.map(|b| b.data);
-                if scale != 1.0 || offset != 0.0 {
-                    return Err(bad(&field, "a layer after the output's Mul/Add"));
+                if offset.is_some() {
+                    return Err(bad(&field, "a layer after the output's Add"));
                 }
                 layers.push(OnnxLayer { rows, cols, weight: w, bias, f32, frequency: None, sine: false });
             }
@@ -253,18 +264,22 @@ pub fn read_net(g: &GraphProto) -> Result<OnnxNet, InputError> {
                 let Some(l) = open else {
                     return Err(bad(&field, "an Add with no open layer before it"));
                 };
-                let other = n.input.iter().find(|i| **i != current).cloned().unwrap_or_default();
-                let fresh = l.bias.is_none() && l.frequency.is_none() && scale == 1.0 && offset == 0.0;
-                match consts.get(&other) {
+                let other = match n.input.as_slice() {
+                    [a, b] if *a == current && *b != current => b,
+                    [a, b] if *b == current && *a != current => a,
+                    _ => return Err(bad(&field, format!("expected `{current}` and a constant as inputs"))),
+                };
+                let fresh = l.bias.is_none() && l.frequency.is_none() && offset.is_none();
+                match consts.get(other) {
                     Some(b) if fresh && b.data.len() == l.rows => {
                         l.bias = Some(b.data.clone());
                         l.f32 &= b.f32;
                     }
-                    Some(b) if b.data.len() == 1 => offset += b.data[0],
+                    Some(b) if b.data.len() == 1 && offset.is_none() => offset = Some(b.data[0]),
                     _ => {
                         return Err(bad(
                             &field,
-                            "an Add that is neither the layer's bias nor a scalar output offset",
+                            "an Add that is neither the layer's bias nor one scalar output offset",
                         ))
                     }
                 }
@@ -274,18 +289,18 @@ pub fn read_net(g: &GraphProto) -> Result<OnnxNet, InputError> {
                     return Err(bad(&field, "a Mul with no open layer before it"));
                 };
                 let c = scalar_beside(n, &current, &consts)?;
-                if l.frequency.is_none() && offset == 0.0 && scale == 1.0 {
-                    l.frequency = Some(c);
-                } else if offset == 0.0 {
-                    scale *= c;
-                } else {
-                    return Err(bad(&field, "a Mul after the output offset"));
+                if l.frequency.is_some() || offset.is_some() {
+                    return Err(bad(&field, "a second Mul on one layer, or a Mul after the output offset"));
                 }
+                l.frequency = Some(c);
             }
             "Sin" => {
                 let Some(l) = open else {
                     return Err(bad(&field, "a Sin with no layer before it"));
                 };
+                if n.input != [current.clone()] {
+                    return Err(bad(&field, format!("its input is not `{current}` alone")));
+                }
                 l.sine = true;
             }
             other => {
@@ -301,14 +316,13 @@ pub fn read_net(g: &GraphProto) -> Result<OnnxNet, InputError> {
             .cloned()
             .ok_or_else(|| bad(&field, "no output"))?;
     }
-    finish(layers, scale, offset, &current, g)
+    finish(layers, offset.unwrap_or(0.0), &current, g)
 }
 
 /// The last layer is linear: a frequency there is the output scale; the chain ends at the
 /// graph's output.
 fn finish(
     mut layers: Vec<OnnxLayer>,
-    scale: f64,
     offset: f64,
     current: &str,
     g: &GraphProto,
@@ -329,7 +343,7 @@ fn finish(
             "the last layer has a Sin: the value layer must be linear",
         ));
     }
-    let scale = scale * last.frequency.take().unwrap_or(1.0);
+    let scale = last.frequency.take().unwrap_or(1.0);
     for (k, w) in layers.windows(2).enumerate() {
         if w[0].rows != w[1].cols {
             return Err(bad(
@@ -351,10 +365,13 @@ fn finish(
     })
 }
 
-/// The exact decimal of a finite float (every binary float has one).
+/// The exact decimal of a finite float (every binary float has one; a non-finite `x` gives
+/// "NaN", which no decimal parser accepts).
 pub fn exact_decimal(x: f64) -> String {
     use num_bigint::BigInt;
-    let q = num_rational::BigRational::from_float(x).expect("finite");
+    let Some(q) = num_rational::BigRational::from_float(x) else {
+        return "NaN".into();
+    };
     let (n, d) = (q.numer().clone(), q.denom().clone());
     // d = 2^k: n / 2^k = n 5^k / 10^k
     let k = d.bits() - 1;
