@@ -68,10 +68,22 @@ fn network_claims(job: &OnnxImport, model: &ProblemModel) -> Result<(Claims, boo
 
 /// Reads the problem and the model, writes the weights and the certificate.
 pub fn import_onnx(job: &OnnxImport) -> Result<ImportedNet, ImportError> {
+    let net = read_model(&job.model, job.limits.max_bytes)?;
+    write_network(job, &net)
+}
+
+/// Writes the certificate of `net` (read from `job.model`, which names it in errors and in
+/// the provenance) as [`import_onnx`] does: the Python package's `export_siren` comes here
+/// with a live PyTorch module's weights.
+pub fn write_network(job: &OnnxImport, net: &OnnxNet) -> Result<ImportedNet, ImportError> {
     let lim = &job.limits;
     let problem = read_problem(&job.problem, lim.max_bytes)?;
     let model = ProblemModel::from_format(&problem, lim).map_err(|e| e.in_file(&job.problem))?;
-    let net = read_model(&job.model, lim.max_bytes)?;
+    if net.layers.is_empty() {
+        return Err(InputError::invalid("layers", "no layer")
+            .in_file(&job.model)
+            .into());
+    }
     let in_file = |e: InputError| e.in_file(&job.model);
     if net.layers[0].cols != model.dim {
         return Err(in_file(InputError::invalid(
@@ -84,7 +96,7 @@ pub fn import_onnx(job: &OnnxImport) -> Result<ImportedNet, ImportError> {
         .into());
     }
     let input = input_map(job, model.dim)?;
-    let layers = layers(&net).map_err(in_file)?;
+    let layers = layers(net).map_err(in_file)?;
     let output = OutputMap {
         scale: dec(net.output_scale, "output scale").map_err(in_file)?,
         offset: dec(net.output_offset, "output offset").map_err(in_file)?,
@@ -98,7 +110,7 @@ pub fn import_onnx(job: &OnnxImport) -> Result<ImportedNet, ImportError> {
         .into());
     }
     let (claims, tighten) = network_claims(job, &model)?;
-    let bytes = weights_bytes(&net).map_err(|e| ImportError::Write {
+    let bytes = weights_bytes(net).map_err(|e| ImportError::Write {
         path: job.out.clone(),
         source: std::io::Error::other(e),
     })?;
