@@ -77,8 +77,50 @@ fn io_error(path: &Path, e: std::io::Error) -> InputError {
     InputError::new("", crate::format::error::InputErrorKind::Io(e.to_string())).in_file(path)
 }
 
+/// What npyz's header parser (a pest grammar, slow on long runs of digits: a fuzzer input
+/// kept it busy for minutes) is given: a header of at most 4096 bytes, in the characters of a
+/// numpy dict literal, with one tuple and no digit run longer than 20 (2^64 has 20 digits).
+fn plain_header(bytes: &[u8]) -> Result<(), InputError> {
+    let bad = |m: &str| InputError::invalid("header", format!("not a numpy header: {m}"));
+    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
+        return Err(bad("no magic string"));
+    }
+    let (len, start) = match bytes[6] {
+        1 => (usize::from(u16::from_le_bytes([bytes[8], bytes[9]])), 10),
+        2 | 3 if bytes.len() >= 12 => {
+            let n = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
+            (usize::try_from(n).unwrap_or(usize::MAX), 12)
+        }
+        _ => return Err(bad("an unknown version")),
+    };
+    if len > 4096 {
+        return Err(bad("longer than 4096 bytes"));
+    }
+    let header = bytes
+        .get(start..start + len)
+        .ok_or_else(|| bad("cut short"))?;
+    let allowed = |c: u8| c.is_ascii_alphanumeric() || b" '_:,(){}<>|=.\n".contains(&c);
+    if !header.iter().all(|&c| allowed(c)) {
+        return Err(bad("a character a numpy dict does not have"));
+    }
+    let count = |c: u8| header.iter().filter(|&&x| x == c).count();
+    if count(b'(') > 1 || count(b')') > 1 || count(b'{') > 1 || count(b'}') > 1 {
+        return Err(bad("more than one tuple or dict"));
+    }
+    let longest = header
+        .split(|c| !c.is_ascii_digit())
+        .map(<[u8]>::len)
+        .max()
+        .unwrap_or(0);
+    if longest > 20 {
+        return Err(bad("a number of more than 20 digits"));
+    }
+    Ok(())
+}
+
 /// A `.npy` array of `<f4`, `<f8`, `>f4` or `>f8`, in C or Fortran order.
 pub fn read_npy(bytes: &[u8]) -> Result<ForeignArray, InputError> {
+    plain_header(bytes)?;
     // npyz multiplies the header's shape unchecked (a panic under overflow checks)
     let file = quietly(|| npyz::NpyFile::new(bytes))
         .ok_or_else(|| InputError::invalid("header.shape", "the element count overflows"))?
