@@ -2,12 +2,13 @@
 //! copy, the Adam moments, the random stream, the iteration) and its checkpoint file, which
 //! holds all of it so that a resumed run continues bit for bit.
 
+use super::backprop::Params;
 use super::config::TrainConfig;
 use super::optimizer::Moments;
 use super::siren::{self, Siren};
 use super::task::Task;
 use anyhow::{bail, Context};
-use candle_core::{Device, Tensor, Var};
+use candle_core::{Device, Tensor};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::collections::HashMap;
@@ -15,41 +16,24 @@ use std::path::Path;
 
 /// Everything the loop carries from one iteration to the next.
 pub(super) struct State {
-    pub(super) net: Siren,
-    pub(super) target: Vec<(Tensor, Tensor)>,
-    pub(super) moments: Vec<(Moments, Moments)>,
+    pub(super) net: Params,
+    pub(super) target: Params,
+    pub(super) moments: Moments,
     pub(super) rng: ChaCha8Rng,
     pub(super) iteration: u64,
 }
 
-fn zeros_like(t: &Tensor) -> candle_core::Result<Tensor> {
-    t.zeros_like()
-}
-
 pub(super) fn fresh(task: &Task, cfg: &TrainConfig, dev: &Device) -> anyhow::Result<State> {
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
-    let net = Siren::init(&siren::widths(task.dim, &cfg.hidden), cfg.w0, &mut rng, dev)?;
-    let target = net.snapshot()?;
-    let moments = net
-        .params
-        .iter()
-        .map(|(w, b)| {
-            Ok((
-                Moments {
-                    m: zeros_like(w)?,
-                    v: zeros_like(w)?,
-                },
-                Moments {
-                    m: zeros_like(b)?,
-                    v: zeros_like(b)?,
-                },
-            ))
-        })
-        .collect::<candle_core::Result<Vec<_>>>()?;
+    let init = Siren::init(&siren::widths(task.dim, &cfg.hidden), cfg.w0, &mut rng, dev)?;
+    let net = Params::from_tensors(&init.snapshot()?)?;
     Ok(State {
+        target: net.clone(),
+        moments: Moments {
+            m: net.zeros_like(),
+            v: net.zeros_like(),
+        },
         net,
-        target,
-        moments,
         rng,
         iteration: 0,
     })
@@ -107,22 +91,19 @@ fn read_tensors(
 }
 
 pub(super) fn save_checkpoint(path: &Path, s: &State, cfg: &TrainConfig) -> anyhow::Result<()> {
+    let dev = Device::Cpu;
     let mut named = Vec::new();
-    for (k, ((w, b), (t, (mw, mb)))) in s
-        .net
-        .params
-        .iter()
-        .zip(s.target.iter().zip(&s.moments))
-        .enumerate()
-    {
-        named.push((format!("value.{k}.weight"), w.as_tensor().clone()));
-        named.push((format!("value.{k}.bias"), b.as_tensor().clone()));
-        named.push((format!("target.{k}.weight"), t.0.clone()));
-        named.push((format!("target.{k}.bias"), t.1.clone()));
-        named.push((format!("m.{k}.weight"), mw.m.clone()));
-        named.push((format!("v.{k}.weight"), mw.v.clone()));
-        named.push((format!("m.{k}.bias"), mb.m.clone()));
-        named.push((format!("v.{k}.bias"), mb.v.clone()));
+    let groups = [
+        ("value", &s.net),
+        ("target", &s.target),
+        ("m", &s.moments.m),
+        ("v", &s.moments.v),
+    ];
+    for (prefix, p) in groups {
+        for (k, (w, b)) in p.to_tensors(&dev)?.into_iter().enumerate() {
+            named.push((format!("{prefix}.{k}.weight"), w));
+            named.push((format!("{prefix}.{k}.bias"), b));
+        }
     }
     let meta = HashMap::from([
         ("iteration".to_string(), s.iteration.to_string()),
@@ -161,29 +142,22 @@ pub(super) fn load_checkpoint(
             .with_context(|| format!("checkpoint: missing {n}"))
     };
     let layers = cfg.hidden.len() + 1;
-    let mut params = Vec::new();
-    let mut target = Vec::new();
-    let mut moments = Vec::new();
-    for k in 0..layers {
-        params.push((
-            Var::from_tensor(&get(format!("value.{k}.weight"))?)?,
-            Var::from_tensor(&get(format!("value.{k}.bias"))?)?,
-        ));
-        target.push((
-            get(format!("target.{k}.weight"))?,
-            get(format!("target.{k}.bias"))?,
-        ));
-        moments.push((
-            Moments {
-                m: get(format!("m.{k}.weight"))?,
-                v: get(format!("v.{k}.weight"))?,
-            },
-            Moments {
-                m: get(format!("m.{k}.bias"))?,
-                v: get(format!("v.{k}.bias"))?,
-            },
-        ));
-    }
+    let group = |prefix: &str| -> anyhow::Result<Params> {
+        let pairs = (0..layers)
+            .map(|k| {
+                Ok((
+                    get(format!("{prefix}.{k}.weight"))?,
+                    get(format!("{prefix}.{k}.bias"))?,
+                ))
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        Ok(Params::from_tensors(&pairs)?)
+    };
+    let (net, target) = (group("value")?, group("target")?);
+    let moments = Moments {
+        m: group("m")?,
+        v: group("v")?,
+    };
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
     let pos: u128 = meta
         .get("rng_word_pos")
@@ -195,7 +169,7 @@ pub(super) fn load_checkpoint(
         .and_then(|p| p.parse().ok())
         .context("checkpoint: iteration")?;
     Ok(State {
-        net: Siren { params, w0: cfg.w0 },
+        net,
         target,
         moments,
         rng,

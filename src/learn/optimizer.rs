@@ -1,26 +1,56 @@
-//! Adam (Kingma & Ba), one parameter tensor at a time, as the trainer applies it.
+//! Adam (Kingma & Ba) on the trainer's plain parameter vectors, and the soft target update.
 
-use candle_core::{Tensor, Var};
+use super::backprop::Params;
 
-/// Adam moments of one parameter tensor.
+/// Adam's first and second moments, shaped like the parameters.
 pub(super) struct Moments {
-    pub(super) m: Tensor,
-    pub(super) v: Tensor,
+    pub(super) m: Params,
+    pub(super) v: Params,
 }
 
+/// Every (parameter, gradient, m, v) slice quadruple, layer by layer, weights then biases.
+fn slices<'a>(
+    p: &'a mut Params,
+    g: &'a Params,
+    mo: &'a mut Moments,
+) -> impl Iterator<Item = (&'a mut [f32], &'a [f32], &'a mut [f32], &'a mut [f32])> {
+    p.layers
+        .iter_mut()
+        .zip(&g.layers)
+        .zip(mo.m.layers.iter_mut().zip(mo.v.layers.iter_mut()))
+        .flat_map(|((p, g), (m, v))| {
+            [
+                (&mut p.w[..], &g.w[..], &mut m.w[..], &mut v.w[..]),
+                (&mut p.b[..], &g.b[..], &mut m.b[..], &mut v.b[..]),
+            ]
+        })
+}
+
+/// One Adam step at iteration `t` (1-based) with learning rate `lr`.
 pub(super) fn adam_update(
-    var: &Var,
-    g: &Tensor,
+    p: &mut Params,
+    g: &Params,
     mo: &mut Moments,
     lr: f64,
     t: u64,
     [b1, b2, eps]: [f64; 3],
-) -> candle_core::Result<()> {
-    mo.m = ((&mo.m * b1)? + (g * (1.0 - b1))?)?;
-    mo.v = ((&mo.v * b2)? + (g.sqr()? * (1.0 - b2))?)?;
+) {
     let ti = i32::try_from(t).unwrap_or(i32::MAX);
-    let mhat = (&mo.m / (1.0 - b1.powi(ti)))?;
-    let vhat = (&mo.v / (1.0 - b2.powi(ti)))?;
-    let step = (mhat / (vhat.sqrt()? + eps)?)?;
-    var.set(&(var.as_tensor() - (step * lr)?)?)
+    let (c1, c2) = (1.0 / (1.0 - b1.powi(ti)), 1.0 / (1.0 - b2.powi(ti)));
+    let [b1, b2, c1, c2, eps, lr] = [b1, b2, c1, c2, eps, lr].map(|v| v as f32);
+    for (p, g, m, v) in slices(p, g, mo) {
+        for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+            *m = b1 * *m + (1.0 - b1) * g;
+            *v = b2 * *v + (1.0 - b2) * g * g;
+            *p -= lr * (*m * c1) / ((*v * c2).sqrt() + eps);
+        }
+    }
+}
+
+/// target <- tau p + (1 - tau) target (tau = 1: a copy).
+pub(super) fn soft_update(target: &mut Params, p: &Params, tau: f64) {
+    let (a, b) = (tau as f32, (1.0 - tau) as f32);
+    for (t, p) in target.zip_mut(p) {
+        t.iter_mut().zip(p).for_each(|(t, &p)| *t = a * p + b * *t);
+    }
 }

@@ -6,15 +6,16 @@
 //! mean (lambda W - opt_u { h + grad W . f })^2 at (a sub-batch of) the batch, the gradient by
 //! candle's autodiff. Checkpoints hold everything the loop needs to continue bit for bit.
 
+use super::backprop::Passes;
 pub use super::certify::{sampled_gradient_terms, sampled_residual, write_certificate, NetClaims};
 pub use super::checkpoint::safetensors_bytes;
 use super::checkpoint::{fresh, load_checkpoint, save_checkpoint};
 use super::config::TrainConfig;
-use super::optimizer::adam_update;
-use super::siren::{self, Siren};
+use super::optimizer::{adam_update, soft_update};
+use super::siren;
 pub use super::task::{uniform_states, Task};
 use anyhow::{bail, Context};
-use candle_core::{Device, Tensor, Var};
+use candle_core::{Device, Tensor};
 use rand::Rng;
 use std::path::{Path, PathBuf};
 
@@ -111,10 +112,18 @@ pub fn train(
     } else {
         Vec::new()
     };
+    let widths = siren::widths(task.dim, &cfg.hidden);
+    let groups = [&s.net, &s.target, &s.moments.m, &s.moments.v];
+    if !groups.iter().all(|p| p.has_widths(&widths)) {
+        bail!(
+            "{}: the checkpoint's tensors do not have the widths {widths:?}",
+            paths.checkpoint.display()
+        );
+    }
+    let mut passes = Passes::new(&s.net, cfg.w0);
     let start = std::time::Instant::now();
     let (d, na, n) = (task.dim, task.actions.len(), cfg.batch);
     let mut x = vec![0.0f64; n * d];
-    let mut fx = vec![0.0f64; d];
     let mut last = None;
     while s.iteration < cfg.iterations {
         let it = s.iteration + 1;
@@ -128,66 +137,34 @@ pub fn train(
         for i in 0..n {
             task.map_in(&x[i * d..(i + 1) * d], &mut z);
         }
-        let zt = Tensor::from_vec(z, (n, d), &dev)?;
         // 2-3. for every action: x+ = clamp(x + dt f(x, u)); W_target at all of them in one
         //      batch (actions stacked)
-        let mut next = Vec::with_capacity(na * n * d);
-        let mut y = vec![0.0; d];
-        for u in &task.actions {
-            for i in 0..n {
-                let xi = &x[i * d..(i + 1) * d];
-                task.field(xi, u, &mut fx);
-                for k in 0..d {
-                    y[k] = (xi[k] + task.dt * fx[k]).clamp(task.lo[k], task.hi[k]);
-                }
-                task.map_in(&y, &mut next);
-            }
-        }
-        let nt = Tensor::from_vec(next, (na * n, d), &dev)?;
-        let wt = siren::to_vec(&siren::forward(&s.target, cfg.w0, &nt)?)?;
-        let mut targets = vec![0.0f64; n];
-        for a in 0..na {
-            for i in 0..n {
-                let c =
-                    task.w * task.h(&x[i * d..(i + 1) * d]) + task.gamma * f64::from(wt[a * n + i]);
-                if a == 0 || task.better(c, targets[i]) {
-                    targets[i] = c;
+        let wt = passes.values(&s.target, &next_states(task, &x));
+        let mut targets = vec![0.0f32; n];
+        for (i, t) in targets.iter_mut().enumerate() {
+            let wh = task.w * task.h(&x[i * d..(i + 1) * d]);
+            let mut best = 0.0;
+            for a in 0..na {
+                let c = wh + task.gamma * f64::from(wt[a * n + i]);
+                if a == 0 || task.better(c, best) {
+                    best = c;
                 }
             }
+            *t = best as f32;
         }
-        let target: Vec<f32> = targets.iter().map(|&t| t as f32).collect();
-        let target = Tensor::from_vec(target, (n, 1), &dev)?;
-        // 4. MSE loss, Adam
-        let pred = s.net.forward(&zt)?;
-        let loss = (&pred - &target)?.sqr()?.mean_all()?;
-        let td_loss = f64::from(loss.to_scalar::<f32>()?);
-        let grads = loss.backward()?;
+        // 4. MSE loss, Adam; 5. the HJB monitor on a prefix of the batch (W and its input
+        //    gradient before this step's update, from the same forward pass)
+        let step = passes.td_gradient(&s.net, &z, &targets, HJB_SAMPLES);
+        let td_loss = step.loss;
+        let hjb_loss = hjb_monitor(task, &x, &step.values, &step.input_grad);
         let lr = cfg.lr
             * cfg
                 .lr_decay
                 .powi(i32::try_from(it / cfg.lr_decay_every.max(1)).unwrap_or(i32::MAX));
-        for ((w, b), (mw, mb)) in s.net.params.iter().zip(s.moments.iter_mut()) {
-            if let Some(g) = grads.get(w.as_tensor()) {
-                adam_update(w, g, mw, lr, it, cfg.adam)?;
-            }
-            if let Some(g) = grads.get(b.as_tensor()) {
-                adam_update(b, g, mb, lr, it, cfg.adam)?;
-            }
-        }
-        // 5. the HJB monitor on a prefix of the batch (before this step's update of W is
-        //    visible: pred belongs to the same parameters as the TD loss)
-        let hjb_loss = hjb_monitor(task, &s.net, &x, &zt, &pred)?;
+        adam_update(&mut s.net, &step.grad, &mut s.moments, lr, it, cfg.adam);
         // 6. target update
         let hard = cfg.hard_update_every.is_some_and(|h| h > 0 && it % h == 0);
-        for ((tw, tb), (w, b)) in s.target.iter_mut().zip(&s.net.params) {
-            if hard {
-                *tw = w.as_tensor().copy()?;
-                *tb = b.as_tensor().copy()?;
-            } else {
-                *tw = ((w.as_tensor() * cfg.tau)? + (&*tw * (1.0 - cfg.tau))?)?;
-                *tb = ((b.as_tensor() * cfg.tau)? + (&*tb * (1.0 - cfg.tau))?)?;
-            }
-        }
+        soft_update(&mut s.target, &s.net, if hard { 1.0 } else { cfg.tau });
         s.iteration = it;
         let row = LogRow {
             iteration: it,
@@ -213,28 +190,33 @@ pub fn train(
         iterations: s.iteration,
         seconds: start.elapsed().as_secs_f64(),
         last,
-        params: s.net.snapshot()?,
+        params: s.net.to_tensors(&dev)?,
     })
 }
 
-/// mean over the first [`HJB_SAMPLES`] states of (lambda W - opt_u { h + grad W . f })^2.
-fn hjb_monitor(
-    task: &Task,
-    net: &Siren,
-    x: &[f64],
-    zt: &Tensor,
-    pred: &Tensor,
-) -> anyhow::Result<f64> {
+/// The network inputs of the clamped Euler step x + dt f(x, u) of every state `x` (row-major)
+/// and every action, actions stacked (`[actions * n, dim]`).
+fn next_states(task: &Task, x: &[f64]) -> Vec<f32> {
     let d = task.dim;
-    let n = zt.dims()[0].min(HJB_SAMPLES);
-    let zs = Var::from_tensor(&zt.narrow(0, 0, n)?)?;
-    let out = net.forward(zs.as_tensor())?.sum_all()?;
-    let g = out.backward()?;
-    let Some(gz) = g.get(zs.as_tensor()) else {
-        bail!("no input gradient");
-    };
-    let gz = siren::to_vec(gz)?;
-    let wv = siren::to_vec(&pred.narrow(0, 0, n)?)?;
+    let mut next = Vec::with_capacity(task.actions.len() * x.len());
+    let (mut fx, mut y) = (vec![0.0; d], vec![0.0; d]);
+    for u in &task.actions {
+        for xi in x.chunks_exact(d) {
+            task.field(xi, u, &mut fx);
+            for k in 0..d {
+                y[k] = (xi[k] + task.dt * fx[k]).clamp(task.lo[k], task.hi[k]);
+            }
+            task.map_in(&y, &mut next);
+        }
+    }
+    next
+}
+
+/// mean over the states of `values` (a prefix of the batch `x`) of
+/// (lambda W - opt_u { h + grad W . f })^2, from W and grad_z W there.
+fn hjb_monitor(task: &Task, x: &[f64], values: &[f32], grad_z: &[f32]) -> f64 {
+    let d = task.dim;
+    let n = values.len();
     let mut fx = vec![0.0; d];
     let mut acc = 0.0;
     for i in 0..n {
@@ -244,17 +226,17 @@ fn hjb_monitor(
             task.field(xi, u, &mut fx);
             // grad_x W = grad_z W * scale (z = scale x + offset)
             let dot: f64 = (0..d)
-                .map(|k| f64::from(gz[i * d + k]) * task.in_scale[k] * fx[k])
+                .map(|k| f64::from(grad_z[i * d + k]) * task.in_scale[k] * fx[k])
                 .sum();
             let c = task.h(xi) + dot;
             if a == 0 || task.better(c, best) {
                 best = c;
             }
         }
-        let r = task.lambda * f64::from(wv[i]) - best;
+        let r = task.lambda * f64::from(values[i]) - best;
         acc += r * r;
     }
-    Ok(acc / n as f64)
+    acc / n.max(1) as f64
 }
 
 /// Points (x, y) of a curve.

@@ -41,12 +41,20 @@ fn flip_sign(u: f32, flip: u32) -> f32 {
     f32::from_bits(u.to_bits() ^ (flip << 31))
 }
 
+/// The low bits of the integer-valued `q` (|q| < 2^22): 1.5 * 2^23 + q is exact and has q's
+/// two's-complement low bits as its own (a cast `q as i32` saturates, which LLVM does not
+/// vectorize).
+#[inline(always)]
+fn low_bits(q: f32) -> u32 {
+    (q + 12_582_912.0).to_bits()
+}
+
 #[inline(always)]
 fn sin_reduced(x: f32) -> f32 {
     let q = (x * FRAC_1_PI).round_ties_even();
     let d = q.mul_add(-PI_C2, q.mul_add(-PI_B2, q.mul_add(-PI_A2, x)));
-    // sin(x) = (-1)^q sin(x - q pi); |q| < 2^8 here, so the cast is exact
-    flip_sign(odd_poly(d), (q as i32 & 1) as u32)
+    // sin(x) = (-1)^q sin(x - q pi); |q| < 2^8 here
+    flip_sign(odd_poly(d), low_bits(q) & 1)
 }
 
 #[inline(always)]
@@ -57,7 +65,18 @@ fn cos_reduced(x: f32) -> f32 {
         -PI_C2 * 0.5,
         q.mul_add(-PI_B2 * 0.5, q.mul_add(-PI_A2 * 0.5, x)),
     );
-    flip_sign(odd_poly(d), ((q as i32 & 2) == 0) as u32)
+    flip_sign(odd_poly(d), ((low_bits(q) >> 1) & 1) ^ 1)
+}
+
+/// NaN, or |v| >= [`RANGE`].
+#[inline(always)]
+fn outside(v: f32) -> bool {
+    v.is_nan() | (v.abs() >= RANGE)
+}
+
+/// Whether some element is NaN or has |x| >= [`RANGE`] (a branch-free, vectorizable scan).
+fn out_of_range(x: &[f32]) -> bool {
+    x.iter().fold(false, |b, v| b | outside(*v))
 }
 
 /// `out[i] = sin(x[i])` (within 3.5 ulp).
@@ -65,9 +84,11 @@ pub fn sin_into(x: &[f32], out: &mut [f32]) {
     for (o, &v) in out.iter_mut().zip(x) {
         *o = sin_reduced(v);
     }
-    for (o, &v) in out.iter_mut().zip(x) {
-        if v.is_nan() || v.abs() >= RANGE {
-            *o = v.sin();
+    if out_of_range(x) {
+        for (o, &v) in out.iter_mut().zip(x) {
+            if outside(v) {
+                *o = v.sin();
+            }
         }
     }
 }
@@ -77,9 +98,11 @@ pub fn cos_into(x: &[f32], out: &mut [f32]) {
     for (o, &v) in out.iter_mut().zip(x) {
         *o = cos_reduced(v);
     }
-    for (o, &v) in out.iter_mut().zip(x) {
-        if v.is_nan() || v.abs() >= RANGE {
-            *o = v.cos();
+    if out_of_range(x) {
+        for (o, &v) in out.iter_mut().zip(x) {
+            if outside(v) {
+                *o = v.cos();
+            }
         }
     }
 }
