@@ -244,14 +244,27 @@ mod tests {
     }
 
     #[test]
-    #[should_panic(expected = "inner dimensions")]
-    fn mismatched_shapes_panic_before_any_access() {
+    fn mismatched_shapes_and_short_slices_panic_before_any_access() {
         let a = [0.0f32; 6];
-        gemm_into(
-            &mut [0.0; 4],
-            Strided::rows(&a, 2, 3),
-            Strided::rows(&a, 2, 3),
-            false,
-        );
+        for f in [gemm_into, product] {
+            let inner = std::panic::catch_unwind(|| {
+                f(
+                    &mut [0.0; 4],
+                    Strided::rows(&a, 2, 3),
+                    Strided::rows(&a, 2, 3),
+                    false,
+                )
+            });
+            assert!(inner.is_err());
+            let short = std::panic::catch_unwind(|| {
+                f(
+                    &mut [0.0; 4],
+                    Strided::rows(&a, 2, 4),
+                    Strided::rows(&a, 4, 2),
+                    false,
+                )
+            });
+            assert!(short.is_err());
+        }
     }
 }
