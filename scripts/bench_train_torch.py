@@ -3,6 +3,11 @@
 benchmark `scripts/bench_train.sh` (not used by the tests).
 
     bench_train_torch.py PROBLEM.json [--steps N] [--threads T ...] [--hidden W W]
+    bench_train_torch.py PROBLEM.json --replay DIR
+
+--replay: the same steps as hjrl from its initial weights and on its batches, written by
+`HJRL_BENCH_REPLAY=DIR cargo bench --bench train` (DIR/init.safetensors, DIR/batches.f64,
+DIR/hjrl.json); prints both losses of every step and their largest relative difference.
 
 The step mirrors src/learn/train.rs on a 2-D linear problem with a travel cost: an iid uniform
 batch over the ROI (8192 states), for every action the clamped Euler step and the target
@@ -56,6 +61,9 @@ def main():
     threads = [1, 2]
     if "--threads" in args:
         threads = [int(args[args.index("--threads") + 1])]
+    replay = args[args.index("--replay") + 1] if "--replay" in args else None
+    if replay is not None:
+        threads = [2]
     lo = torch.tensor([dec(a["lo"]) for a in prob["grid"]["axes"]])
     hi = torch.tensor([dec(a["hi"]) for a in prob["grid"]["axes"]])
     dt, lam = dec(prob["dt"]), dec(prob["lambda"])
@@ -81,8 +89,9 @@ def main():
         target.load_state_dict(net.state_dict())
         opt = torch.optim.Adam(net.parameters(), lr=lr)
 
-        def step():
-            x = lo + (hi - lo) * torch.rand(batch, 2)
+        def step(x=None):
+            if x is None:
+                x = lo + (hi - lo) * torch.rand(batch, 2)
             z = x * scale + offset
             with torch.no_grad():
                 nxt = torch.cat([torch.clamp(x + dt * field(x, u), lo, hi) for u in actions])
@@ -92,11 +101,11 @@ def main():
             loss = ((pred - tgt) ** 2).mean()
             opt.zero_grad()
             loss.backward()
-            opt.step()
             # HJB monitor on the first hjb_n states, the parameters of this step's loss
             zs = z[:hjb_n].clone().requires_grad_(True)
             out = forward(net, w0, zs)
             (gz,) = torch.autograd.grad(out.sum(), zs)
+            opt.step()
             with torch.no_grad():
                 xs = x[:hjb_n]
                 terms = torch.stack(
@@ -108,6 +117,9 @@ def main():
                     q.mul_(1 - tau).add_(tau * p)
             return loss.item(), hjb.item()
 
+        if replay is not None:
+            replay_steps(replay, net, target, step)
+            return
         for _ in range(3):
             step()
         t0 = time.perf_counter()
@@ -116,6 +128,31 @@ def main():
         ms = (time.perf_counter() - t0) * 1e3 / steps
         print(f"pytorch {torch.__version__} step, SIREN {tuple(hidden)}, batch {batch}, "
               f"{t} threads: {ms:.1f} ms/step ({steps} steps)")
+
+
+def replay_steps(d, net, target, step):
+    """hjrl's steps again: its initial weights, its batches; both losses side by side."""
+    import numpy as np
+    from safetensors.numpy import load_file
+
+    ref = json.load(open(f"{d}/hjrl.json"))
+    init = load_file(f"{d}/init.safetensors")
+    with torch.no_grad():
+        for k, lin in enumerate(net):
+            lin.weight.copy_(torch.from_numpy(init[f"layers.{k}.weight"]))
+            lin.bias.copy_(torch.from_numpy(init[f"layers.{k}.bias"]))
+        target.load_state_dict(net.state_dict())
+    xs = np.fromfile(f"{d}/batches.f64", dtype="<f8").reshape(ref["steps"], ref["batch"], -1)
+    worst = {"td": 0.0, "hjb": 0.0}
+    print("step  td_loss hjrl      td_loss torch     hjb_loss hjrl     hjb_loss torch")
+    for i, x in enumerate(xs):
+        td, hjb = step(torch.from_numpy(x).float())
+        a, b = ref["td_loss"][i], ref["hjb_loss"][i]
+        worst["td"] = max(worst["td"], abs(td - a) / abs(a))
+        worst["hjb"] = max(worst["hjb"], abs(hjb - b) / abs(b))
+        print(f"{i + 1:4d}  {a:.9e}  {td:.9e}  {b:.9e}  {hjb:.9e}")
+    print(f"largest relative difference over {ref['steps']} steps: TD loss {worst['td']:.2e}, "
+          f"HJB loss {worst['hjb']:.2e}")
 
 
 if __name__ == "__main__":
