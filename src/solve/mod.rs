@@ -4,7 +4,8 @@
 //! follows the math: [`dynamics`] (the vector field), [`grid`] (interpolation),
 //! [`operator`] (the discrete Bellman operator T), [`iterate`] (value iteration,
 //! Gauss-Seidel, policy iteration, the finite-horizon recursion), [`write_cert`]
-//! (the certificate, written atomically); [`axis_feet`] and [`separable`] (the sweep of a
+//! (the certificate, written atomically); [`sweep2d`] (the 2-D two-action sweep in AVX2, the same
+//! bits); [`axis_feet`] and [`separable`] (the sweep of a
 //! grid too large for a cache of feet: per-axis tables, one-dimensional passes).
 
 pub mod axis_feet;
@@ -13,6 +14,7 @@ pub mod grid;
 pub mod iterate;
 pub mod operator;
 pub mod separable;
+mod sweep2d;
 pub mod write_cert;
 
 use crate::format::problem_model::{HorizonModel, ProblemModel};

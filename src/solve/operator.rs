@@ -8,6 +8,7 @@ use super::axis_feet::AxisFeet;
 use super::dynamics::Dynamics;
 use super::grid::{Lattice, Stencil};
 use super::separable::{Separable, Sweep};
+use super::sweep2d::{self, Feet2};
 use crate::format::problem_v1::{CostKind, Mode};
 use rayon::prelude::*;
 use std::sync::Mutex;
@@ -50,6 +51,9 @@ pub struct Operator<const D: usize> {
     separable: Option<Separable>,
     /// the stage-1 arrays of the separable sweep, kept between sweeps
     pool: Mutex<Vec<Vec<f64>>>,
+    /// a 2-D, two-action travel operator whose cached foot cells all lie inside the grid:
+    /// the AVX2 sweep of [`sweep2d`] applies
+    wide2d: bool,
 }
 
 /// The scalar parameters of an operator.
@@ -100,6 +104,7 @@ impl<const D: usize> Operator<D> {
             axis: None,
             separable: None,
             pool: Mutex::new(Vec::new()),
+            wide2d: false,
         };
         let n = op.grid.len.saturating_mul(op.actions.len());
         let bytes = n.saturating_mul(4 + std::mem::size_of::<[f64; D]>());
@@ -123,6 +128,11 @@ impl<const D: usize> Operator<D> {
         } else if op.axis.is_none() {
             op.axis = AxisFeet::new(&op.grid, op.dynamics.as_ref(), &op.actions, op.dt);
         }
+        op.wide2d = D == 2
+            && op.actions.len() == 2
+            && op.kind == CostKind::Travel
+            && !op.feet.base.is_empty()
+            && sweep2d::corners_in_range(&op.feet.base, op.grid.strides[0], op.grid.len);
         op.separable = op
             .axis
             .as_ref()
@@ -394,13 +404,43 @@ impl<const D: usize> Operator<D> {
             .zip(self.cost.par_chunks(CHUNK).zip(v.par_chunks(CHUNK)))
             .zip(feet)
             .map(|(((o, p), (cost, old)), (base, t))| match na {
-                // the presets' action counts, unrolled
+                // the presets' action counts, unrolled; 2-D two-action travel in AVX2
+                2 if TRAVEL && self.wide2d => self.sweep_wide2d::<MIN>(v, o, p, cost, old, base, t),
                 2 => self.sweep_nodes::<MIN, TRAVEL, 2>(v, o, p, cost, old, base, t),
                 4 => self.sweep_nodes::<MIN, TRAVEL, 4>(v, o, p, cost, old, base, t),
                 9 => self.sweep_nodes::<MIN, TRAVEL, 9>(v, o, p, cost, old, base, t),
                 _ => self.sweep_nodes::<MIN, TRAVEL, 0>(v, o, p, cost, old, base, t),
             })
             .reduce(|| 0.0, f64::max)
+    }
+
+    /// [`Operator::sweep_nodes`] of a 2-D two-action travel operator (`self.wide2d`): four
+    /// nodes at a time by [`sweep2d::sweep`], the rest of the chunk by the scalar kernel; the
+    /// same bits.
+    #[allow(clippy::too_many_arguments)]
+    fn sweep_wide2d<const MIN: bool>(
+        &self,
+        v: &[f64],
+        o: &mut [f64],
+        p: &mut [u16],
+        cost: &[f64],
+        old: &[f64],
+        base: &[u32],
+        t: &[[f64; D]],
+    ) -> f64 {
+        debug_assert!(self.wide2d && D == 2);
+        // D == 2 (wide2d): the flattened feet are [t0, t1] per (node, action)
+        let feet = Feet2 {
+            base,
+            t: t.as_flattened(),
+        };
+        let stride = self.grid.strides[0];
+        let (k, change) =
+            sweep2d::sweep::<MIN>(v, stride, self.gamma, o, p, cost, old, feet).unwrap_or((0, 0.0));
+        let (o, p, cost, old) = (&mut o[k..], &mut p[k..], &cost[k..], &old[k..]);
+        let rest =
+            self.sweep_nodes::<MIN, true, 2>(v, o, p, cost, old, &base[2 * k..], &t[2 * k..]);
+        change.max(rest)
     }
 
     /// The nodes of one chunk of [`Operator::apply_cached`]: `o`, `p`, `cost`, `old` are the
@@ -630,6 +670,9 @@ mod tests {
     fn cached_equals_uncached<const D: usize>(n: usize, mode: Mode, kind: CostKind) {
         let op = chain::<D>(n, mode, kind);
         assert!(!op.feet.base.is_empty(), "the foot cache is built");
+        // 2-D two-action travel: the AVX2 kernel (67^2 = 4096 + 393 nodes: a chunk of whole
+        // groups of four and one with a scalar tail)
+        assert_eq!(op.wide2d, D == 2 && kind == CostKind::Travel);
         let mut bare = chain::<D>(n, mode, kind);
         bare.feet = Feet::default();
         assert!(bare.axis.is_none());
