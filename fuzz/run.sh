@@ -7,10 +7,7 @@ export RUSTFLAGS="-Ctarget-cpu=haswell"
 cargo fuzz build --sanitizer none
 # seed folders that may be empty (git does not keep empty folders)
 mkdir -p seeds/bellman seeds/soundness seeds/cert seeds/npy seeds/safetensors seeds/network seeds/combine
-# foreign_parse is left out of the smoke run for now: its first runs found a .npy header on
-# which npyz's pest-based parser ran for minutes; hjrl now pre-checks headers
-# (src/import/array.rs, plain_header), and that has not had a fuzz run yet (fuzz/README.md)
-for t in $(sed -n 's/^name = "\(.*\)"$/\1/p' Cargo.toml | grep -v hjrl-fuzz | grep -vx foreign_parse); do
+for t in $(sed -n 's/^name = "\(.*\)"$/\1/p' Cargo.toml | grep -v hjrl-fuzz); do
   # the seed folders of each target kind (fuzz/README.md); the parsers also read the
   # committed certificates, problems and the bad-input catalogue
   seeds="$(case $t in
