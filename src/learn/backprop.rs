@@ -255,8 +255,10 @@ impl Passes {
         }
     }
 
-    /// W at every row of `z` (`[n, dim]`, row-major; the network's output width must be 1).
+    /// W at every row of `z` (`[n, dim]`, row-major). Panics unless the network's output
+    /// width is 1.
     pub fn values(&mut self, p: &Params, z: &[f32]) -> Vec<f32> {
+        assert_eq!(p.layers.last().map(|l| l.out), Some(1), "a scalar network");
         let d = p.layers[0].fan_in;
         let n = z.len() / d;
         let w0 = self.w0;
@@ -279,8 +281,9 @@ impl Passes {
     }
 
     /// The TD loss mean_i (W(z_i) - t_i)^2 over the rows of `z`, its gradient, and W and
-    /// grad_z W at the first `hjb_rows` rows.
+    /// grad_z W at the first `hjb_rows` rows. Panics unless the network's output width is 1.
     pub fn td_gradient(&mut self, p: &Params, z: &[f32], t: &[f32], hjb_rows: usize) -> TdGradient {
+        assert_eq!(p.layers.last().map(|l| l.out), Some(1), "a scalar network");
         let d = p.layers[0].fan_in;
         let n = t.len();
         let hjb_rows = hjb_rows.min(n);
@@ -366,10 +369,11 @@ mod tests {
         }
     }
 
-    /// 300 rows: several blocks per lane, lanes of unequal length, a last partial block.
+    /// 2,601 rows: 325 or 326 per lane, so three blocks of 128 and a partial one, lanes of
+    /// unequal length; the HJB prefix (300 rows) crosses block boundaries in lane 0.
     #[test]
     fn td_gradient_matches_candle_autodiff() {
-        let n = 300;
+        let (n, h) = (2601, 300);
         let (net, p, z, t) = setup(n);
         let dev = Device::Cpu;
         let zt = Tensor::from_vec(z.clone(), (n, 3), &dev).unwrap();
@@ -378,7 +382,7 @@ mod tests {
         let loss = (&pred - &tt).unwrap().sqr().unwrap().mean_all().unwrap();
         let grads = loss.backward().unwrap();
         let mut passes = Passes::new(&p, 30.0);
-        let got = passes.td_gradient(&p, &z, &t, 150);
+        let got = passes.td_gradient(&p, &z, &t, h);
         let want_loss = f64::from(loss.to_scalar::<f32>().unwrap());
         assert!((got.loss - want_loss).abs() <= 1e-5 * want_loss, "loss");
         for (k, ((w, b), l)) in net.params.iter().zip(&got.grad.layers).enumerate() {
@@ -387,8 +391,8 @@ mod tests {
             close(&l.w, &gw, &format!("dW{k}"));
             close(&l.b, &gb, &format!("db{k}"));
         }
-        // W and grad_z W at the first 150 rows
-        let zs = Var::from_tensor(&zt.narrow(0, 0, 150).unwrap()).unwrap();
+        // W and grad_z W at the first h rows
+        let zs = Var::from_tensor(&zt.narrow(0, 0, h).unwrap()).unwrap();
         let out = net.forward(zs.as_tensor()).unwrap();
         let gz = out.sum_all().unwrap().backward().unwrap();
         let gz = siren::to_vec(gz.get(zs.as_tensor()).unwrap()).unwrap();

@@ -37,13 +37,16 @@ impl<'a> Strided<'a> {
         }
     }
 
-    /// One past the largest index the view reads (0 when it is empty).
+    /// One past the largest index the view reads (0 when it is empty); panics on overflow.
     fn span(&self) -> usize {
         if self.rows == 0 || self.cols == 0 {
-            0
-        } else {
-            (self.rows - 1) * self.rs + (self.cols - 1) * self.cs + 1
+            return 0;
         }
+        let span = (self.rows - 1)
+            .checked_mul(self.rs)
+            .zip((self.cols - 1).checked_mul(self.cs))
+            .and_then(|(a, b)| a.checked_add(b)?.checked_add(1));
+        span.expect("a view whose indices overflow")
     }
 }
 
@@ -56,9 +59,10 @@ const THIN: usize = 8;
 /// not agree or a view does not fit in its slice.
 pub fn product(dst: &mut [f32], lhs: Strided<'_>, rhs: Strided<'_>, accumulate: bool) {
     let (m, k, n) = (lhs.rows, lhs.cols, rhs.cols);
-    assert_eq!(rhs.rows, k, "inner dimensions");
-    assert!(dst.len() >= m * n, "destination too short");
-    assert!(lhs.data.len() >= lhs.span() && rhs.data.len() >= rhs.span());
+    check_shapes(dst, lhs, rhs);
+    if m == 0 || n == 0 {
+        return;
+    }
     if !accumulate {
         dst[..m * n].fill(0.0);
     }
@@ -116,6 +120,18 @@ fn dots(dst: &mut [f32], lhs: Strided<'_>, rhs: Strided<'_>) {
     }
 }
 
+/// Panics unless `lhs * rhs` is defined, `dst` holds it and both views fit their slices (no
+/// index computation overflows).
+fn check_shapes(dst: &[f32], lhs: Strided<'_>, rhs: Strided<'_>) {
+    assert_eq!(rhs.rows, lhs.cols, "inner dimensions");
+    let size = lhs
+        .rows
+        .checked_mul(rhs.cols)
+        .expect("a product whose size overflows");
+    assert!(dst.len() >= size, "destination too short");
+    assert!(lhs.data.len() >= lhs.span() && rhs.data.len() >= rhs.span());
+}
+
 /// sum_i a_i b_i in eight partial sums (so that it vectorizes).
 fn dot(a: &[f32], b: &[f32]) -> f32 {
     let mut acc = [0.0f32; 8];
@@ -137,9 +153,7 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
 /// [`product`] by the `gemm` crate whatever the shapes.
 pub fn gemm_into(dst: &mut [f32], lhs: Strided<'_>, rhs: Strided<'_>, accumulate: bool) {
     let (m, k, n) = (lhs.rows, lhs.cols, rhs.cols);
-    assert_eq!(rhs.rows, k, "inner dimensions");
-    assert!(dst.len() >= m * n, "destination too short");
-    assert!(lhs.data.len() >= lhs.span() && rhs.data.len() >= rhs.span());
+    check_shapes(dst, lhs, rhs);
     if m == 0 || n == 0 {
         return;
     }

@@ -36,13 +36,16 @@ pub(super) fn adam_update(
     [b1, b2, eps]: [f64; 3],
 ) {
     let ti = i32::try_from(t).unwrap_or(i32::MAX);
-    let (c1, c2) = (1.0 / (1.0 - b1.powi(ti)), 1.0 / (1.0 - b2.powi(ti)));
-    let [b1, b2, c1, c2, eps, lr] = [b1, b2, c1, c2, eps, lr].map(|v| v as f32);
+    // the scalars in f64, each rounded to f32 once (as candle's tensor-scalar ops do)
+    let (d1, d2) = (1.0 - b1.powi(ti), 1.0 - b2.powi(ti));
+    let [b1, ob1, b2, ob2, d1, d2, eps, lr] =
+        [b1, 1.0 - b1, b2, 1.0 - b2, d1, d2, eps, lr].map(|v| v as f32);
     for (p, g, m, v) in slices(p, g, mo) {
         for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-            *m = b1 * *m + (1.0 - b1) * g;
-            *v = b2 * *v + (1.0 - b2) * g * g;
-            *p -= lr * (*m * c1) / ((*v * c2).sqrt() + eps);
+            *m = b1 * *m + ob1 * g;
+            *v = b2 * *v + ob2 * (g * g);
+            // mhat / (sqrt(vhat) + eps), times lr
+            *p -= (*m / d1) / ((*v / d2).sqrt() + eps) * lr;
         }
     }
 }

@@ -8,7 +8,7 @@ use super::axis_feet::AxisFeet;
 use super::dynamics::Dynamics;
 use super::grid::{Lattice, Stencil};
 use super::separable::{Separable, Sweep};
-use super::sweep2d::{self, Feet2};
+use super::sweep2d;
 use crate::format::problem_v1::{CostKind, Mode};
 use rayon::prelude::*;
 use std::sync::Mutex;
@@ -27,6 +27,31 @@ const CHUNK: usize = 4096;
 struct Feet<const D: usize> {
     base: Vec<u32>,
     t: Vec<[f64; D]>,
+}
+
+/// One chunk of a cached sweep: its nodes' output, policy, cost and input slices, and their
+/// feet (`actions` entries per node).
+pub(super) struct Chunk<'a, const D: usize> {
+    pub(super) o: &'a mut [f64],
+    pub(super) p: &'a mut [u16],
+    pub(super) cost: &'a [f64],
+    pub(super) old: &'a [f64],
+    pub(super) base: &'a [u32],
+    pub(super) t: &'a [[f64; D]],
+}
+
+impl<const D: usize> Chunk<'_, D> {
+    /// Its nodes from `k` on.
+    fn from(&mut self, k: usize, na: usize) -> Chunk<'_, D> {
+        Chunk {
+            o: &mut self.o[k..],
+            p: &mut self.p[k..],
+            cost: &self.cost[k..],
+            old: &self.old[k..],
+            base: &self.base[k * na..],
+            t: &self.t[k * na..],
+        }
+    }
 }
 
 /// The operator on a D-dimensional grid.
@@ -51,9 +76,11 @@ pub struct Operator<const D: usize> {
     separable: Option<Separable>,
     /// the stage-1 arrays of the separable sweep, kept between sweeps
     pool: Mutex<Vec<Vec<f64>>>,
-    /// a 2-D, two-action travel operator whose cached foot cells all lie inside the grid:
-    /// the AVX2 sweep of [`sweep2d`] applies
+    /// a 2-D, two-action travel operator with a foot cache: the AVX2 sweep of [`sweep2d`]
+    /// applies
     wide2d: bool,
+    /// the largest base of the foot cache (the AVX2 sweep's bound, checked on every call)
+    max_base: usize,
 }
 
 /// The scalar parameters of an operator.
@@ -105,6 +132,7 @@ impl<const D: usize> Operator<D> {
             separable: None,
             pool: Mutex::new(Vec::new()),
             wide2d: false,
+            max_base: 0,
         };
         let n = op.grid.len.saturating_mul(op.actions.len());
         let bytes = n.saturating_mul(4 + std::mem::size_of::<[f64; D]>());
@@ -131,8 +159,8 @@ impl<const D: usize> Operator<D> {
         op.wide2d = D == 2
             && op.actions.len() == 2
             && op.kind == CostKind::Travel
-            && !op.feet.base.is_empty()
-            && sweep2d::corners_in_range(&op.feet.base, op.grid.strides[0], op.grid.len);
+            && !op.feet.base.is_empty();
+        op.max_base = sweep2d::max_base(&op.feet.base);
         op.separable = op
             .axis
             .as_ref()
@@ -403,13 +431,23 @@ impl<const D: usize> Operator<D> {
             .zip(policy.par_chunks_mut(CHUNK))
             .zip(self.cost.par_chunks(CHUNK).zip(v.par_chunks(CHUNK)))
             .zip(feet)
-            .map(|(((o, p), (cost, old)), (base, t))| match na {
-                // the presets' action counts, unrolled; 2-D two-action travel in AVX2
-                2 if TRAVEL && self.wide2d => self.sweep_wide2d::<MIN>(v, o, p, cost, old, base, t),
-                2 => self.sweep_nodes::<MIN, TRAVEL, 2>(v, o, p, cost, old, base, t),
-                4 => self.sweep_nodes::<MIN, TRAVEL, 4>(v, o, p, cost, old, base, t),
-                9 => self.sweep_nodes::<MIN, TRAVEL, 9>(v, o, p, cost, old, base, t),
-                _ => self.sweep_nodes::<MIN, TRAVEL, 0>(v, o, p, cost, old, base, t),
+            .map(|(((o, p), (cost, old)), (base, t))| {
+                let c = Chunk {
+                    o,
+                    p,
+                    cost,
+                    old,
+                    base,
+                    t,
+                };
+                match na {
+                    // the presets' action counts, unrolled; 2-D two-action travel in AVX2
+                    2 if TRAVEL && self.wide2d => self.sweep_wide2d::<MIN>(v, c),
+                    2 => self.sweep_nodes::<MIN, TRAVEL, 2>(v, c),
+                    4 => self.sweep_nodes::<MIN, TRAVEL, 4>(v, c),
+                    9 => self.sweep_nodes::<MIN, TRAVEL, 9>(v, c),
+                    _ => self.sweep_nodes::<MIN, TRAVEL, 0>(v, c),
+                }
             })
             .reduce(|| 0.0, f64::max)
     }
@@ -417,48 +455,31 @@ impl<const D: usize> Operator<D> {
     /// [`Operator::sweep_nodes`] of a 2-D two-action travel operator (`self.wide2d`): four
     /// nodes at a time by [`sweep2d::sweep`], the rest of the chunk by the scalar kernel; the
     /// same bits.
-    #[allow(clippy::too_many_arguments)]
-    fn sweep_wide2d<const MIN: bool>(
-        &self,
-        v: &[f64],
-        o: &mut [f64],
-        p: &mut [u16],
-        cost: &[f64],
-        old: &[f64],
-        base: &[u32],
-        t: &[[f64; D]],
-    ) -> f64 {
+    fn sweep_wide2d<const MIN: bool>(&self, v: &[f64], mut c: Chunk<'_, D>) -> f64 {
         debug_assert!(self.wide2d && D == 2);
-        // D == 2 (wide2d): the flattened feet are [t0, t1] per (node, action)
-        let feet = Feet2 {
-            base,
-            t: t.as_flattened(),
-        };
         let stride = self.grid.strides[0];
-        let (k, change) =
-            sweep2d::sweep::<MIN>(v, stride, self.gamma, o, p, cost, old, feet).unwrap_or((0, 0.0));
-        let (o, p, cost, old) = (&mut o[k..], &mut p[k..], &cost[k..], &old[k..]);
-        let rest =
-            self.sweep_nodes::<MIN, true, 2>(v, o, p, cost, old, &base[2 * k..], &t[2 * k..]);
-        change.max(rest)
+        let (k, change) = sweep2d::sweep::<MIN, D>(v, stride, self.gamma, self.max_base, &mut c)
+            .unwrap_or((0, 0.0));
+        change.max(self.sweep_nodes::<MIN, true, 2>(v, c.from(k, 2)))
     }
 
-    /// The nodes of one chunk of [`Operator::apply_cached`]: `o`, `p`, `cost`, `old` are the
-    /// chunk's slices of the output, policy, cost and input; `base`, `t` its feet; `NA` the
-    /// number of actions when it is one of the unrolled counts, else 0.
+    /// The nodes of one chunk of [`Operator::apply_cached`]; `NA` the number of actions when
+    /// it is one of the unrolled counts, else 0.
     // a frame of its own per chunk (not inlined), so that a profile names the hot loop
-    #[allow(clippy::too_many_arguments)]
     #[inline(never)]
     fn sweep_nodes<const MIN: bool, const TRAVEL: bool, const NA: usize>(
         &self,
         v: &[f64],
-        o: &mut [f64],
-        p: &mut [u16],
-        cost: &[f64],
-        old: &[f64],
-        base: &[u32],
-        t: &[[f64; D]],
+        c: Chunk<'_, D>,
     ) -> f64 {
+        let Chunk {
+            o,
+            p,
+            cost,
+            old,
+            base,
+            t,
+        } = c;
         // NA > 0: the action count known at compile time (NA == actions.len()); 0: read it
         let na = if NA > 0 { NA } else { self.actions.len() };
         debug_assert!(NA == 0 || NA == self.actions.len());

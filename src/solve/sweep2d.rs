@@ -4,54 +4,46 @@
 //! same order, with separate multiplies and adds (no fused multiply-add), so the values and
 //! the policy are the same bits; the largest change is the same number (a max does not round).
 
-/// The foot cache of a 2-D two-action operator: per node `[base(a0), base(a1)]` and
-/// `[t0(a0), t1(a0), t0(a1), t1(a1)]`, node-major as the operator stores it.
-pub(super) struct Feet2<'a> {
-    pub base: &'a [u32],
-    pub t: &'a [f64],
-}
+use super::operator::Chunk;
 
-/// Whether every foot cell's corners (`b`, `b + 1`, `b + stride`, `b + stride + 1`) lie below
-/// `len`: the condition under which [`sweep`] reads only inside the value array. Checked once
-/// per operator.
-pub(super) fn corners_in_range(base: &[u32], stride: usize, len: usize) -> bool {
-    base.iter()
-        .all(|&b| (b as usize).saturating_add(stride).saturating_add(1) < len)
+/// The largest base of a foot cache (0 when it is empty), for [`sweep`]'s bound.
+pub(super) fn max_base(base: &[u32]) -> usize {
+    base.iter().copied().max().unwrap_or(0) as usize
 }
 
 /// Nodes `0..4k` of a chunk (`k` as large as the chunk allows; the caller sweeps the rest):
 /// `o[j] = cost[j] + opt_a gamma I[v](foot(j, a))`, `p[j]` the first optimal action (`MIN`:
-/// reach, the minimum). Returns (nodes swept, max |o[j] - old[j]| over them), or `None` when
-/// the CPU has no AVX2. The caller guarantees [`corners_in_range`] for `feet.base`.
-#[allow(clippy::too_many_arguments)]
-pub(super) fn sweep<const MIN: bool>(
+/// reach, the minimum); the feet per node `[base(a0), base(a1)]` and `[t0, t1]` of a0 then a1.
+/// Returns (nodes swept, max |o[j] - old[j]| over them), or `None` (nothing swept) when the
+/// CPU has no AVX2, `D` is not 2, or `max_base` (at least every base of `c`, from
+/// [`max_base`]) does not keep the corners `b + stride + 1` inside `v`.
+pub(super) fn sweep<const MIN: bool, const D: usize>(
     v: &[f64],
     stride: usize,
     gamma: f64,
-    o: &mut [f64],
-    p: &mut [u16],
-    cost: &[f64],
-    old: &[f64],
-    feet: Feet2<'_>,
+    max_base: usize,
+    c: &mut Chunk<'_, D>,
 ) -> Option<(usize, f64)> {
+    let inside = max_base.checked_add(stride).and_then(|x| x.checked_add(1)) < Some(v.len());
     #[cfg(target_arch = "x86_64")]
     {
-        if is_x86_feature_detected!("avx2") {
-            let n = o.len().min(p.len()).min(cost.len()).min(old.len());
-            let n = n.min(feet.base.len() / 2).min(feet.t.len() / 4) / 4 * 4;
+        if D == 2 && inside && is_x86_feature_detected!("avx2") {
+            let n = c.o.len().min(c.p.len()).min(c.cost.len()).min(c.old.len());
+            let n = n.min(c.base.len() / 2).min(c.t.len() / 2) / 4 * 4;
+            // D == 2: the flattened feet are [t0, t1] per (node, action)
             // SAFETY: AVX2 is present; the slices hold `n` nodes (checked above) and every
-            // corner the gathers read is inside `v` (the caller's `corners_in_range`).
-            let change = unsafe { avx2::sweep::<MIN>(v, stride, gamma, o, p, cost, old, &feet, n) };
+            // corner the loads read is at most max_base + stride + 1 < v.len() (`inside`).
+            let change = unsafe { avx2::sweep::<MIN, D>(v, stride, gamma, c, n) };
             return Some((n, change));
         }
     }
-    let _ = (v, stride, gamma, o, p, cost, old, feet);
+    let _ = (v, stride, gamma, c, inside);
     None
 }
 
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    use super::Feet2;
+    use super::Chunk;
     use std::arch::x86_64::*;
 
     /// gamma * I[v] of one action for four nodes: `b` the cells' lowest corners, `t0`, `t1`
@@ -85,31 +77,28 @@ mod avx2 {
         _mm256_mul_pd(gamma, res)
     }
 
-    /// See [`super::sweep`]; `n` a multiple of 4 that every slice holds.
-    #[allow(clippy::too_many_arguments)]
+    /// See [`super::sweep`]; `D` is 2 and `n` a multiple of 4 that every slice holds.
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn sweep<const MIN: bool>(
+    pub(super) unsafe fn sweep<const MIN: bool, const D: usize>(
         v: &[f64],
         stride: usize,
         gamma: f64,
-        o: &mut [f64],
-        p: &mut [u16],
-        cost: &[f64],
-        old: &[f64],
-        feet: &Feet2<'_>,
+        c: &mut Chunk<'_, D>,
         n: usize,
     ) -> f64 {
+        let (o, p, cost, old) = (&mut *c.o, &mut *c.p, c.cost, c.old);
+        let tflat = c.t.as_flattened();
         let vp = v.as_ptr();
         let g = _mm256_set1_pd(gamma);
         let sign = _mm256_set1_pd(-0.0);
         let mut acc = _mm256_setzero_pd();
         for j in (0..n).step_by(4) {
             // bases of nodes j..j+4 ([a0, a1] per node)
-            let fb = feet.base.get_unchecked(2 * j..2 * j + 8);
+            let fb = c.base.get_unchecked(2 * j..2 * j + 8);
             let b0 = [0, 2, 4, 6].map(|k| *fb.get_unchecked(k) as usize);
             let b1 = [1, 3, 5, 7].map(|k| *fb.get_unchecked(k) as usize);
             // t of node j+l: [t0(a0), t1(a0), t0(a1), t1(a1)]; transpose the 4 x 4 block
-            let tp = feet.t.as_ptr().add(4 * j);
+            let tp = tflat.as_ptr().add(4 * j);
             let (n0, n1, n2, n3) = (
                 _mm256_loadu_pd(tp),
                 _mm256_loadu_pd(tp.add(4)),
@@ -147,5 +136,37 @@ mod avx2 {
         let mut lanes = [0.0f64; 4];
         _mm256_storeu_pd(lanes.as_mut_ptr(), acc);
         lanes.iter().fold(0.0, |m, &x| f64::max(m, x))
+    }
+}
+
+#[cfg(all(test, target_arch = "x86_64"))]
+mod tests {
+    use super::*;
+
+    /// Four nodes whose feet all sit in the cell with corners 0, 1, 2, 3 (stride 2): swept
+    /// when `v` holds corner 3, refused (nothing written) when it does not or the bound lies.
+    #[test]
+    fn the_bound_is_checked_on_every_call() {
+        let (base, t) = ([0u32; 8], [[0.5f64; 2]; 8]);
+        let run = |v: &[f64], max_base: usize| {
+            let (mut o, mut p) = ([9.0; 4], [9u16; 4]);
+            let mut c = Chunk {
+                o: &mut o,
+                p: &mut p,
+                cost: &[0.0; 4],
+                old: &[0.0; 4],
+                base: &base,
+                t: &t,
+            };
+            (sweep::<true, 2>(v, 2, 1.0, max_base, &mut c), o)
+        };
+        let (swept, o) = run(&[1.0, 2.0, 3.0, 4.0], 0);
+        if is_x86_feature_detected!("avx2") {
+            assert_eq!(swept, Some((4, 2.5)));
+            assert_eq!(o, [2.5; 4]);
+        }
+        for (v, max_base) in [(&[1.0, 2.0, 3.0][..], 0), (&[1.0, 2.0, 3.0, 4.0][..], 1)] {
+            assert_eq!(run(v, max_base), (None, [9.0; 4]));
+        }
     }
 }
