@@ -2,7 +2,9 @@
 """Generates certificates/bad/ (the bad-input catalogue) and certificates/README.md.
 
 Deterministic; the Python 3 standard library, plus numpy and scipy for the foreign files of
-the import cases (scripts/make_bad_imports.py). Nobody edits certificates/bad/ by hand:
+the import cases (scripts/make_bad_imports.py), and the built target/release/hjrl, whose
+`hjrl prove` writes the hints of the HINTED cases. A rerun reproduces the committed
+catalogue byte for byte (checked on a fresh clone, session 18). Nobody edits certificates/bad/ by hand:
 change a case here and rerun
 
     .venv/bin/python scripts/make_bad_catalogue.py
@@ -35,6 +37,7 @@ import hashlib
 import json
 import os
 import struct
+import subprocess
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -89,10 +92,13 @@ SMALL = PAYLOAD[: 8 * S * S]  # 36 float64 values (any finite values do: integri
 
 
 def base_cert():
-    """The golden certificate, referencing base.npy, without statistics and hints."""
+    """The golden certificate, referencing base.npy, without statistics, hints and the
+    decided-area claims `hjrl prove` adds (`min_sign_*`: they need the sign hint)."""
     c = copy.deepcopy(GOOD_CERT)
     c.pop("solver", None)
     c.pop("hints", None)
+    for k in ("min_sign_inside_cells", "min_sign_outside_cells"):
+        c["claims"].pop(k, None)
     c["value"]["path"] = "base.npy"
     c["value"]["sha256"] = sha(GOOD_NPY)
     return c
@@ -378,7 +384,8 @@ def network_case(name, exit, message, description, tensors=None, edit=None, blob
         edit(c)
     files = {name + ".cert.json": dumps(c), name + ".safetensors": blob}
     # exit 1: the table names the value file (integrity row); exit 2: the file the error is about
-    about_file = exit == 1 or (not message.startswith(("value.input", "value.output")) and "frequency" not in message)
+    about_file = exit == 1 or (not message.startswith(("value.input", "value.output", "problem."))
+                               and "frequency" not in message)
     CASES.append((name, "verify", exit, message, name + (".safetensors" if about_file else ".cert.json"), description, files))
 
 
@@ -527,6 +534,9 @@ def import_cases():
 
 # ---------------------------------------------------------------- cases made at test time (tests/golden.rs)
 
+# the cases of tests/audit.rs (run time, no file), one row
+AUDIT_ROW = "| `audit-*` (no file, 11 cases) | tests/audit.rs at run time | `hjrl-verify` | 1 or 2 | the audit's regressions (issue 13): a false value of every claim on every value kind never verifies; `hjb_residual` on a grid: `` unchecked claim: hjb_residual ``; a sign check that decides nothing (rotation A, avoid + infinite horizon): `` unchecked claim: zero_tolerance `` (exit 0 only with `--allow-undecided`); `zero_tolerance` -1: `` claims.zero_tolerance `` (exit 2); a finite-horizon network: `` problem.horizon `` (exit 2); `--show-problem` round-trips the canonical problem; `--cells-out /nonexistent/...` with `--json`: exit 2; the 16-D and 6-D networks (default cells per axis, small box budgets; the 16-D one with `--max-work 1e9`: exit 2 naming the flag), the 16-D grid with a sign claim, the shifted Stage II grid and the 5x5 grid with 16 actions and K = 400 end within their stated work; a sign check decided by its mismatches stops early, and classifies every cell with `--cells-out` |"
+
 RUNTIME = [
     ("path-symlink-outside", "hjrl-verify", 2, "refused path", "value.path: a symlink in the certificate's folder pointing to a copy of the grid outside it"),
     ("path-symlink-inside", "hjrl-verify", 0, "verdict: verified", "value.path: a symlink to a file inside the folder (allowed: the positive control)"),
@@ -543,6 +553,22 @@ PENDING = [
 ]
 
 # ---------------------------------------------------------------- write
+
+
+# cases whose certificate carries the hints `hjrl prove` writes (so that the check bounds
+# the claim instead of failing for want of a hint)
+HINTED = ["network-residual-refuted"]
+
+
+def prove_hinted_cases():
+    """Runs target/release/hjrl prove on the HINTED cases (it adds their hints and rewrites
+    the certificate); without the binary the hint files are missing and the script stops."""
+    hjrl = os.path.join(ROOT, "target", "release", "hjrl")
+    if not os.path.exists(hjrl):
+        sys.exit("make_bad_catalogue.py: build target/release/hjrl first (cargo build --release)")
+    for name in HINTED:
+        subprocess.run([hjrl, "prove", os.path.join(BAD, name + ".cert.json")], check=True,
+                       stdout=subprocess.DEVNULL)
 
 
 def main():
@@ -565,6 +591,7 @@ def main():
     for fname in sorted(out):
         with open(os.path.join(BAD, fname), "wb") as f:
             f.write(out[fname])
+    prove_hinted_cases()
 
     rows = []
     for name, command, exit, message, file, description, files in CASES:
@@ -577,6 +604,7 @@ def main():
             exit, description, message.replace("|", "\\|")))
     runtime_rows = ["| `%s` (no file) | tests/golden.rs at run time | `%s` | %d | %s: `` %s `` |" % (n, cmd, e, d, m)
                     for n, cmd, e, d, m in [(r[0], r[1], r[2], r[4], r[3]) for r in RUNTIME]]
+    runtime_rows.append(AUDIT_ROW)
     n_verify = sum(1 for c in CASES if c[1] == "verify")
     n_import = sum(1 for c in CASES if c[1].startswith("import"))
     readme = """# certificates/
@@ -603,8 +631,9 @@ drop `solver` and `hints` and reference `bad/base.npy`, a byte copy of the golde
 
 ## Sidecars
 
-`NAME.expect.json` = `{"command": "verify" | "solve" | "import", "exit": 2 | 1, "message": "...", "file": "..."}`
-(an import case adds `"values"`, the `--values` argument):
+`NAME.expect.json` = `{"command": "verify" | "solve" | "import" | "import-onnx", "exit": 2 | 1, "message": "...", "file": "..."}`
+(an import case adds `"values"`, the `--values` argument; `import-onnx` runs `hjrl import onnx
+bad/FILE --problem problems/di2d-stage2.json`):
 `exit` 2 when the input cannot be checked or solved, 1 when it is readable but a claim is false;
 the output must contain `message` (which names the field) and `file` (the file the message is
 about). `tests/golden.rs` runs every case through the real binary (`hjrl-verify CERT --json
