@@ -147,6 +147,13 @@ struct ImportOnnxArgs {
     /// See `--input-scale` [default: 0 each].
     #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
     input_offset: Option<Vec<String>>,
+    #[command(flatten)]
+    common: ImportCommon,
+}
+
+/// The flags every `hjrl import` takes.
+#[derive(clap::Args, Debug)]
+struct ImportCommon {
     /// Write the certificate only (run `hjrl prove` on it later).
     #[arg(long)]
     no_prove: bool,
@@ -157,9 +164,18 @@ struct ImportOnnxArgs {
     quiet: bool,
 }
 
+/// An importer's error at the binary's edge: input errors exit 2 with their file and field.
+fn import_failure(e: hjrl::import::ImportError) -> Failure {
+    match e {
+        hjrl::import::ImportError::Input(e) => Failure::Input(e),
+        e => Failure::Other(anyhow::anyhow!(e)),
+    }
+}
+
 fn run_import_onnx(a: ImportOnnxArgs) -> Result<(), Failure> {
+    let c = a.common;
     let limits = Limits {
-        max_bytes: a.max_bytes,
+        max_bytes: c.max_bytes,
         ..Default::default()
     };
     let job = hjrl::import::network::OnnxImport {
@@ -167,17 +183,13 @@ fn run_import_onnx(a: ImportOnnxArgs) -> Result<(), Failure> {
         model: a.model,
         out: a.output,
         claims: a.claims,
-        prove: !a.no_prove,
+        prove: !c.no_prove,
         input_scale: a.input_scale,
         input_offset: a.input_offset,
         limits,
     };
-    let done = match hjrl::import::network::import_onnx(&job) {
-        Ok(d) => d,
-        Err(hjrl::import::ImportError::Input(e)) => return Err(Failure::Input(e)),
-        Err(e) => return Err(Failure::Other(anyhow::anyhow!(e))),
-    };
-    if !a.quiet {
+    let done = hjrl::import::network::import_onnx(&job).map_err(import_failure)?;
+    if !c.quiet {
         println!(
             "imported: {} (SIREN {:?}) and {}",
             done.weights.display(),
@@ -189,7 +201,7 @@ fn run_import_onnx(a: ImportOnnxArgs) -> Result<(), Failure> {
         tighten: done.tighten,
         ..Default::default()
     };
-    prove_imported(&done.certificate, &opts, !a.no_prove, &limits, a.quiet)
+    prove_imported(&done.certificate, &opts, !c.no_prove, &limits, c.quiet)
 }
 
 /// `hjrl prove` on a certificate `hjrl import` wrote, unless `--no-prove`.
@@ -234,23 +246,18 @@ struct ImportGridArgs {
     /// Bisection depth of undecided cells in the `sign` search (see `hjrl prove`).
     #[arg(long, value_parser = clap::value_parser!(u32).range(0..=8))]
     sign_depth: Option<u32>,
-    /// Write the certificate only (run `hjrl prove` on it later).
-    #[arg(long)]
-    no_prove: bool,
-    /// Refuse input files larger than this many bytes.
-    #[arg(long, default_value_t = DEFAULT_MAX_BYTES)]
-    max_bytes: u64,
     /// Most grid nodes accepted.
     #[arg(long, default_value_t = DEFAULT_MAX_NODES)]
     max_nodes: u64,
-    #[arg(short, long)]
-    quiet: bool,
+    #[command(flatten)]
+    common: ImportCommon,
 }
 
 fn run_import_grid(a: ImportGridArgs) -> Result<(), Failure> {
+    let c = a.common;
     let limits = Limits {
         max_nodes: a.max_nodes,
-        max_bytes: a.max_bytes,
+        max_bytes: c.max_bytes,
         ..Default::default()
     };
     let job = hjrl::import::GridImport {
@@ -264,12 +271,8 @@ fn run_import_grid(a: ImportGridArgs) -> Result<(), Failure> {
         },
         limits,
     };
-    let done = match hjrl::import::import_grid(&job) {
-        Ok(d) => d,
-        Err(hjrl::import::ImportError::Input(e)) => return Err(Failure::Input(e)),
-        Err(e) => return Err(Failure::Other(anyhow::anyhow!(e))),
-    };
-    if !a.quiet {
+    let done = hjrl::import::import_grid(&job).map_err(import_failure)?;
+    if !c.quiet {
         let time = done
             .time
             .map(|(axis, i)| format!(", time slice {i} of the {axis:?} axis").to_lowercase())
@@ -286,7 +289,7 @@ fn run_import_grid(a: ImportGridArgs) -> Result<(), Failure> {
         sign_depth: a.sign_depth,
         ..Default::default()
     };
-    prove_imported(&done.certificate, &opts, !a.no_prove, &limits, a.quiet)
+    prove_imported(&done.certificate, &opts, !c.no_prove, &limits, c.quiet)
 }
 
 #[derive(Subcommand)]
