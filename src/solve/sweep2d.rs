@@ -46,36 +46,21 @@ mod avx2 {
     use super::Chunk;
     use std::arch::x86_64::*;
 
-    /// gamma * I[v] of one action for four nodes: `b` the cells' lowest corners, `t0`, `t1`
-    /// their local coordinates; `(1 - t1) r00 + t1 r01`, the same for the upper row, then
-    /// `(1 - t0) lo + t0 hi`, as `interp_at`. The corner pairs (`b`, `b + 1`) and
-    /// (`b + stride`, `b + stride + 1`) are two 16-byte loads per node (gathers are slower
-    /// on this machine), interleaved into the four corner vectors.
-    #[target_feature(enable = "avx2")]
-    unsafe fn continuation(
-        v: *const f64,
-        b: [usize; 4],
-        stride: usize,
-        t0: __m256d,
-        t1: __m256d,
-        gamma: __m256d,
-    ) -> __m256d {
-        let one = _mm256_set1_pd(1.0);
-        // [r(b0), r(b0 + 1), r(b2), r(b2 + 1)] and the same for nodes 1 and 3
-        let pairs = |off: usize| {
-            let p02 = _mm256_loadu2_m128d(v.add(b[2] + off), v.add(b[0] + off));
-            let p13 = _mm256_loadu2_m128d(v.add(b[3] + off), v.add(b[1] + off));
-            (_mm256_unpacklo_pd(p02, p13), _mm256_unpackhi_pd(p02, p13))
-        };
-        let (r00, r01) = pairs(0);
-        let (r10, r11) = pairs(stride);
-        let s1 = _mm256_sub_pd(one, t1);
-        let lo = _mm256_add_pd(_mm256_mul_pd(s1, r00), _mm256_mul_pd(t1, r01));
-        let hi = _mm256_add_pd(_mm256_mul_pd(s1, r10), _mm256_mul_pd(t1, r11));
-        let s0 = _mm256_sub_pd(one, t0);
-        let res = _mm256_add_pd(_mm256_mul_pd(s0, lo), _mm256_mul_pd(t0, hi));
-        _mm256_mul_pd(gamma, res)
-    }
+    /// The four u16 policy entries of a 4-bit mask (bit l: node l took action 1), as one
+    /// little-endian u64.
+    const POLICY: [u64; 16] = {
+        let mut t = [0u64; 16];
+        let mut m = 0;
+        while m < 16 {
+            let mut l = 0;
+            while l < 4 {
+                t[m] |= ((m as u64 >> l) & 1) << (16 * l);
+                l += 1;
+            }
+            m += 1;
+        }
+        t
+    };
 
     /// See [`super::sweep`]; `D` is 2 and `n` a multiple of 4 that every slice holds.
     #[target_feature(enable = "avx2")]
@@ -89,8 +74,33 @@ mod avx2 {
         let (o, p, cost, old) = (&mut *c.o, &mut *c.p, c.cost, c.old);
         let tflat = c.t.as_flattened();
         let vp = v.as_ptr();
+        // the corners b + stride, b + stride + 1 lie inside v (the caller's bound)
+        let wp = vp.add(stride);
         let g = _mm256_set1_pd(gamma);
+        let one = _mm256_set1_pd(1.0);
         let sign = _mm256_set1_pd(-0.0);
+        // gamma * I[v] of one action for four nodes: `b` the cells' lowest corners, `t0`,
+        // `t1` their local coordinates; `(1 - t1) r00 + t1 r01`, the same for the upper row,
+        // then `(1 - t0) lo + t0 hi`, as `interp_at`. The corner pairs (`b`, `b + 1`) are
+        // 16-byte loads from the lower row `vp` and the upper row `wp`, interleaved into the
+        // four corner vectors (gathers are slower on this machine). A closure, so that it is
+        // inlined with this function's target features.
+        let continuation = |b: [usize; 4], t0: __m256d, t1: __m256d| {
+            // [r(b0), r(b0 + 1), r(b2), r(b2 + 1)] and the same for nodes 1 and 3
+            let pairs = |r: *const f64| {
+                let p02 = _mm256_loadu2_m128d(r.add(b[2]), r.add(b[0]));
+                let p13 = _mm256_loadu2_m128d(r.add(b[3]), r.add(b[1]));
+                (_mm256_unpacklo_pd(p02, p13), _mm256_unpackhi_pd(p02, p13))
+            };
+            let (r00, r01) = pairs(vp);
+            let (r10, r11) = pairs(wp);
+            let s1 = _mm256_sub_pd(one, t1);
+            let lo = _mm256_add_pd(_mm256_mul_pd(s1, r00), _mm256_mul_pd(t1, r01));
+            let hi = _mm256_add_pd(_mm256_mul_pd(s1, r10), _mm256_mul_pd(t1, r11));
+            let s0 = _mm256_sub_pd(one, t0);
+            let res = _mm256_add_pd(_mm256_mul_pd(s0, lo), _mm256_mul_pd(t0, hi));
+            _mm256_mul_pd(g, res)
+        };
         let mut acc = _mm256_setzero_pd();
         for j in (0..n).step_by(4) {
             // bases of nodes j..j+4 ([a0, a1] per node)
@@ -111,8 +121,8 @@ mod avx2 {
             let a0t1 = _mm256_permute2f128_pd::<0x20>(h01, h23);
             let a1t0 = _mm256_permute2f128_pd::<0x31>(l01, l23);
             let a1t1 = _mm256_permute2f128_pd::<0x31>(h01, h23);
-            let c0 = continuation(vp, b0, stride, a0t0, a0t1, g);
-            let c1 = continuation(vp, b1, stride, a1t0, a1t1, g);
+            let c0 = continuation(b0, a0t0, a0t1);
+            let c1 = continuation(b1, a1t0, a1t1);
             // the scalar kernel's `c < best` (`c > best` in avoid mode): false on NaN
             let take = if MIN {
                 _mm256_cmp_pd::<_CMP_LT_OQ>(c1, c0)
@@ -128,10 +138,12 @@ mod avx2 {
             );
             // f64::max ignores a NaN operand; max_pd returns its second operand then
             acc = _mm256_max_pd(diff, acc);
-            let bits = _mm256_movemask_pd(take);
-            for l in 0..4 {
-                *p.get_unchecked_mut(j + l) = ((bits >> l) & 1) as u16;
-            }
+            // movemask is 0..16
+            let bits = _mm256_movemask_pd(take) as usize & 15;
+            p.as_mut_ptr()
+                .add(j)
+                .cast::<u64>()
+                .write_unaligned(POLICY[bits]);
         }
         let mut lanes = [0.0f64; 4];
         _mm256_storeu_pd(lanes.as_mut_ptr(), acc);

@@ -180,8 +180,43 @@ pub fn write_certificate(
         npy::encode_f64(&sol.shape, &sol.values)
     };
     let policy_bytes = npy::encode_u16(&sol.shape, &sol.policy);
-    write_atomic(&dir.join(&value_name), &value_bytes)?;
-    write_atomic(&dir.join(&policy_name), &policy_bytes)?;
+    let (value_path, policy_path) = (dir.join(&value_name), dir.join(&policy_name));
+    // The grids go to disk (fsync included) while the claims are computed; the certificate,
+    // which names them, is renamed into place only after both are.
+    let (claims, text) = std::thread::scope(|s| -> std::io::Result<(Claims, String)> {
+        let value = s.spawn(|| write_atomic(&value_path, &value_bytes));
+        let policy = s.spawn(|| write_atomic(&policy_path, &policy_bytes));
+        let made = certificate_text(
+            problem,
+            sol,
+            opts,
+            [&value_name, &policy_name],
+            [&value_bytes, &policy_bytes],
+        );
+        for h in [value, policy] {
+            h.join()
+                .unwrap_or_else(|_| Err(std::io::Error::other("a writer thread panicked")))?;
+        }
+        made
+    })?;
+    write_atomic(cert_path, text.as_bytes())?;
+    Ok(Written {
+        certificate: cert_path.to_path_buf(),
+        value: dir.join(value_name),
+        policy: dir.join(policy_name),
+        claims,
+    })
+}
+
+/// The claims of `sol` and the certificate's text, naming the value grid and the policy
+/// (`names`, `bytes`: those two files' names and contents, hashed here).
+fn certificate_text(
+    problem: &Problem,
+    sol: &Solution,
+    opts: &ClaimOptions,
+    [value_name, policy_name]: [&str; 2],
+    [value_bytes, policy_bytes]: [&[u8]; 2],
+) -> std::io::Result<(Claims, String)> {
     let stored: Vec<f64> = if opts.f32_output {
         sol.values.iter().map(|&x| f64::from(x as f32)).collect()
     } else {
@@ -221,16 +256,16 @@ pub fn write_certificate(
         problem: problem.clone(),
         value: ValueRef {
             kind: ValueKind::Grid,
-            path: value_name.clone(),
-            sha256: sha256_hex(&value_bytes),
+            path: value_name.to_string(),
+            sha256: sha256_hex(value_bytes),
             input: None,
             layers: None,
             output: None,
         },
         hints: Some(Hints {
             policy: Some(FileRef {
-                path: policy_name.clone(),
-                sha256: sha256_hex(&policy_bytes),
+                path: policy_name.to_string(),
+                sha256: sha256_hex(policy_bytes),
             }),
             ..Default::default()
         }),
@@ -239,13 +274,7 @@ pub fn write_certificate(
     };
     let mut text = serde_json::to_string_pretty(&cert).map_err(std::io::Error::other)?;
     text.push('\n');
-    write_atomic(cert_path, text.as_bytes())?;
-    Ok(Written {
-        certificate: cert_path.to_path_buf(),
-        value: dir.join(value_name),
-        policy: dir.join(policy_name),
-        claims,
-    })
+    Ok((claims, text))
 }
 
 #[cfg(test)]
