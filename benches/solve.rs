@@ -74,9 +74,46 @@ fn main() {
         row("ci6d", Method::ValueIteration, 1e-6, 2000);
         row("ci6d", Method::PolicyIteration, 1e-6, 2000);
     }
+    sweep_timing();
     if std::env::var("HJRL_BENCH_NUMPY").is_ok() {
         numpy_comparison();
     }
+}
+
+/// One sweep of the Stage II operator (best of 20 batches of 50, after a warm-up batch),
+/// called from outside rayon's pool and from one of its workers (as `solve` runs it).
+fn sweep_timing() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("certificates/problems/di2d-stage2.json");
+    let problem = read_problem(&path, 1 << 20).expect("preset parses");
+    let model = ProblemModel::from_format(&problem, &Limits::default()).expect("preset is valid");
+    let op = solve::build_operator::<2>(&model);
+    let n = op.grid.len;
+    let best = || {
+        let mut v: Vec<f64> = (0..n).map(|i| -((i * 7919 % 1000) as f64) / 1e3).collect();
+        let (mut o, mut p) = (vec![0.0; n], vec![0u16; n]);
+        let mut best = f64::INFINITY;
+        for batch in 0..21 {
+            let t = Instant::now();
+            for _ in 0..50 {
+                op.apply(&v, &mut o, &mut p);
+                std::mem::swap(&mut v, &mut o);
+            }
+            if batch > 0 {
+                best = best.min(t.elapsed().as_secs_f64() / 50.0);
+            }
+        }
+        best
+    };
+    let (outside, inside) = (best(), rayon::scope(|_| best()));
+    let per = |s: f64| s * 1e9 / (n as f64 * op.actions() as f64);
+    println!(
+        "Stage II sweep (best of 20 x 50): from outside the pool {:.1} us ({:.3} ns/upd), \
+         from a worker {:.1} us ({:.3} ns/upd)",
+        outside * 1e6,
+        per(outside),
+        inside * 1e6,
+        per(inside)
+    );
 }
 
 /// Best wall time of `runs` runs of `cmd`, in seconds (`None` when it cannot run or fails).

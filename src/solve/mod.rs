@@ -189,7 +189,18 @@ pub fn build_operator<const D: usize>(m: &ProblemModel) -> Operator<D> {
     )
 }
 
+/// [`solve`] in `D` dimensions, run on a worker of rayon's pool: every sweep's parallel
+/// split then starts from inside the pool instead of being handed to it and waited for
+/// (20-25% of a Stage II sweep on this machine, `benches/solve.rs`).
 fn solve_d<const D: usize>(
+    m: &ProblemModel,
+    opts: &SolveOptions,
+    progress: Progress<'_>,
+) -> Solution {
+    rayon::scope(|_| solve_in_pool::<D>(m, opts, progress))
+}
+
+fn solve_in_pool<const D: usize>(
     m: &ProblemModel,
     opts: &SolveOptions,
     progress: Progress<'_>,

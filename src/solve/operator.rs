@@ -23,10 +23,35 @@ const CHUNK: usize = 4096;
 /// foot cell's lowest vertex and its local coordinates, exactly what [`Lattice::locate`]
 /// returns (so a sweep over the cache computes what a sweep without it does, to the bit).
 /// Computed once: the feet do not change between sweeps.
+///
+/// `blocked` (the 2-D two-action AVX2 sweep's layout): `t` is stored per group of four
+/// nodes as `[t_0 of action 0 x 4, t_1 of action 0 x 4, t_0 of action 1 x 4, ...]` (so the
+/// kernel loads its lanes without transposing), the last group padded; `base` stays
+/// node-major.
 #[derive(Default)]
 struct Feet<const D: usize> {
     base: Vec<u32>,
     t: Vec<[f64; D]>,
+    blocked: bool,
+}
+
+impl<const D: usize> Feet<D> {
+    /// The local coordinates of node `j`'s foot under action `a` of `na`, from `t` (the whole
+    /// cache's, or a chunk's that starts at a multiple of four nodes) in the `blocked` layout.
+    fn blocked_at(t: &[[f64; D]], j: usize, a: usize, na: usize) -> [f64; D] {
+        let flat = t.as_flattened();
+        let at = (j / 4) * 4 * D * na + a * 4 * D + j % 4;
+        std::array::from_fn(|k| flat[at + 4 * k])
+    }
+
+    /// The local coordinates of node `j`'s foot under action `a` of `na`.
+    fn t_of(&self, j: usize, a: usize, na: usize) -> [f64; D] {
+        if self.blocked {
+            Self::blocked_at(&self.t, j, a, na)
+        } else {
+            self.t[j * na + a]
+        }
+    }
 }
 
 /// One chunk of a cached sweep: its nodes' output, policy, cost and input slices, and their
@@ -142,30 +167,85 @@ impl<const D: usize> Operator<D> {
         if D >= 6 && bytes > 64 << 20 {
             op.axis = AxisFeet::new(&op.grid, op.dynamics.as_ref(), &op.actions, op.dt);
         }
+        // the AVX2 sweep of 2-D two-action travel operators reads its feet blocked
+        let wide2d = D == 2 && op.actions.len() == 2 && op.kind == CostKind::Travel;
         if op.axis.is_none() && bytes <= STENCIL_CACHE_BYTES && u32::try_from(op.grid.len).is_ok() {
-            let na = op.actions.len();
-            let (base, t) = (0..n)
-                .into_par_iter()
-                .map(|j| {
-                    let s = op.compute_stencil(j / na, j % na);
-                    // base < grid.len <= u32::MAX (checked above)
-                    (s.base as u32, s.t)
-                })
-                .unzip();
-            op.feet = Feet { base, t };
+            op.feet = op.build_feet(wide2d);
         } else if op.axis.is_none() {
             op.axis = AxisFeet::new(&op.grid, op.dynamics.as_ref(), &op.actions, op.dt);
         }
-        op.wide2d = D == 2
-            && op.actions.len() == 2
-            && op.kind == CostKind::Travel
-            && !op.feet.base.is_empty();
+        op.wide2d = wide2d && !op.feet.base.is_empty();
         op.max_base = sweep2d::max_base(&op.feet.base);
         op.separable = op
             .axis
             .as_ref()
             .and_then(|axis| Separable::new(&op.grid, axis, op.actions.len()));
         op
+    }
+
+    /// The foot cache, by rows of the last axis (`grid.len <= u32::MAX`: every base fits in
+    /// u32), its `t` in the `blocked` layout when asked: the nodes' coordinates from per-axis
+    /// tables of `lo + i h` (the expression of [`Lattice::node`], so the same bits), then
+    /// [`Operator::compute_stencil`]'s step and location.
+    fn build_feet(&self, blocked: bool) -> Feet<D> {
+        let (g, na) = (&self.grid, self.actions.len());
+        let row = g.n[D - 1];
+        // blocked: every task starts at a multiple of four nodes
+        let rows_per = if blocked {
+            (CHUNK / row / 4 * 4).max(4)
+        } else {
+            (CHUNK / row).max(1)
+        };
+        let coords: Vec<Vec<f64>> = (0..D)
+            .map(|k| (0..g.n[k]).map(|i| g.lo[k] + i as f64 * g.h[k]).collect())
+            .collect();
+        let n = g.len.saturating_mul(na);
+        let padded = if blocked {
+            g.len.div_ceil(4) * 4 * na
+        } else {
+            n
+        };
+        let (mut base, mut t) = (vec![0u32; n], vec![[0.0; D]; padded]);
+        let per = rows_per * row * na;
+        base.par_chunks_mut(per)
+            .zip(t.par_chunks_mut(per))
+            .enumerate()
+            .for_each(|(c, (bs, ts))| {
+                let (mut x, mut y) = ([0.0; D], [0.0; D]);
+                let first = c * rows_per * row;
+                let mut idx = g.multi_index_array::<D>(first);
+                for (k, xk) in x.iter_mut().enumerate() {
+                    *xk = coords[k][idx[k]];
+                }
+                let tflat = ts.as_flattened_mut();
+                for (j, b) in bs.chunks_mut(na).enumerate() {
+                    for (a, u) in self.actions.iter().enumerate() {
+                        self.dynamics.step(&x, u, self.dt, &mut y);
+                        let s = g.locate::<D>(&y);
+                        // base < grid.len <= u32::MAX (the caller checks)
+                        b[a] = s.base as u32;
+                        for (k, tk) in s.t.iter().enumerate() {
+                            let at = if blocked {
+                                (j / 4) * 4 * D * na + a * 4 * D + 4 * k + j % 4
+                            } else {
+                                (j * na + a) * D + k
+                            };
+                            tflat[at] = *tk;
+                        }
+                    }
+                    // the next node in C order
+                    for k in (0..D).rev() {
+                        idx[k] += 1;
+                        if idx[k] < g.n[k] {
+                            x[k] = coords[k][idx[k]];
+                            break;
+                        }
+                        idx[k] = 0;
+                        x[k] = coords[k][0];
+                    }
+                }
+            });
+        Feet { base, t, blocked }
     }
 
     /// Number of actions.
@@ -194,7 +274,7 @@ impl<const D: usize> Operator<D> {
             let j = i * self.actions.len() + a;
             Stencil {
                 base: self.feet.base[j] as usize,
-                t: self.feet.t[j],
+                t: self.feet.t_of(i, a, self.actions.len()),
             }
         }
     }
@@ -452,15 +532,22 @@ impl<const D: usize> Operator<D> {
             .reduce(|| 0.0, f64::max)
     }
 
-    /// [`Operator::sweep_nodes`] of a 2-D two-action travel operator (`self.wide2d`): four
-    /// nodes at a time by [`sweep2d::sweep`], the rest of the chunk by the scalar kernel; the
-    /// same bits.
+    /// [`Operator::sweep_nodes`] of a 2-D two-action travel operator (`self.wide2d`, the feet
+    /// `blocked`): four nodes at a time by [`sweep2d::sweep`], the rest of the chunk by the
+    /// scalar kernel; the same bits.
     fn sweep_wide2d<const MIN: bool>(&self, v: &[f64], mut c: Chunk<'_, D>) -> f64 {
         debug_assert!(self.wide2d && D == 2);
         let stride = self.grid.strides[0];
         let (k, change) = sweep2d::sweep::<MIN, D>(v, stride, self.gamma, self.max_base, &mut c)
             .unwrap_or((0, 0.0));
-        change.max(self.sweep_nodes::<MIN, true, 2>(v, c.from(k, 2)))
+        // the chunk's last nodes (all of them without AVX2) by the scalar kernel, over
+        // node-major copies of their feet
+        let t: Vec<[f64; D]> = (k..c.o.len())
+            .flat_map(|j| [0, 1].map(|a| Feet::<D>::blocked_at(c.t, j, a, 2)))
+            .collect();
+        let mut rest = c.from(k, 2);
+        rest.t = &t;
+        change.max(self.sweep_nodes::<MIN, true, 2>(v, rest))
     }
 
     /// The nodes of one chunk of [`Operator::apply_cached`]; `NA` the number of actions when
@@ -566,21 +653,15 @@ impl<const D: usize> Operator<D> {
 
     /// max_i |(T v)_i - v_i| and the node where it is attained (the lowest such node).
     pub fn residual(&self, v: &[f64]) -> (f64, usize) {
-        if self.separable.is_some() {
-            // one separable sweep into scratch: (T v)_i to rounding, at a sweep's cost
-            let n = self.grid.len;
-            let (mut out, mut policy) = (vec![0.0; n], vec![0u16; n]);
-            self.apply(v, &mut out, &mut policy);
-            return out
-                .par_iter()
-                .zip(v.par_iter())
-                .enumerate()
-                .map(|(i, (o, x))| ((o - x).abs(), i))
-                .reduce(|| (0.0, 0), max_lowest);
-        }
-        (0..self.grid.len)
-            .into_par_iter()
-            .map(|i| ((self.backup(v, i).0 - v[i]).abs(), i))
+        // one sweep into scratch, at a sweep's cost: (T v)_i to the bit of
+        // [`Operator::backup`] (to rounding for the separable sweep)
+        let n = self.grid.len;
+        let (mut out, mut policy) = (vec![0.0; n], vec![0u16; n]);
+        self.apply(v, &mut out, &mut policy);
+        out.par_iter()
+            .zip(v.par_iter())
+            .enumerate()
+            .map(|(i, (o, x))| ((o - x).abs(), i))
             .reduce(|| (0.0, 0), max_lowest)
     }
 }

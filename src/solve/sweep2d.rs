@@ -13,7 +13,8 @@ pub(super) fn max_base(base: &[u32]) -> usize {
 
 /// Nodes `0..4k` of a chunk (`k` as large as the chunk allows; the caller sweeps the rest):
 /// `o[j] = cost[j] + opt_a gamma I[v](foot(j, a))`, `p[j]` the first optimal action (`MIN`:
-/// reach, the minimum); the feet per node `[base(a0), base(a1)]` and `[t0, t1]` of a0 then a1.
+/// reach, the minimum); the feet per node `[base(a0), base(a1)]`, their local coordinates in
+/// the cache's blocked layout (per four nodes: t0 of a0, t1 of a0, t0 of a1, t1 of a1).
 /// Returns (nodes swept, max |o[j] - old[j]| over them), or `None` (nothing swept) when the
 /// CPU has no AVX2, `D` is not 2, or `max_base` (at least every base of `c`, from
 /// [`max_base`]) does not keep the corners `b + stride + 1` inside `v`.
@@ -107,20 +108,10 @@ mod avx2 {
             let fb = c.base.get_unchecked(2 * j..2 * j + 8);
             let b0 = [0, 2, 4, 6].map(|k| *fb.get_unchecked(k) as usize);
             let b1 = [1, 3, 5, 7].map(|k| *fb.get_unchecked(k) as usize);
-            // t of node j+l: [t0(a0), t1(a0), t0(a1), t1(a1)]; transpose the 4 x 4 block
+            // the blocked feet of nodes j..j+4: t0 of a0, t1 of a0, t0 of a1, t1 of a1
             let tp = tflat.as_ptr().add(4 * j);
-            let (n0, n1, n2, n3) = (
-                _mm256_loadu_pd(tp),
-                _mm256_loadu_pd(tp.add(4)),
-                _mm256_loadu_pd(tp.add(8)),
-                _mm256_loadu_pd(tp.add(12)),
-            );
-            let (l01, h01) = (_mm256_unpacklo_pd(n0, n1), _mm256_unpackhi_pd(n0, n1));
-            let (l23, h23) = (_mm256_unpacklo_pd(n2, n3), _mm256_unpackhi_pd(n2, n3));
-            let a0t0 = _mm256_permute2f128_pd::<0x20>(l01, l23);
-            let a0t1 = _mm256_permute2f128_pd::<0x20>(h01, h23);
-            let a1t0 = _mm256_permute2f128_pd::<0x31>(l01, l23);
-            let a1t1 = _mm256_permute2f128_pd::<0x31>(h01, h23);
+            let (a0t0, a0t1) = (_mm256_loadu_pd(tp), _mm256_loadu_pd(tp.add(4)));
+            let (a1t0, a1t1) = (_mm256_loadu_pd(tp.add(8)), _mm256_loadu_pd(tp.add(12)));
             let c0 = continuation(b0, a0t0, a0t1);
             let c1 = continuation(b1, a1t0, a1t1);
             // the scalar kernel's `c < best` (`c > best` in avoid mode): false on NaN
