@@ -803,9 +803,12 @@ fn run_solve(a: SolveArgs) -> Result<(), Failure> {
     } else {
         ProgressBar::hidden()
     };
+    // (a hidden bar is not fed: no message formatted per sweep)
     let progress = |k: u64, change: f64| {
-        bar.set_position(k);
-        bar.set_message(format!("change {change:.3e}"));
+        if show {
+            bar.set_position(k);
+            bar.set_message(format!("change {change:.3e}"));
+        }
     };
     let sol = solve::solve(&model, &opts, &progress)
         .map_err(|e| Failure::Input(InputError::invalid("", e.to_string()).in_file(&a.problem)))?;
