@@ -18,6 +18,8 @@ const STENCIL_CACHE_BYTES: usize = 512 << 20;
 
 /// Nodes per parallel task of a sweep.
 const CHUNK: usize = 4096;
+// the blocked feet of the AVX2 sweep: every chunk starts at a group of four nodes
+const _: () = assert!(CHUNK % 4 == 0);
 
 /// Every (node, action)'s foot point, node-major and action-minor: the flat index of the
 /// foot cell's lowest vertex and its local coordinates, exactly what [`Lattice::locate`]
@@ -211,7 +213,7 @@ impl<const D: usize> Operator<D> {
             .zip(t.par_chunks_mut(per))
             .enumerate()
             .for_each(|(c, (bs, ts))| {
-                let (mut x, mut y) = ([0.0; D], [0.0; D]);
+                let mut x = [0.0; D];
                 let first = c * rows_per * row;
                 let mut idx = g.multi_index_array::<D>(first);
                 for (k, xk) in x.iter_mut().enumerate() {
@@ -220,6 +222,8 @@ impl<const D: usize> Operator<D> {
                 let tflat = ts.as_flattened_mut();
                 for (j, b) in bs.chunks_mut(na).enumerate() {
                     for (a, u) in self.actions.iter().enumerate() {
+                        // a fresh output, as in compute_stencil
+                        let mut y = [0.0; D];
                         self.dynamics.step(&x, u, self.dt, &mut y);
                         let s = g.locate::<D>(&y);
                         // base < grid.len <= u32::MAX (the caller checks)
@@ -536,7 +540,7 @@ impl<const D: usize> Operator<D> {
     /// `blocked`): four nodes at a time by [`sweep2d::sweep`], the rest of the chunk by the
     /// scalar kernel; the same bits.
     fn sweep_wide2d<const MIN: bool>(&self, v: &[f64], mut c: Chunk<'_, D>) -> f64 {
-        debug_assert!(self.wide2d && D == 2);
+        debug_assert!(self.wide2d && D == 2 && self.feet.blocked);
         let stride = self.grid.strides[0];
         let (k, change) = sweep2d::sweep::<MIN, D>(v, stride, self.gamma, self.max_base, &mut c)
             .unwrap_or((0, 0.0));
@@ -720,6 +724,81 @@ mod tests {
                 sign_gate: false,
             },
         )
+    }
+
+    /// The double integrator on an `n0` x `n1` grid (two actions, travel cost).
+    fn di_shape(n0: usize, n1: usize, mode: Mode) -> Operator<2> {
+        let mut op = chain::<2>(2, mode, CostKind::Travel);
+        let grid = Lattice::new(vec![-2.5, -2.0], vec![2.5, 2.0], vec![n0, n1]);
+        let dynamics = std::mem::replace(&mut op.dynamics, Box::new(Linear::new(vec![], vec![])));
+        Operator::new(
+            grid,
+            dynamics,
+            OperatorParams {
+                actions: op.actions.clone(),
+                dt: op.dt,
+                gamma: op.gamma,
+                w: 0.05,
+                kind: CostKind::Travel,
+                mode,
+                alpha: 1.0,
+                radius: 0.5,
+                coords: vec![0],
+                sign_gate: false,
+            },
+        )
+    }
+
+    /// The 2-D two-action travel sweep (AVX2 over the blocked cache, scalar tails) equals
+    /// the node-by-node sweep to the bit on grids of every length mod 4, non-square, with rows
+    /// longer than a chunk and chunks of short rows, and on its scalar path alone; every
+    /// node's stencil is the located foot's.
+    #[test]
+    fn the_blocked_sweep_is_the_node_by_node_one_on_any_shape() {
+        let shapes = [
+            (2, 2),
+            (2, 3),
+            (3, 3),
+            (5, 7),
+            (7, 3),
+            (2, 5001),
+            (4097, 2),
+            (64, 67),
+            (129, 33),
+        ];
+        for (n0, n1) in shapes {
+            for mode in [Mode::Reach, Mode::Avoid] {
+                let op = di_shape(n0, n1, mode);
+                assert!(op.wide2d && op.feet.blocked, "{n0} x {n1}");
+                let mut bare = di_shape(n0, n1, mode);
+                (bare.feet, bare.axis, bare.wide2d) = (Feet::default(), None, false);
+                // a bound that fails: every node by the scalar tail
+                let mut scalar = di_shape(n0, n1, mode);
+                scalar.max_base = usize::MAX;
+                let len = n0 * n1;
+                for i in 0..len {
+                    for a in 0..2 {
+                        let (s, r) = (op.stencil(i, a), bare.compute_stencil(i, a));
+                        assert_eq!(
+                            (s.base, s.t.map(f64::to_bits)),
+                            (r.base, r.t.map(f64::to_bits)),
+                            "{n0} x {n1}: node {i}, action {a}"
+                        );
+                    }
+                }
+                let v = pseudo_random(len, 3);
+                let run = |o: &Operator<2>| {
+                    let (mut out, mut p) = (vec![0.0; len], vec![9u16; len]);
+                    let c = o.apply(&v, &mut out, &mut p);
+                    let bits: Vec<u64> = out.iter().map(|x| x.to_bits()).collect();
+                    (bits, p, c.to_bits())
+                };
+                let want = run(&bare);
+                assert_eq!(run(&op), want, "{n0} x {n1}, {mode:?}");
+                assert_eq!(run(&scalar), want, "{n0} x {n1}, {mode:?}: scalar path");
+                assert_eq!(op.residual(&v), bare.residual(&v));
+            }
+        }
     }
 
     fn pseudo_random(n: usize, seed: u64) -> Vec<f64> {

@@ -31,7 +31,7 @@ pub(super) fn sweep<const MIN: bool, const D: usize>(
         if D == 2 && inside && is_x86_feature_detected!("avx2") {
             let n = c.o.len().min(c.p.len()).min(c.cost.len()).min(c.old.len());
             let n = n.min(c.base.len() / 2).min(c.t.len() / 2) / 4 * 4;
-            // D == 2: the flattened feet are [t0, t1] per (node, action)
+            // D == 2, blocked: 16 local coordinates per group of four nodes
             // SAFETY: AVX2 is present; the slices hold `n` nodes (checked above) and every
             // corner the loads read is at most max_base + stride + 1 < v.len() (`inside`).
             let change = unsafe { avx2::sweep::<MIN, D>(v, stride, gamma, c, n) };
@@ -145,6 +145,66 @@ mod avx2 {
 #[cfg(all(test, target_arch = "x86_64"))]
 mod tests {
     use super::*;
+
+    /// Four nodes in the cell with corners 0, 1, 2, 3 (stride 2), each lane and action with
+    /// its own local coordinates in the blocked layout: each output is the scalar formula of
+    /// its own lane, and the policy the lane's better action.
+    #[test]
+    fn each_lane_reads_its_own_blocked_coordinates() {
+        if !is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let v = [1.0, 2.0, 3.0, 5.0];
+        // (t0, t1) of lane l under action a
+        let tt = |l: usize, a: usize| {
+            let l = l as f64;
+            if a == 0 {
+                (0.1 * l, 0.2 + 0.1 * l)
+            } else {
+                (0.9 - 0.2 * l, 0.05 * l)
+            }
+        };
+        let mut flat = [0.0; 16];
+        for l in 0..4 {
+            for a in 0..2 {
+                let (t0, t1) = tt(l, a);
+                (flat[8 * a + l], flat[8 * a + 4 + l]) = (t0, t1);
+            }
+        }
+        let t: Vec<[f64; 2]> = flat.chunks(2).map(|c| [c[0], c[1]]).collect();
+        let (mut o, mut p) = ([9.0; 4], [9u16; 4]);
+        let cost = [0.5, 0.25, 0.0, -0.25];
+        let mut c = Chunk {
+            o: &mut o,
+            p: &mut p,
+            cost: &cost,
+            old: &[0.0; 4],
+            base: &[0; 8],
+            t: &t,
+        };
+        assert_eq!(
+            sweep::<true, 2>(&v, 2, 0.5, 0, &mut c).map(|x| x.0),
+            Some(4)
+        );
+        for l in 0..4 {
+            let cont = |a| {
+                let (t0, t1) = tt(l, a);
+                let lo = (1.0 - t1) * v[0] + t1 * v[1];
+                let hi = (1.0 - t1) * v[2] + t1 * v[3];
+                0.5 * ((1.0 - t0) * lo + t0 * hi)
+            };
+            let (c0, c1) = (cont(0), cont(1));
+            let best = if c1 < c0 { (c1, 1) } else { (c0, 0) };
+            assert_eq!(
+                (o[l].to_bits(), p[l]),
+                ((cost[l] + best.0).to_bits(), best.1)
+            );
+        }
+        assert!(
+            p.contains(&0) && p.contains(&1),
+            "both actions win somewhere"
+        );
+    }
 
     /// Four nodes whose feet all sit in the cell with corners 0, 1, 2, 3 (stride 2): swept
     /// when `v` holds corner 3, refused (nothing written) when it does not or the bound lies.

@@ -158,7 +158,40 @@ pub fn claims_for(sol: &Solution, opts: &ClaimOptions, lipschitz: Option<f64>) -
     }
 }
 
-/// Writes the value grid, the policy and the certificate for `sol` at `cert_path`.
+/// A grid's write: on its own thread, or already done.
+enum Writer<'scope> {
+    Started(std::thread::ScopedJoinHandle<'scope, std::io::Result<()>>),
+    Done(std::io::Result<()>),
+}
+
+impl<'scope> Writer<'scope> {
+    /// [`write_atomic`] of `bytes` at `path` on a thread of `s`, or on this one when no
+    /// thread can be started.
+    fn start<'env>(
+        s: &'scope std::thread::Scope<'scope, 'env>,
+        path: &'env Path,
+        bytes: &'env [u8],
+    ) -> Writer<'scope> {
+        match std::thread::Builder::new().spawn_scoped(s, move || write_atomic(path, bytes)) {
+            Ok(h) => Writer::Started(h),
+            Err(_) => Writer::Done(write_atomic(path, bytes)),
+        }
+    }
+
+    fn join(self) -> std::io::Result<()> {
+        match self {
+            Writer::Started(h) => h
+                .join()
+                .unwrap_or_else(|_| Err(std::io::Error::other("a writer thread panicked"))),
+            Writer::Done(r) => r,
+        }
+    }
+}
+
+/// Writes the value grid, the policy and the certificate for `sol` at `cert_path`: each file
+/// atomically (temporary file, fsync, rename), the two grids on two threads while the claims
+/// are computed, the certificate (which names them) last. On an error no certificate is
+/// written; a grid whose own write succeeded stays (complete) beside it.
 pub fn write_certificate(
     cert_path: &Path,
     problem: &Problem,
@@ -184,8 +217,8 @@ pub fn write_certificate(
     // The grids go to disk (fsync included) while the claims are computed; the certificate,
     // which names them, is renamed into place only after both are.
     let (claims, text) = std::thread::scope(|s| -> std::io::Result<(Claims, String)> {
-        let value = s.spawn(|| write_atomic(&value_path, &value_bytes));
-        let policy = s.spawn(|| write_atomic(&policy_path, &policy_bytes));
+        let value = Writer::start(s, &value_path, &value_bytes);
+        let policy = Writer::start(s, &policy_path, &policy_bytes);
         let made = certificate_text(
             problem,
             sol,
@@ -193,10 +226,10 @@ pub fn write_certificate(
             [&value_name, &policy_name],
             [&value_bytes, &policy_bytes],
         );
-        for h in [value, policy] {
-            h.join()
-                .unwrap_or_else(|_| Err(std::io::Error::other("a writer thread panicked")))?;
-        }
+        // both joined before any error is returned
+        let (value, policy) = (value.join(), policy.join());
+        value?;
+        policy?;
         made
     })?;
     write_atomic(cert_path, text.as_bytes())?;
@@ -280,6 +313,57 @@ fn certificate_text(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn two_by_two() -> (Problem, Solution) {
+        let preset =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("certificates/problems/di2d-stage2.json");
+        let problem = crate::format::read_problem(&preset, 1 << 20).expect("preset parses");
+        let sol = Solution {
+            shape: vec![2, 2],
+            values: vec![-0.5, -0.25, 0.0, 0.0],
+            policy: vec![0, 1, 0, 1],
+            method: "value_iteration".into(),
+            iterations: 1,
+            sweeps: 1,
+            final_change: 0.0,
+            converged: true,
+            residual: Some(1e-9),
+            residual_node: Some(vec![0, 0]),
+            gamma: 0.95,
+            seconds: 0.0,
+            threads: 1,
+        };
+        (problem, sol)
+    }
+
+    /// The grids and the certificate are written, the certificate naming both by hash; when
+    /// a grid cannot be written (its path is a folder) the error comes back, after both
+    /// writers ended, and no certificate is written.
+    #[test]
+    fn the_certificate_comes_last() {
+        let (problem, sol) = two_by_two();
+        let dir = tempfile::tempdir().expect("temporary folder");
+        let cert = dir.path().join("c.cert.json");
+        let w =
+            write_certificate(&cert, &problem, &sol, &ClaimOptions::default()).expect("written");
+        let text = std::fs::read_to_string(&w.certificate).expect("certificate");
+        for f in [&w.value, &w.policy] {
+            let bytes = std::fs::read(f).expect("grid written");
+            assert!(
+                text.contains(&sha256_hex(&bytes)),
+                "{} named by hash",
+                f.display()
+            );
+        }
+        let bad = dir.path().join("d.cert.json");
+        std::fs::create_dir(dir.path().join("d.npy")).expect("a folder where the grid goes");
+        assert!(write_certificate(&bad, &problem, &sol, &ClaimOptions::default()).is_err());
+        assert!(!bad.exists(), "no certificate without its grid");
+        assert!(
+            dir.path().join("d.policy.npy").exists(),
+            "the other grid is complete"
+        );
+    }
 
     /// The definition: max over cells and their vertices of the vertex's edge sum.
     fn lipschitz_by_cells(shape: &[usize], values: &[f64], h: &[f64]) -> f64 {
