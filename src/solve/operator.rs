@@ -40,13 +40,19 @@ struct Feet<const D: usize> {
 impl<const D: usize> Feet<D> {
     /// The local coordinates of node `j`'s foot under action `a` of `na`, from `t` (the whole
     /// cache's, or a chunk's that starts at a multiple of four nodes) in the `blocked` layout.
+    #[inline(always)]
     fn blocked_at(t: &[[f64; D]], j: usize, a: usize, na: usize) -> [f64; D] {
         let flat = t.as_flattened();
         let at = (j / 4) * 4 * D * na + a * 4 * D + j % 4;
-        std::array::from_fn(|k| flat[at + 4 * k])
+        let mut out = [0.0; D];
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = flat[at + 4 * k];
+        }
+        out
     }
 
     /// The local coordinates of node `j`'s foot under action `a` of `na`.
+    #[inline(always)]
     fn t_of(&self, j: usize, a: usize, na: usize) -> [f64; D] {
         if self.blocked {
             Self::blocked_at(&self.t, j, a, na)
