@@ -548,8 +548,11 @@ impl<const D: usize> Operator<D> {
     fn sweep_wide2d<const MIN: bool>(&self, v: &[f64], mut c: Chunk<'_, D>) -> f64 {
         debug_assert!(self.wide2d && D == 2 && self.feet.blocked);
         let stride = self.grid.strides[0];
-        let (k, change) = sweep2d::sweep::<MIN, D>(v, stride, self.gamma, self.max_base, &mut c)
-            .unwrap_or((0, 0.0));
+        // SAFETY: max_base is the largest base of self.feet (computed in `new` from the same
+        // private cache, which nothing changes afterwards), and c.base is a chunk of it
+        let swept =
+            unsafe { sweep2d::sweep::<MIN, D>(v, stride, self.gamma, self.max_base, &mut c) };
+        let (k, change) = swept.unwrap_or((0, 0.0));
         // the chunk's last nodes (all of them without AVX2) by the scalar kernel, over
         // node-major copies of their feet
         let t: Vec<[f64; D]> = (k..c.o.len())

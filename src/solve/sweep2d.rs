@@ -18,7 +18,11 @@ pub(super) fn max_base(base: &[u32]) -> usize {
 /// Returns (nodes swept, max |o[j] - old[j]| over them), or `None` (nothing swept) when the
 /// CPU has no AVX2, `D` is not 2, or `max_base` (at least every base of `c`, from
 /// [`max_base`]) does not keep the corners `b + stride + 1` inside `v`.
-pub(super) fn sweep<const MIN: bool, const D: usize>(
+///
+/// # Safety
+/// `max_base` must be at least every base in `c.base` (the bound the corner reads are checked
+/// against is this number, not the bases themselves).
+pub(super) unsafe fn sweep<const MIN: bool, const D: usize>(
     v: &[f64],
     stride: usize,
     gamma: f64,
@@ -33,7 +37,8 @@ pub(super) fn sweep<const MIN: bool, const D: usize>(
             let n = n.min(c.base.len() / 2).min(c.t.len() / 2) / 4 * 4;
             // D == 2, blocked: 16 local coordinates per group of four nodes
             // SAFETY: AVX2 is present; the slices hold `n` nodes (checked above) and every
-            // corner the loads read is at most max_base + stride + 1 < v.len() (`inside`).
+            // corner the loads read is at most max_base + stride + 1 < v.len() (`inside`,
+            // and the caller's contract that max_base bounds every base).
             let change = unsafe { avx2::sweep::<MIN, D>(v, stride, gamma, c, n) };
             return Some((n, change));
         }
@@ -182,10 +187,9 @@ mod tests {
             base: &[0; 8],
             t: &t,
         };
-        assert_eq!(
-            sweep::<true, 2>(&v, 2, 0.5, 0, &mut c).map(|x| x.0),
-            Some(4)
-        );
+        // SAFETY: every base is 0
+        let swept = unsafe { sweep::<true, 2>(&v, 2, 0.5, 0, &mut c) };
+        assert_eq!(swept.map(|x| x.0), Some(4));
         for l in 0..4 {
             let cont = |a| {
                 let (t0, t1) = tt(l, a);
@@ -221,7 +225,8 @@ mod tests {
                 base: &base,
                 t: &t,
             };
-            (sweep::<true, 2>(v, 2, 1.0, max_base, &mut c), o)
+            // SAFETY: every base is 0 <= max_base
+            (unsafe { sweep::<true, 2>(v, 2, 1.0, max_base, &mut c) }, o)
         };
         let (swept, o) = run(&[1.0, 2.0, 3.0, 4.0], 0);
         if is_x86_feature_detected!("avx2") {
