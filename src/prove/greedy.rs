@@ -66,6 +66,9 @@ impl Greedy {
             *tk = s - c as f64;
             base += c * self.strides[k];
         }
+        if d == 2 {
+            return self.bilinear(base, t[0], t[1]);
+        }
         let mut acc = 0.0;
         for corner in 0..(1usize << d) {
             let mut w = 1.0;
@@ -78,6 +81,28 @@ impl Greedy {
                     w *= 1.0 - tk;
                 }
             }
+            if w != 0.0 {
+                acc += w * self.values[idx];
+            }
+        }
+        acc
+    }
+
+    /// [`Greedy::value_at`]'s corner sum for two axes, written out: the same weights (axis 0's
+    /// factor times axis 1's), corners in the same order, zero weights skipped, so the same
+    /// bits.
+    #[inline]
+    fn bilinear(&self, base: usize, t0: f64, t1: f64) -> f64 {
+        let (s0, s1) = (1.0 - t0, 1.0 - t1);
+        let (d0, d1) = (self.strides[0], self.strides[1]);
+        let corners = [
+            (s0 * s1, base),
+            (t0 * s1, base + d0),
+            (s0 * t1, base + d1),
+            (t0 * t1, base + d0 + d1),
+        ];
+        let mut acc = 0.0;
+        for (w, idx) in corners {
             if w != 0.0 {
                 acc += w * self.values[idx];
             }
@@ -214,5 +239,68 @@ impl Greedy {
                 .map(|k| if k < s { a as u16 } else { b as u16 })
                 .collect()
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The written-out two-axis corner sum is the general one to the bit, on the grid, off it
+    /// (clamped), on nodes and cell edges (zero weights).
+    #[test]
+    fn the_bilinear_sum_is_the_general_one() {
+        let (n0, n1) = (7usize, 5usize);
+        let values: Vec<f64> = (0..n0 * n1)
+            .map(|i| ((i * 7919 % 101) as f64 - 50.0) / 37.0)
+            .collect();
+        let g = Greedy {
+            n: 2,
+            phi: vec![1.0, 0.0, 0.0, 1.0],
+            gamma_u: vec![vec![0.0, 0.0]],
+            lo: vec![-1.0, -2.0],
+            h: vec![1.0 / 3.0, 1.0],
+            nodes: vec![n0, n1],
+            strides: vec![n1, 1],
+            values,
+            coords: vec![0, 1],
+            radius: 0.5,
+            maximize: false,
+        };
+        // value_at's loop for any dimension, as it reads for d != 2
+        let general = |y: &[f64]| {
+            let mut base = 0;
+            let mut t = [0.0; 2];
+            for k in 0..2 {
+                let top = (g.nodes[k] - 1) as f64;
+                let s = ((y[k] - g.lo[k]) / g.h[k]).clamp(0.0, top);
+                let c = (s.floor() as usize).min(g.nodes[k] - 2);
+                t[k] = s - c as f64;
+                base += c * g.strides[k];
+            }
+            let mut acc = 0.0;
+            for corner in 0..4usize {
+                let (mut w, mut idx) = (1.0, base);
+                for (k, &tk) in t.iter().enumerate() {
+                    if corner >> k & 1 == 1 {
+                        w *= tk;
+                        idx += g.strides[k];
+                    } else {
+                        w *= 1.0 - tk;
+                    }
+                }
+                if w != 0.0 {
+                    acc += w * g.values[idx];
+                }
+            }
+            acc
+        };
+        for i in 0..400 {
+            let y = [-1.5 + (i % 20) as f64 * 0.17, -2.5 + (i / 20) as f64 * 0.29];
+            assert_eq!(g.value_at(&y).to_bits(), general(&y).to_bits(), "{y:?}");
+        }
+        for y in [[-1.0, -2.0], [1.0, 2.0], [0.0, 0.0], [-1.0 / 3.0, 1.0]] {
+            assert_eq!(g.value_at(&y).to_bits(), general(&y).to_bits(), "{y:?}");
+        }
     }
 }
