@@ -38,6 +38,12 @@ pub struct Greedy {
 impl Greedy {
     fn step(&self, x: &[f64], a: usize, out: &mut [f64]) {
         let g = &self.gamma_u[a];
+        if let ([x0, x1], [o0, o1], [p00, p01, p10, p11]) = (x, &mut *out, &self.phi[..]) {
+            // two axes written out: the same products summed by the same `Sum`
+            *o0 = [p00 * x0, p01 * x1].into_iter().sum::<f64>() + g[0];
+            *o1 = [p10 * x0, p11 * x1].into_iter().sum::<f64>() + g[1];
+            return;
+        }
         for (i, o) in out.iter_mut().enumerate() {
             let row = &self.phi[i * self.n..(i + 1) * self.n];
             *o = row.iter().zip(x).map(|(p, xj)| p * xj).sum::<f64>() + g[i];
@@ -245,6 +251,43 @@ impl Greedy {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The written-out two-axis step is the general product to the bit (signed zeros too).
+    #[test]
+    fn the_two_axis_step_is_the_general_one() {
+        let phi = vec![1.0, 0.05, -0.0, 1.0];
+        let g = Greedy {
+            n: 2,
+            phi: phi.clone(),
+            gamma_u: vec![vec![0.00125, 0.05], vec![-0.0, -0.0]],
+            lo: vec![0.0; 2],
+            h: vec![1.0; 2],
+            nodes: vec![2; 2],
+            strides: vec![2, 1],
+            values: vec![0.0; 4],
+            coords: vec![0, 1],
+            radius: 0.5,
+            maximize: false,
+        };
+        for x in [
+            [0.3, -1.7],
+            [-0.0, 0.0],
+            [0.0, -0.0],
+            [1e300, -1e-300],
+            [2.5, 2.5],
+        ] {
+            for a in 0..2 {
+                let mut out = [0.0; 2];
+                g.step(&x, a, &mut out);
+                for (i, o) in out.iter().enumerate() {
+                    let row = &phi[2 * i..2 * i + 2];
+                    let want =
+                        row.iter().zip(&x).map(|(p, xj)| p * xj).sum::<f64>() + g.gamma_u[a][i];
+                    assert_eq!(o.to_bits(), want.to_bits(), "{x:?}, action {a}");
+                }
+            }
+        }
+    }
 
     /// The written-out two-axis corner sum is the general one to the bit, on the grid, off it
     /// (clamped), on nodes and cell edges (zero weights).
