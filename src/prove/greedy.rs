@@ -60,23 +60,33 @@ impl Greedy {
 
     /// The multilinear interpolant of the grid at `y`, clamped to the grid box.
     pub fn value_at(&self, y: &[f64]) -> f64 {
-        let d = self.n;
+        let (base, t) = self.cell(y);
+        if self.n == 2 {
+            return self.bilinear(base, t[0], t[1]);
+        }
+        self.corner_sum(base, &t[..self.n])
+    }
+
+    /// The cell of the clamped `y`: its lowest vertex and local coordinates (the first `n`).
+    fn cell(&self, y: &[f64]) -> (usize, State) {
         let mut base = 0;
         // no allocation per look-up
-        let mut t_buf = [0.0f64; MAX_AXES];
-        let t = &mut t_buf[..d];
-        for (k, tk) in t.iter_mut().enumerate() {
+        let mut t = [0.0f64; MAX_AXES];
+        for (k, tk) in t.iter_mut().enumerate().take(self.n) {
             let top = (self.nodes[k] - 1) as f64;
             let s = ((y[k] - self.lo[k]) / self.h[k]).clamp(0.0, top);
             let c = (s.floor() as usize).min(self.nodes[k] - 2);
             *tk = s - c as f64;
             base += c * self.strides[k];
         }
-        if d == 2 {
-            return self.bilinear(base, t[0], t[1]);
-        }
+        (base, t)
+    }
+
+    /// The corner sum of any dimension: corner bit k picks t_k (else 1 - t_k) on axis k, the
+    /// weight the product in axis order, zero weights skipped.
+    fn corner_sum(&self, base: usize, t: &[f64]) -> f64 {
         let mut acc = 0.0;
-        for corner in 0..(1usize << d) {
+        for corner in 0..(1usize << t.len()) {
             let mut w = 1.0;
             let mut idx = base;
             for (k, &tk) in t.iter().enumerate() {
@@ -94,7 +104,7 @@ impl Greedy {
         acc
     }
 
-    /// [`Greedy::value_at`]'s corner sum for two axes, written out: the same weights (axis 0's
+    /// [`Greedy::corner_sum`] for two axes, written out: the same weights (axis 0's
     /// factor times axis 1's), corners in the same order, zero weights skipped, so the same
     /// bits.
     #[inline]
@@ -310,33 +320,10 @@ mod tests {
             radius: 0.5,
             maximize: false,
         };
-        // value_at's loop for any dimension, as it reads for d != 2
+        // the corner sum of any dimension, which value_at takes for d != 2
         let general = |y: &[f64]| {
-            let mut base = 0;
-            let mut t = [0.0; 2];
-            for k in 0..2 {
-                let top = (g.nodes[k] - 1) as f64;
-                let s = ((y[k] - g.lo[k]) / g.h[k]).clamp(0.0, top);
-                let c = (s.floor() as usize).min(g.nodes[k] - 2);
-                t[k] = s - c as f64;
-                base += c * g.strides[k];
-            }
-            let mut acc = 0.0;
-            for corner in 0..4usize {
-                let (mut w, mut idx) = (1.0, base);
-                for (k, &tk) in t.iter().enumerate() {
-                    if corner >> k & 1 == 1 {
-                        w *= tk;
-                        idx += g.strides[k];
-                    } else {
-                        w *= 1.0 - tk;
-                    }
-                }
-                if w != 0.0 {
-                    acc += w * g.values[idx];
-                }
-            }
-            acc
+            let (base, t) = g.cell(y);
+            g.corner_sum(base, &t[..2])
         };
         for i in 0..400 {
             let y = [-1.5 + (i % 20) as f64 * 0.17, -2.5 + (i / 20) as f64 * 0.29];
