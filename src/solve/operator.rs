@@ -43,12 +43,18 @@ impl<const D: usize> Feet<D> {
     #[inline(always)]
     fn blocked_at(t: &[[f64; D]], j: usize, a: usize, na: usize) -> [f64; D] {
         let flat = t.as_flattened();
-        let at = (j / 4) * 4 * D * na + a * 4 * D + j % 4;
         let mut out = [0.0; D];
         for (k, o) in out.iter_mut().enumerate() {
-            *o = flat[at + 4 * k];
+            *o = flat[Self::blocked_index(j, a, k, na)];
         }
         out
+    }
+
+    /// Where t_k of node `j`'s foot under action `a` of `na` lies in the flattened `blocked`
+    /// layout (of the whole cache, or of a chunk that starts at a multiple of four nodes).
+    #[inline(always)]
+    fn blocked_index(j: usize, a: usize, k: usize, na: usize) -> usize {
+        (j / 4) * 4 * D * na + a * 4 * D + 4 * k + j % 4
     }
 
     /// The local coordinates of node `j`'s foot under action `a` of `na`.
@@ -236,7 +242,7 @@ impl<const D: usize> Operator<D> {
                         b[a] = s.base as u32;
                         for (k, tk) in s.t.iter().enumerate() {
                             let at = if blocked {
-                                (j / 4) * 4 * D * na + a * 4 * D + 4 * k + j % 4
+                                Feet::<D>::blocked_index(j, a, k, na)
                             } else {
                                 (j * na + a) * D + k
                             };
