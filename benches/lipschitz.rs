@@ -42,7 +42,7 @@ fn residual_fallback(p: &ProblemModel, net: &NetworkModel, g: &Gradient) -> anyh
     use num_traits::ToPrimitive;
     let im = IntervalModel::new(p);
     let op = BoxResidual::new(p, &im, net);
-    let (mq, nq) = step_map(p);
+    let (mq, nq) = step_map(p).expect("a linear system");
     let m: Vec<Vec<f64>> = mq
         .iter()
         .map(|r| r.iter().map(|v| v.to_f64().unwrap_or(f64::NAN)).collect())

@@ -707,7 +707,7 @@ proptest! {
         let row = hjrl::verify::checks::lipschitz::check_grid(&m, &im, &hjrl::verify::checks::lipschitz::compute_grid(&m, &im, &v, &iv), None);
         let l: f64 = row.proved.as_deref().unwrap().parse().unwrap();
         let h: Vec<f64> = m.axes.iter().map(|a| a.spacing().to_f64().unwrap()).collect();
-        let solver_l = hjrl::solve::write_cert::interpolant_lipschitz(&shape, &v, &h);
+        let solver_l = hjrl::solve::write_cert::interpolant_lipschitz(&shape, &v, &h, &vec![false; d]);
         prop_assert!((l - solver_l).abs() <= 1e-12 * (1.0 + l), "checker {} vs solver {}", l, solver_l);
         let g = Lattice::new(vec![-1.0; d], vec![1.5; d], shape.clone());
         for p in &pairs {

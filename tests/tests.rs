@@ -52,6 +52,10 @@ mod audit;
 /// network; partials that do not belong together are refused.
 mod sharding;
 
+/// Nonlinear systems, games, periodic axes: the checker's enclosure against a naive f64
+/// operator; small Dubins and Air3D certificates solved, verified, and refuted claim by claim.
+mod nonlinear;
+
 /// `hjrl import grid`: files written by np.save and scipy.io.savemat in hj_reachability's,
 /// helperOC's and OptimizedDP's layouts import equal to the source; a foreign level set gets
 /// a `sign` verdict; claims parsed or refused.

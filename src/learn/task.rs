@@ -43,7 +43,12 @@ impl Task {
         if p.horizon != HorizonModel::Infinite {
             bail!("horizon: the TD trainer learns the stationary (infinite-horizon) value");
         }
-        let (a, b) = p.linear();
+        let Some((a, b)) = p.linear() else {
+            bail!("system.kind: the TD trainer learns linear systems only (nonlinear systems are solved on grids; issue 18)");
+        };
+        if p.is_game() || p.any_periodic() {
+            bail!("the TD trainer does not learn games or periodic axes yet (they are solved on grids)");
+        }
         let lo: Vec<f64> = p.axes.iter().map(|x| f(&x.lo)).collect();
         let hi: Vec<f64> = p.axes.iter().map(|x| f(&x.hi)).collect();
         let (gamma, w) = crate::solve::discount(p);

@@ -1,7 +1,9 @@
 //! Dynamics x' = f(x, u) for the solver (untrusted, f64).
 //!
-//! The trait is the extension point for nonlinear systems: the solver only ever calls
-//! [`Dynamics::f`]. Every system of `hjrl/problem/v1` is [`Linear`].
+//! The solver only ever calls [`Dynamics::step`] (by default the Euler step of
+//! [`Dynamics::f`]). [`Linear`] is every linear system of `hjrl/problem/v1`; [`Dubins3d`]
+//! and [`Air3d`] are the nonlinear ones. A game's input is the control followed by the
+//! disturbance, `u = (u, d)`.
 
 /// A vector field f(x, u).
 pub trait Dynamics: Send + Sync {
@@ -159,9 +161,77 @@ impl Dynamics for Linear {
     }
 }
 
+/// The Dubins car: x' = v cos th, y' = v sin th, th' = u.
+#[derive(Clone, Debug)]
+pub struct Dubins3d {
+    pub speed: f64,
+}
+
+impl Dynamics for Dubins3d {
+    fn dim(&self) -> usize {
+        3
+    }
+    fn control_dim(&self) -> usize {
+        1
+    }
+    fn f(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
+        let (s, c) = x[2].sin_cos();
+        out[0] = self.speed * c;
+        out[1] = self.speed * s;
+        out[2] = u[0];
+    }
+    fn step_reads(&self, k: usize) -> Option<Vec<usize>> {
+        Some(if k == 2 { vec![2] } else { vec![k, 2] })
+    }
+}
+
+/// Air3D, the evader's frame: x' = -v_e + v_p cos psi + u y, y' = v_p sin psi - u x,
+/// psi' = d - u, with the input (u, d).
+#[derive(Clone, Debug)]
+pub struct Air3d {
+    pub evader_speed: f64,
+    pub pursuer_speed: f64,
+}
+
+impl Dynamics for Air3d {
+    fn dim(&self) -> usize {
+        3
+    }
+    fn control_dim(&self) -> usize {
+        2
+    }
+    fn f(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
+        let (s, c) = x[2].sin_cos();
+        out[0] = -self.evader_speed + self.pursuer_speed * c + u[0] * x[1];
+        out[1] = self.pursuer_speed * s - u[0] * x[0];
+        out[2] = u[1] - u[0];
+    }
+    fn step_reads(&self, k: usize) -> Option<Vec<usize>> {
+        Some(match k {
+            0 => vec![0, 1, 2],
+            1 => vec![1, 0, 2],
+            _ => vec![2],
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn dubins_and_air3d() {
+        let mut out = [0.0; 3];
+        Dubins3d { speed: 2.0 }.f(&[1.0, 1.0, 0.0], &[0.5], &mut out);
+        assert_eq!(out, [2.0, 0.0, 0.5]);
+        let air = Air3d {
+            evader_speed: 5.0,
+            pursuer_speed: 4.0,
+        };
+        // psi = 0: x' = -5 + 4 + u y, y' = -u x, psi' = d - u
+        air.f(&[2.0, 3.0, 0.0], &[1.0, -1.0], &mut out);
+        assert_eq!(out, [2.0, -2.0, -2.0]);
+    }
 
     #[test]
     fn double_integrator() {

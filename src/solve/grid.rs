@@ -13,6 +13,9 @@ pub struct Lattice {
     pub len: usize,
     /// flat offset of cell corner c (bit D-1-k of c set: +1 on axis k)
     pub corner_offsets: Vec<usize>,
+    /// per axis: periodic of period hi - lo (then node n - 1 is a ghost: the problem's node 0
+    /// once more, at lo + P), or clamped
+    pub periodic: Vec<bool>,
 }
 
 /// Where a point falls: the flat index of the cell's lowest vertex and the local
@@ -45,6 +48,7 @@ impl Lattice {
             .collect();
         Lattice {
             corner_offsets,
+            periodic: vec![false; d],
             lo,
             hi,
             n,
@@ -52,6 +56,15 @@ impl Lattice {
             strides,
             len,
         }
+    }
+
+    /// The same lattice with the axes marked in `periodic` periodic of period hi - lo: a
+    /// point's coordinate is reduced into [lo, hi) before it is located, so its cell is
+    /// one of the first n - 1, and the last node (at hi) stands for node 0 (a ghost node
+    /// the caller keeps equal to it, to rounding).
+    pub fn with_periodic(mut self, periodic: Vec<bool>) -> Self {
+        self.periodic = periodic;
+        self
     }
 
     /// Dimension.
@@ -110,7 +123,11 @@ impl Lattice {
     /// coordinate (the same operations, so the same bits).
     #[inline]
     pub fn locate_axis(&self, k: usize, y: f64) -> (usize, f64) {
-        let yk = y.clamp(self.lo[k], self.hi[k]);
+        let yk = if self.periodic[k] {
+            self.lo[k] + (y - self.lo[k]).rem_euclid(self.hi[k] - self.lo[k])
+        } else {
+            y.clamp(self.lo[k], self.hi[k])
+        };
         let s = (yk - self.lo[k]) / self.h[k];
         let c = (s.floor().max(0.0) as usize).min(self.n[k] - 2);
         (c, (s - c as f64).clamp(0.0, 1.0))
@@ -216,6 +233,19 @@ mod tests {
         // clamped: the value at the clamped point
         let s = g.locate::<2>(&[5.0, -3.0]);
         assert!((g.interp(&v, &s) - f(&[1.0, 0.0])).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_periodic_axis_wraps_its_coordinate() {
+        // period 4 on axis 0: nodes 0, 1, 2, 3 and the ghost at 4
+        let g = Lattice::new(vec![0.0, 0.0], vec![4.0, 1.0], vec![5, 2])
+            .with_periodic(vec![true, false]);
+        let (c, t) = g.locate_axis(0, -0.25);
+        assert_eq!((c, t), (3, 0.75));
+        let (c, t) = g.locate_axis(0, 9.5);
+        assert_eq!((c, t), (1, 0.5));
+        // clamped axis unchanged
+        assert_eq!(g.locate_axis(1, 3.0), (0, 1.0));
     }
 
     #[test]

@@ -17,9 +17,9 @@ pub mod separable;
 mod sweep2d;
 pub mod write_cert;
 
-use crate::format::problem_model::{HorizonModel, ProblemModel};
+use crate::format::problem_model::{HorizonModel, ProblemModel, SystemModel};
 use crate::format::problem_v1::{CostKind, Method, SignGate, Step};
-use dynamics::Linear;
+use dynamics::{Air3d, Dubins3d, Dynamics, Linear};
 use grid::Lattice;
 use iterate::{Iterated, Progress};
 use num_traits::ToPrimitive;
@@ -72,6 +72,16 @@ pub struct Solution {
     pub gamma: f64,
     pub seconds: f64,
     pub threads: usize,
+    /// The problem's exact spacings, in f64 (periodic axes: P / n).
+    pub spacing: Vec<f64>,
+    /// Per axis: periodic.
+    pub periodic: Vec<bool>,
+    /// Whether the checker's `sign` check can decide cells of this problem (a linear system
+    /// with an exact flow, no game, no periodic axis): only then are sign claims made.
+    pub sign_claims: bool,
+    /// Whether the checker's foot points are exact rationals (a linear system); nonlinear
+    /// feet are enclosed with a width that grows over a finite horizon's steps.
+    pub exact_feet: bool,
 }
 
 /// Why a problem cannot be solved by this solver.
@@ -79,6 +89,8 @@ pub struct Solution {
 pub enum SolveError {
     #[error("grid.axes: the solver handles state dimensions 1 to {MAX_SOLVER_DIM}, not {0}")]
     Dimension(usize),
+    #[error("solver.method: policy iteration evaluates a fixed control, which a game's inner optimum over disturbances does not allow; use value_iteration or gauss_seidel")]
+    GameMethod,
 }
 
 fn f(q: &num_rational::BigRational) -> f64 {
@@ -101,6 +113,10 @@ pub fn solve(
     opts: &SolveOptions,
     progress: Progress<'_>,
 ) -> Result<Solution, SolveError> {
+    let fixed_point = m.horizon == HorizonModel::Infinite;
+    if m.is_game() && fixed_point && opts.method == Method::PolicyIteration {
+        return Err(SolveError::GameMethod);
+    }
     match m.dim {
         1 => Ok(solve_d::<1>(m, opts, progress)),
         2 => Ok(solve_d::<2>(m, opts, progress)),
@@ -136,31 +152,107 @@ fn distance_d<const D: usize>(m: &ProblemModel, v: &[f64]) -> f64 {
     match m.horizon {
         HorizonModel::Finite { .. } => {
             let sol = solve_d::<D>(m, &SolveOptions::from_model(m), &|_, _| {});
+            // the solution has the problem's shape (its ghosts stripped)
             v.iter()
                 .zip(&sol.values)
                 .map(|(a, b)| (a - b).abs())
                 .fold(0.0, f64::max)
         }
-        HorizonModel::Infinite => build_operator::<D>(m).residual(v).0,
+        HorizonModel::Infinite => build_operator::<D>(m).residual(&add_ghosts(m, v)).0,
     }
 }
 
-/// Builds the f64 operator of a validated problem.
-pub fn build_operator<const D: usize>(m: &ProblemModel) -> Operator<D> {
-    let grid = Lattice::new(
+/// The solver's lattice of a problem: its grid, with one ghost node at the end of every
+/// periodic axis (at lo + P, standing for node 0; [`strip_ghosts`] removes them).
+pub fn lattice(m: &ProblemModel) -> Lattice {
+    let ghost = |a: &hjrl_check::format::problem_model::AxisModel| usize::from(a.periodic());
+    Lattice::new(
         m.axes.iter().map(|a| f(&a.lo)).collect(),
         m.axes.iter().map(|a| f(&a.hi)).collect(),
-        m.axes.iter().map(|a| a.nodes).collect(),
-    );
-    let (a, b) = m.linear();
-    let to_f = |q: &Vec<Vec<num_rational::BigRational>>| -> Vec<Vec<f64>> {
-        q.iter().map(|r| r.iter().map(f).collect()).collect()
-    };
-    let linear = Linear::new(to_f(a), to_f(b));
-    let dynamics = Box::new(match m.step {
-        Step::Euler => linear,
-        Step::Exact => linear.with_exact_step(f(&m.dt)),
-    });
+        m.axes.iter().map(|a| a.nodes + ghost(a)).collect(),
+    )
+    .with_periodic(m.axes.iter().map(|a| a.periodic()).collect())
+}
+
+/// The problem's nodes of a grid on [`lattice`]'s nodes (the ghosts left out), C order.
+pub fn strip_ghosts<T: Copy>(m: &ProblemModel, padded: &[T]) -> Vec<T> {
+    if !m.any_periodic() {
+        return padded.to_vec();
+    }
+    let g = lattice(m);
+    let shape = m.shape();
+    let mut out = Vec::with_capacity(m.node_count);
+    for (flat, &v) in padded.iter().enumerate() {
+        let idx = g.multi_index(flat);
+        if idx.iter().zip(&shape).all(|(i, n)| i < n) {
+            out.push(v);
+        }
+    }
+    out
+}
+
+/// A grid of the problem's shape on [`lattice`]'s nodes: every ghost takes the value of
+/// the node it stands for (index 0 on its periodic axes).
+pub fn add_ghosts(m: &ProblemModel, v: &[f64]) -> Vec<f64> {
+    if !m.any_periodic() {
+        return v.to_vec();
+    }
+    let g = lattice(m);
+    let shape = m.shape();
+    let mut strides = vec![1usize; shape.len()];
+    for k in (0..shape.len().saturating_sub(1)).rev() {
+        strides[k] = strides[k + 1] * shape[k + 1];
+    }
+    (0..g.len)
+        .map(|flat| {
+            let idx = g.multi_index(flat);
+            let at: usize = (idx.iter().zip(&shape).zip(&strides))
+                .map(|((&i, &n), &s)| (if i == n { 0 } else { i }) * s)
+                .sum();
+            v.get(at).copied().unwrap_or(f64::NAN)
+        })
+        .collect()
+}
+
+/// The system's dynamics in f64 (Euler step unless the problem asks for the exact flow).
+fn dynamics(m: &ProblemModel) -> Box<dyn Dynamics> {
+    match &m.system {
+        SystemModel::Linear { a, b, .. } => {
+            let to_f = |q: &Vec<Vec<num_rational::BigRational>>| -> Vec<Vec<f64>> {
+                q.iter().map(|r| r.iter().map(f).collect()).collect()
+            };
+            let linear = Linear::new(to_f(a), to_f(b));
+            Box::new(match m.step {
+                Step::Euler => linear,
+                Step::Exact => linear.with_exact_step(f(&m.dt)),
+            })
+        }
+        SystemModel::Dubins3d { speed } => Box::new(Dubins3d { speed: f(speed) }),
+        SystemModel::Air3d {
+            evader_speed,
+            pursuer_speed,
+        } => Box::new(Air3d {
+            evader_speed: f(evader_speed),
+            pursuer_speed: f(pursuer_speed),
+        }),
+    }
+}
+
+/// The scheme's inputs: every (control, disturbance) pair, the control's entries first
+/// (a = u * nd + d; the controls alone without a game).
+fn inputs(m: &ProblemModel) -> Vec<Vec<f64>> {
+    m.actions
+        .iter()
+        .flat_map(|u| {
+            m.disturbances
+                .iter()
+                .map(move |d| u.iter().chain(d).map(f).collect())
+        })
+        .collect()
+}
+
+/// Builds the f64 operator of a validated problem (on [`lattice`]).
+pub fn build_operator<const D: usize>(m: &ProblemModel) -> Operator<D> {
     let (gamma, w) = discount(m);
     let gamma = if m.cost.kind == CostKind::Reach {
         1.0
@@ -168,14 +260,10 @@ pub fn build_operator<const D: usize>(m: &ProblemModel) -> Operator<D> {
         gamma
     };
     Operator::new(
-        grid,
-        dynamics,
+        lattice(m),
+        dynamics(m),
         OperatorParams {
-            actions: m
-                .actions
-                .iter()
-                .map(|u| u.iter().map(f).collect())
-                .collect(),
+            actions: inputs(m),
             dt: f(&m.dt),
             gamma,
             w,
@@ -185,6 +273,7 @@ pub fn build_operator<const D: usize>(m: &ProblemModel) -> Operator<D> {
             radius: f(&m.cost.radius),
             coords: m.cost.coords.clone(),
             sign_gate: m.sign_gate == SignGate::Reach,
+            disturbances: m.disturbances.len(),
         },
     )
 }
@@ -240,14 +329,20 @@ fn solve_in_pool<const D: usize>(
     let (residual, residual_node) = match m.horizon {
         HorizonModel::Infinite => {
             let (r, i) = op.residual(&it.values);
-            (Some(r), Some(op.grid.multi_index(i)))
+            // a ghost is node 0 of its periodic axis
+            let idx = op.grid.multi_index(i);
+            let idx = idx
+                .iter()
+                .zip(m.shape())
+                .map(|(&i, n)| if i == n { 0 } else { i });
+            (Some(r), Some(idx.collect()))
         }
         HorizonModel::Finite { .. } => (None, None),
     };
     Solution {
         shape: m.shape(),
-        values: it.values,
-        policy: it.policy,
+        values: strip_ghosts(m, &it.values),
+        policy: strip_ghosts(m, &it.policy),
         method: method.to_string(),
         iterations: it.iterations,
         sweeps: it.sweeps,
@@ -258,5 +353,9 @@ fn solve_in_pool<const D: usize>(
         gamma: op.gamma,
         seconds: start.elapsed().as_secs_f64(),
         threads: rayon::current_num_threads(),
+        spacing: m.axes.iter().map(|a| f(&a.spacing())).collect(),
+        periodic: m.axes.iter().map(|a| a.periodic()).collect(),
+        sign_claims: hjrl_check::verify::sign::Classifier::scope(m).is_ok(),
+        exact_feet: m.linear().is_some(),
     }
 }

@@ -120,6 +120,9 @@ pub struct Operator<const D: usize> {
     wide2d: bool,
     /// the largest base of the foot cache (the AVX2 sweep's bound, checked on every call)
     max_base: usize,
+    /// disturbances per control: the actions are the pairs a = u * nd + d of a game (the
+    /// backup is opt_u opp_d), or nd = 1 without one
+    nd: usize,
 }
 
 /// The scalar parameters of an operator.
@@ -135,6 +138,10 @@ pub struct OperatorParams {
     pub coords: Vec<usize>,
     /// Gate the travel continuation by the sign of the reach-cost companion.
     pub sign_gate: bool,
+    /// Disturbances per control (1 without a game); `actions` are then the (control,
+    /// disturbance) pairs a = u * nd + d, each the control's input followed by the
+    /// disturbance's.
+    pub disturbances: usize,
 }
 
 impl<const D: usize> Operator<D> {
@@ -172,6 +179,7 @@ impl<const D: usize> Operator<D> {
             pool: Mutex::new(Vec::new()),
             wide2d: false,
             max_base: 0,
+            nd: p.disturbances.max(1),
         };
         let n = op.grid.len.saturating_mul(op.actions.len());
         let bytes = n.saturating_mul(4 + std::mem::size_of::<[f64; D]>());
@@ -182,7 +190,7 @@ impl<const D: usize> Operator<D> {
             op.axis = AxisFeet::new(&op.grid, op.dynamics.as_ref(), &op.actions, op.dt);
         }
         // the AVX2 sweep of 2-D two-action travel operators reads its feet blocked
-        let wide2d = D == 2 && op.actions.len() == 2 && op.kind == CostKind::Travel;
+        let wide2d = D == 2 && op.actions.len() == 2 && op.kind == CostKind::Travel && op.nd == 1;
         if op.axis.is_none() && bytes <= STENCIL_CACHE_BYTES && u32::try_from(op.grid.len).is_ok() {
             op.feet = op.build_feet(wide2d);
         } else if op.axis.is_none() {
@@ -329,9 +337,46 @@ impl<const D: usize> Operator<D> {
         }
     }
 
-    /// (T V)_i and the first optimal action.
+    /// Disturbances per control (1 without a game).
+    pub fn disturbances(&self) -> usize {
+        self.nd
+    }
+
+    /// (T V)_i of a game, opt_u opp_d, and the first optimal control (not pair).
+    fn backup_game(&self, v: &[f64], i: usize) -> (f64, u16) {
+        let (opt, opp) = match self.mode {
+            Mode::Reach => (
+                f64::lt as fn(&f64, &f64) -> bool,
+                f64::gt as fn(&f64, &f64) -> bool,
+            ),
+            Mode::Avoid => (
+                f64::gt as fn(&f64, &f64) -> bool,
+                f64::lt as fn(&f64, &f64) -> bool,
+            ),
+        };
+        let (mut best, mut arg) = (0.0, 0u16);
+        for u in 0..self.actions.len() / self.nd {
+            let mut inner = 0.0;
+            for d in 0..self.nd {
+                let c = self.continuation(v, i, u * self.nd + d);
+                if d == 0 || opp(&c, &inner) {
+                    inner = c;
+                }
+            }
+            if u == 0 || opt(&inner, &best) {
+                best = inner;
+                arg = u as u16;
+            }
+        }
+        (self.combine(i, best), arg)
+    }
+
+    /// (T V)_i and the first optimal action (of a game: control).
     #[inline]
     pub fn backup(&self, v: &[f64], i: usize) -> (f64, u16) {
+        if self.nd > 1 {
+            return self.backup_game(v, i);
+        }
         let mut best = self.continuation(v, i, 0);
         let mut arg = 0u16;
         for a in 1..self.actions.len() {
@@ -370,6 +415,10 @@ impl<const D: usize> Operator<D> {
             v.len() == n && out.len() == n && policy.len() == n,
             "buffers of {n} nodes"
         );
+        if self.nd > 1 {
+            // a game: node by node (the sweep kernels take one optimum)
+            return self.apply_uncached(v, out, policy);
+        }
         if self.feet.base.is_empty() {
             let Some(axis) = &self.axis else {
                 return self.apply_uncached(v, out, policy);
@@ -737,6 +786,7 @@ mod tests {
                 radius: 0.5,
                 coords: (0..half).collect(),
                 sign_gate: false,
+                disturbances: 1,
             },
         )
     }
@@ -760,6 +810,7 @@ mod tests {
                 radius: 0.5,
                 coords: vec![0],
                 sign_gate: false,
+                disturbances: 1,
             },
         )
     }

@@ -99,7 +99,9 @@ pub fn stem(cert: &Path) -> String {
 /// takes the larger edge on every axis. Rounding is monotone, so this sum of maxima, added in
 /// the same order, is the largest of the cells' f64 sums: the same bits as the max over cells
 /// and vertices, with n edge pairs per node instead of n 2^n edges per cell.
-pub fn interpolant_lipschitz(shape: &[usize], values: &[f64], h: &[f64]) -> f64 {
+///
+/// On a periodic axis (`periodic[i]`) the seam is an edge too: node n - 1 neighbours node 0.
+pub fn interpolant_lipschitz(shape: &[usize], values: &[f64], h: &[f64], periodic: &[bool]) -> f64 {
     let n = shape.len();
     let mut strides = vec![1usize; n];
     for k in (0..n.saturating_sub(1)).rev() {
@@ -117,9 +119,10 @@ pub fn interpolant_lipschitz(shape: &[usize], values: &[f64], h: &[f64]) -> f64 
             for i in 0..n {
                 let ik = (flat / strides[i]) % shape[i];
                 let here = values[flat];
-                let lower = (ik > 0).then(|| (here - values[flat - strides[i]]).abs() / h[i]);
-                let upper =
-                    (ik + 1 < shape[i]).then(|| (values[flat + strides[i]] - here).abs() / h[i]);
+                let wrap = periodic.get(i).copied().unwrap_or(false);
+                let (below, above) = neighbours(flat, ik, shape[i], strides[i], wrap);
+                let lower = below.map(|j| (here - values[j]).abs() / h[i]);
+                let upper = above.map(|j| (values[j] - here).abs() / h[i]);
                 s += match (lower, upper) {
                     (Some(l), Some(u)) => l.max(u),
                     (l, u) => l.or(u).unwrap_or(0.0),
@@ -128,6 +131,28 @@ pub fn interpolant_lipschitz(shape: &[usize], values: &[f64], h: &[f64]) -> f64 
             s
         })
         .reduce(|| 0.0f64, f64::max)
+}
+
+/// The neighbours of node `flat` (index `ik` of `n` on an axis of stride `stride`) below and
+/// above along the axis: none past a clamped end; across the seam of a periodic axis.
+pub fn neighbours(
+    flat: usize,
+    ik: usize,
+    n: usize,
+    stride: usize,
+    periodic: bool,
+) -> (Option<usize>, Option<usize>) {
+    let below = if ik > 0 {
+        Some(flat - stride)
+    } else {
+        periodic.then(|| flat + (n - 1) * stride)
+    };
+    let above = if ik + 1 < n {
+        Some(flat + stride)
+    } else {
+        periodic.then(|| flat - (n - 1) * stride)
+    };
+    (below, above)
 }
 
 /// The claims of a solution: a modulus above gamma, a residual above the f64 residual, and
@@ -142,16 +167,23 @@ pub fn claims_for(sol: &Solution, opts: &ClaimOptions, lipschitz: Option<f64>) -
     let residual = match sol.residual {
         Some(r) => r + opts.residual_margin,
         None => {
-            // finite horizon: rounding of K steps of the f64 recursion, generously bounded
+            // finite horizon: rounding of K steps of the f64 recursion, generously bounded;
+            // the checker's enclosures of nonlinear feet (sin, cos, products) widen by more
+            // per step (Air3D, 56 steps: 1.6e-11 measured against 4e-12 for this rule)
             let vmax = sol.values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            opts.residual_margin + sol.iterations as f64 * 16.0 * f64::EPSILON * vmax.max(1.0)
+            let per_step = if sol.exact_feet {
+                16.0 * f64::EPSILON
+            } else {
+                1e-12
+            };
+            opts.residual_margin + sol.iterations as f64 * per_step * vmax.max(1.0)
         }
     };
     Claims {
         contraction_modulus: Some(modulus),
         bellman_residual: Some(dec_above(residual)),
-        zero_tolerance: Some(opts.zero_tolerance.clone()),
-        max_sign_mismatches: Some(opts.max_sign_mismatches),
+        zero_tolerance: sol.sign_claims.then(|| opts.zero_tolerance.clone()),
+        max_sign_mismatches: sol.sign_claims.then_some(opts.max_sign_mismatches),
         lipschitz: lipschitz.map(|l| dec_above(l * (1.0 + 1e-9))),
         hjb_residual: None,
         ..Default::default()
@@ -255,19 +287,7 @@ fn certificate_text(
     } else {
         sol.values.clone()
     };
-    let h: Vec<f64> = problem
-        .grid
-        .axes
-        .iter()
-        .map(|a| {
-            use num_traits::ToPrimitive;
-            ((a.hi.to_rational() - a.lo.to_rational())
-                / num_rational::BigRational::from_integer((a.nodes.max(2) - 1).into()))
-            .to_f64()
-            .unwrap_or(f64::NAN)
-        })
-        .collect();
-    let lip = interpolant_lipschitz(&sol.shape, &stored, &h);
+    let lip = interpolant_lipschitz(&sol.shape, &stored, &sol.spacing, &sol.periodic);
     let claims = claims_for(sol, opts, lip.is_finite().then_some(lip));
     let fixed_point_distance = sol.residual.map(|r| r / (1.0 - sol.gamma));
     let stats = serde_json::json!({
@@ -332,6 +352,10 @@ mod tests {
             gamma: 0.95,
             seconds: 0.0,
             threads: 1,
+            spacing: vec![5.0, 5.0],
+            periodic: vec![false, false],
+            sign_claims: true,
+            exact_feet: true,
         };
         (problem, sol)
     }
@@ -418,7 +442,7 @@ mod tests {
                 .collect();
             let h: Vec<f64> = (0..shape.len()).map(|k| 0.1 + 0.37 * k as f64).collect();
             let (a, b) = (
-                interpolant_lipschitz(&shape, &values, &h),
+                interpolant_lipschitz(&shape, &values, &h, &[false; 3]),
                 lipschitz_by_cells(&shape, &values, &h),
             );
             assert_eq!(a.to_bits(), b.to_bits(), "{shape:?}: {a} {b}");

@@ -11,8 +11,8 @@ use super::error::InputError;
 use super::error::InputErrorKind;
 use super::limits::Limits;
 use super::problem_v1::{
-    Boundary, CostKind, Discretization, Horizon, Method, Mode, Problem, SignGate, Step, SystemKind,
-    PROBLEM_SCHEMA,
+    Boundary, Controls, CostKind, Discretization, Horizon, Method, Mode, Problem, SignGate, Step,
+    SystemKind, PROBLEM_SCHEMA,
 };
 use num_bigint::BigInt;
 use num_rational::BigRational;
@@ -28,7 +28,7 @@ pub const MAX_ACTIONS: usize = 4096;
 /// Most steps of a finite-horizon recursion.
 pub const MAX_STEPS: u64 = 1_000_000;
 
-/// The dynamics. Every system of this version is linear, x' = A x + B u.
+/// The dynamics: linear x' = A x + B u, or one of the nonlinear systems by name.
 #[derive(Clone, Debug, PartialEq)]
 pub enum SystemModel {
     Linear {
@@ -38,6 +38,34 @@ pub enum SystemModel {
         /// n x m
         b: QMatrix,
     },
+    /// x' = v cos th, y' = v sin th, th' = u (one control).
+    Dubins3d { speed: BigRational },
+    /// x' = -v_e + v_p cos psi + u y, y' = v_p sin psi - u x, psi' = d - u (one control,
+    /// one disturbance).
+    Air3d {
+        evader_speed: BigRational,
+        pursuer_speed: BigRational,
+    },
+}
+
+impl SystemModel {
+    /// (state, control, disturbance) dimensions.
+    pub fn dims(&self) -> (usize, usize, usize) {
+        match self {
+            SystemModel::Linear { a, b, .. } => (a.len(), b.first().map_or(0, |r| r.len()), 0),
+            SystemModel::Dubins3d { .. } => (3, 1, 0),
+            SystemModel::Air3d { .. } => (3, 1, 1),
+        }
+    }
+
+    /// The system's kind.
+    pub fn kind(&self) -> SystemKind {
+        match self {
+            SystemModel::Linear { kind, .. } => *kind,
+            SystemModel::Dubins3d { .. } => SystemKind::Dubins3d,
+            SystemModel::Air3d { .. } => SystemKind::Air3d,
+        }
+    }
 }
 
 /// The running cost over the coordinates `coords`.
@@ -61,18 +89,30 @@ pub enum HorizonModel {
     Finite { t: BigRational, steps: u64 },
 }
 
-/// One axis: `nodes >= 2` nodes from `lo` to `hi > lo`.
+/// One axis: `nodes >= 2` nodes from `lo` to `hi > lo` (clamped), or `nodes` nodes on the
+/// circle [lo, hi) of period hi - lo (periodic).
 #[derive(Clone, Debug, PartialEq)]
 pub struct AxisModel {
     pub lo: BigRational,
     pub hi: BigRational,
     pub nodes: usize,
+    pub boundary: Boundary,
 }
 
 impl AxisModel {
-    /// The exact spacing (hi - lo) / (nodes - 1).
+    /// The exact spacing: (hi - lo) / (nodes - 1) when clamped, (hi - lo) / nodes when
+    /// periodic (hi is node 0 again).
     pub fn spacing(&self) -> BigRational {
-        (&self.hi - &self.lo) / BigRational::from_integer(BigInt::from(self.nodes - 1))
+        let cells = match self.boundary {
+            Boundary::Clamp => self.nodes - 1,
+            Boundary::Periodic => self.nodes,
+        };
+        (&self.hi - &self.lo) / BigRational::from_integer(BigInt::from(cells))
+    }
+
+    /// Whether the axis is a circle.
+    pub fn periodic(&self) -> bool {
+        self.boundary == Boundary::Periodic
     }
 }
 
@@ -97,6 +137,14 @@ pub struct ProblemModel {
     pub u_hi: Vec<BigRational>,
     /// The finite action set, each in U.
     pub actions: Vec<Vec<BigRational>>,
+    /// Disturbance dimension (0: no game).
+    pub disturbance_dim: usize,
+    /// Disturbance box D = [d_lo, d_hi] (empty vectors without a game).
+    pub d_lo: Vec<BigRational>,
+    pub d_hi: Vec<BigRational>,
+    /// The finite disturbance set, each in D; one empty vector without a game, so that
+    /// every operator takes opt over `actions` of opp over `disturbances` alike.
+    pub disturbances: Vec<Vec<BigRational>>,
     pub cost: CostModel,
     pub mode: Mode,
     pub lambda: BigRational,
@@ -105,7 +153,6 @@ pub struct ProblemModel {
     pub axes: Vec<AxisModel>,
     /// Product of the axes' node counts (<= the node limit).
     pub node_count: usize,
-    pub boundary: Boundary,
     /// Foot points: Euler or the exact flow (then A is nilpotent, checked here).
     pub step: Step,
     /// The reach-cost sign gate of the travel continuation (finite horizon, travel cost).
@@ -178,34 +225,74 @@ fn pattern(rows: usize, cols: usize, ones: &[(usize, usize)]) -> QMatrix {
     m
 }
 
-/// `system`: the named systems' matrices, or a validated explicit `a`, `b` (1 to 16 states
-/// and controls).
-fn system_model(p: &Problem) -> Result<SystemModel, InputError> {
-    let named = |kind: SystemKind, a: QMatrix, b: QMatrix| {
-        if p.system.a.is_some() || p.system.b.is_some() {
+/// A speed parameter of a nonlinear system: present and > 0.
+fn speed(d: &Option<Dec>, field: &str) -> Result<BigRational, InputError> {
+    let d = d
+        .as_ref()
+        .ok_or_else(|| InputError::invalid(field, "missing: this system needs it"))?;
+    let v = param(d, field)?;
+    if !v.is_positive() {
+        return Err(InputError::invalid(field, format!("`{d}` must be > 0")));
+    }
+    Ok(v)
+}
+
+/// `system`: the fields a kind takes and no others (`a`, `b` for `linear`; `speed` for
+/// `dubins3d`; `evader_speed`, `pursuer_speed` for `air3d`).
+fn system_fields(p: &Problem) -> Result<(), InputError> {
+    let s = &p.system;
+    let takes: &[&str] = match s.kind {
+        SystemKind::Linear => &["a", "b"],
+        SystemKind::Dubins3d => &["speed"],
+        SystemKind::Air3d => &["evader_speed", "pursuer_speed"],
+        _ => &[],
+    };
+    let present = [
+        ("a", s.a.is_some()),
+        ("b", s.b.is_some()),
+        ("speed", s.speed.is_some()),
+        ("evader_speed", s.evader_speed.is_some()),
+        ("pursuer_speed", s.pursuer_speed.is_some()),
+    ];
+    for (name, here) in present {
+        if here && !takes.contains(&name) {
             return Err(InputError::invalid(
-                "system",
-                format!("`a` and `b` are only allowed with kind `linear`, not {kind:?}"),
+                format!("system.{name}"),
+                format!("not a parameter of kind {:?}", s.kind),
             ));
         }
-        Ok(SystemModel::Linear { kind, a, b })
-    };
+    }
+    Ok(())
+}
+
+/// `system`: the named systems' matrices or parameters, or a validated explicit `a`, `b`
+/// (1 to 16 states and controls).
+fn system_model(p: &Problem) -> Result<SystemModel, InputError> {
+    system_fields(p)?;
+    let named = |kind: SystemKind, a: QMatrix, b: QMatrix| SystemModel::Linear { kind, a, b };
     let system = match p.system.kind {
         SystemKind::DoubleIntegrator => named(
             SystemKind::DoubleIntegrator,
             pattern(2, 2, &[(0, 1)]),
             pattern(2, 1, &[(1, 0)]),
-        )?,
+        ),
         SystemKind::PlanarDoubleIntegrator => named(
             SystemKind::PlanarDoubleIntegrator,
             pattern(4, 4, &[(0, 2), (1, 3)]),
             pattern(4, 2, &[(2, 0), (3, 1)]),
-        )?,
+        ),
         SystemKind::ChainedIntegrator => named(
             SystemKind::ChainedIntegrator,
             pattern(6, 6, &[(0, 2), (1, 3), (2, 4), (3, 5)]),
             pattern(6, 2, &[(4, 0), (5, 1)]),
-        )?,
+        ),
+        SystemKind::Dubins3d => SystemModel::Dubins3d {
+            speed: speed(&p.system.speed, "system.speed")?,
+        },
+        SystemKind::Air3d => SystemModel::Air3d {
+            evader_speed: speed(&p.system.evader_speed, "system.evader_speed")?,
+            pursuer_speed: speed(&p.system.pursuer_speed, "system.pursuer_speed")?,
+        },
         SystemKind::Linear => {
             let a = p.system.a.as_ref().ok_or_else(|| {
                 InputError::invalid("system.a", "missing: kind `linear` needs `a` and `b`")
@@ -237,59 +324,58 @@ fn system_model(p: &Problem) -> Result<SystemModel, InputError> {
     Ok(system)
 }
 
-/// `controls`: the box (lo <= hi) and the actions, each inside the box:
-/// (u_lo, u_hi, actions).
-#[allow(clippy::type_complexity)]
-fn controls_model(
-    p: &Problem,
-    control_dim: usize,
-) -> Result<(Vec<BigRational>, Vec<BigRational>, Vec<Vec<BigRational>>), InputError> {
-    let cb = &p.controls.bounds;
+/// A validated box and its actions: (lo, hi, actions).
+type ActionSet = (Vec<BigRational>, Vec<BigRational>, Vec<Vec<BigRational>>);
+
+/// `controls` (or `disturbances`, by `field`): the box (lo <= hi) and the actions, each
+/// inside the box.
+fn controls_model(c: &Controls, control_dim: usize, field: &str) -> Result<ActionSet, InputError> {
+    let cb = &c.bounds;
     for (name, v) in [("lo", &cb.lo), ("hi", &cb.hi)] {
         if v.len() != control_dim {
             return Err(InputError::invalid(
-                format!("controls.box.{name}"),
+                format!("{field}.box.{name}"),
                 format!(
-                    "has {} entries, the system has {control_dim} controls",
+                    "has {} entries, the system has {control_dim} {field}",
                     v.len()
                 ),
             ));
         }
     }
     let u_lo: Vec<BigRational> = (cb.lo.iter().enumerate())
-        .map(|(i, d)| param(d, &format!("controls.box.lo[{i}]")))
+        .map(|(i, d)| param(d, &format!("{field}.box.lo[{i}]")))
         .collect::<Result<_, _>>()?;
     let u_hi: Vec<BigRational> = (cb.hi.iter().enumerate())
-        .map(|(i, d)| param(d, &format!("controls.box.hi[{i}]")))
+        .map(|(i, d)| param(d, &format!("{field}.box.hi[{i}]")))
         .collect::<Result<_, _>>()?;
     for i in 0..control_dim {
         if u_lo[i] > u_hi[i] {
             return Err(InputError::invalid(
-                format!("controls.box.lo[{i}]"),
+                format!("{field}.box.lo[{i}]"),
                 format!("lo {} is above hi {}", cb.lo[i], cb.hi[i]),
             ));
         }
     }
-    if p.controls.actions.is_empty() {
+    if c.actions.is_empty() {
         return Err(InputError::invalid(
-            "controls.actions",
+            format!("{field}.actions"),
             "the action set is empty",
         ));
     }
-    if p.controls.actions.len() > MAX_ACTIONS {
+    if c.actions.len() > MAX_ACTIONS {
         return Err(InputError::new(
-            "controls.actions",
+            format!("{field}.actions"),
             InputErrorKind::Limit(format!("more than {MAX_ACTIONS} actions")),
         ));
     }
-    let mut actions = Vec::with_capacity(p.controls.actions.len());
-    for (k, act) in p.controls.actions.iter().enumerate() {
-        let field = format!("controls.actions[{k}]");
+    let mut actions = Vec::with_capacity(c.actions.len());
+    for (k, act) in c.actions.iter().enumerate() {
+        let field = format!("{field}.actions[{k}]");
         if act.len() != control_dim {
             return Err(InputError::invalid(
                 &field,
                 format!(
-                    "has {} entries, the system has {control_dim} controls",
+                    "has {} entries, the system has {control_dim} {field}",
                     act.len()
                 ),
             ));
@@ -311,6 +397,35 @@ fn controls_model(
         actions.push(u);
     }
     Ok((u_lo, u_hi, actions))
+}
+
+/// `disturbances`: present exactly when the system has a disturbance; then validated as
+/// the controls are, with the action pairs (controls x disturbances) within
+/// [`MAX_ACTIONS`]. Without a game: no box and one empty disturbance.
+fn disturbances_model(p: &Problem, dim: usize, controls: usize) -> Result<ActionSet, InputError> {
+    match (&p.disturbances, dim) {
+        (None, 0) => Ok((Vec::new(), Vec::new(), vec![Vec::new()])),
+        (Some(_), 0) => Err(InputError::invalid(
+            "disturbances",
+            format!("kind {:?} has no disturbance input", p.system.kind),
+        )),
+        (None, _) => Err(InputError::invalid(
+            "disturbances",
+            format!("missing: kind {:?} has a disturbance input", p.system.kind),
+        )),
+        (Some(d), _) => {
+            let set = controls_model(d, dim, "disturbances")?;
+            if set.2.len().saturating_mul(controls) > MAX_ACTIONS {
+                return Err(InputError::new(
+                    "disturbances.actions",
+                    InputErrorKind::Limit(format!(
+                        "more than {MAX_ACTIONS} (control, disturbance) pairs"
+                    )),
+                ));
+            }
+            Ok(set)
+        }
+    }
 }
 
 /// `lambda` >= 0, `dt` > 0 and the horizon (an infinite one needs lambda > 0; a finite T
@@ -504,6 +619,7 @@ fn grid_model(
             lo,
             hi,
             nodes: usize::try_from(ax.nodes).unwrap_or(usize::MAX),
+            boundary: ax.boundary.or(p.grid.boundary).unwrap_or_default(),
         });
     }
     let node_count = usize::try_from(count).unwrap_or(usize::MAX);
@@ -520,8 +636,11 @@ fn discretization_model(
 ) -> Result<Discretization, InputError> {
     let disc = p.discretization.clone().unwrap_or_default();
     if disc.step == Step::Exact {
-        let SystemModel::Linear { a, .. } = system;
-        if !is_nilpotent(a) {
+        let nilpotent = match system {
+            SystemModel::Linear { a, .. } => is_nilpotent(a),
+            _ => false,
+        };
+        if !nilpotent {
             return Err(InputError::invalid(
                 "discretization.step",
                 "`exact` needs a nilpotent A (A^n = 0, e.g. an integrator chain)",
@@ -580,13 +699,19 @@ impl ProblemModel {
             ));
         }
         let system = system_model(p)?;
-        let SystemModel::Linear { a, b, .. } = &system;
-        let (dim, control_dim) = (a.len(), b[0].len());
-        let (u_lo, u_hi, actions) = controls_model(p, control_dim)?;
+        let (dim, control_dim, disturbance_dim) = system.dims();
+        let (u_lo, u_hi, actions) = controls_model(&p.controls, control_dim, "controls")?;
+        let (d_lo, d_hi, disturbances) = disturbances_model(p, disturbance_dim, actions.len())?;
         let (lambda, dt, horizon) = scalars_model(p)?;
         let cost = cost_model(p, dim, &lambda, &horizon)?;
         let (axes, node_count) = grid_model(p, dim, limits)?;
         let disc = discretization_model(p, &system, cost.kind, &horizon)?;
+        if disturbance_dim > 0 && disc.sign_gate == SignGate::Reach {
+            return Err(InputError::invalid(
+                "discretization.sign_gate",
+                "the reach gate is not defined for games in this version",
+            ));
+        }
         let solver = solver_model(p)?;
 
         Ok(ProblemModel {
@@ -596,6 +721,10 @@ impl ProblemModel {
             u_lo,
             u_hi,
             actions,
+            disturbance_dim,
+            d_lo,
+            d_hi,
+            disturbances,
             cost,
             mode: p.mode,
             lambda,
@@ -603,7 +732,6 @@ impl ProblemModel {
             horizon,
             axes,
             node_count,
-            boundary: p.grid.boundary,
             step: disc.step,
             sign_gate: disc.sign_gate,
             solver,
@@ -615,9 +743,21 @@ impl ProblemModel {
         self.axes.iter().map(|a| a.nodes).collect()
     }
 
-    /// A (n x n) and B (n x m) of x' = A x + B u.
-    pub fn linear(&self) -> (&QMatrix, &QMatrix) {
-        let SystemModel::Linear { a, b, .. } = &self.system;
-        (a, b)
+    /// A (n x n) and B (n x m) of x' = A x + B u; `None` for a nonlinear system.
+    pub fn linear(&self) -> Option<(&QMatrix, &QMatrix)> {
+        match &self.system {
+            SystemModel::Linear { a, b, .. } => Some((a, b)),
+            _ => None,
+        }
+    }
+
+    /// Whether some axis is periodic.
+    pub fn any_periodic(&self) -> bool {
+        self.axes.iter().any(AxisModel::periodic)
+    }
+
+    /// Whether the problem is a game (a disturbance input).
+    pub fn is_game(&self) -> bool {
+        self.disturbance_dim > 0
     }
 }

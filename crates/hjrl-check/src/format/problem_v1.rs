@@ -25,6 +25,10 @@ pub struct Problem {
     pub description: Option<String>,
     pub system: System,
     pub controls: Controls,
+    /// The disturbance box D and its finite action set (a game: the operator takes the
+    /// controls' optimum of the disturbances' opposite optimum). Absent: no disturbance.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub disturbances: Option<Controls>,
     pub cost: Cost,
     /// `reach`: minimize over actions (some control reaches the target);
     /// `avoid`: maximize (every control reaches it; paper, remark on avoid problems).
@@ -56,10 +60,19 @@ pub struct System {
     /// `linear` only: the n x m matrix B of x' = A x + B u, row by row.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub b: Option<Vec<Vec<Dec>>>,
+    /// `dubins3d` only: the constant forward speed v > 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed: Option<Dec>,
+    /// `air3d` only: the evader's forward speed v_e > 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub evader_speed: Option<Dec>,
+    /// `air3d` only: the pursuer's forward speed v_p > 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pursuer_speed: Option<Dec>,
 }
 
-/// The systems known by name. All are linear; a nonlinear system is a new variant here and
-/// a visible edit to the checker.
+/// The systems known by name: four linear ones and two nonlinear ones (each a visible edit
+/// to the checker's system abstraction, `verify/system.rs`).
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case")]
@@ -72,6 +85,12 @@ pub enum SystemKind {
     ChainedIntegrator,
     /// x' = A x + B u with A and B given.
     Linear,
+    /// 3D Dubins car: (x, y, th), x' = v cos th, y' = v sin th, th' = u (u the turn rate).
+    Dubins3d,
+    /// 3D relative dynamics of an evader (control: its turn rate u) and a pursuer
+    /// (disturbance: its turn rate d), in the evader's frame (x, y, psi):
+    /// x' = -v_e + v_p cos psi + u y, y' = v_p sin psi - u x, psi' = d - u.
+    Air3d,
 }
 
 /// The control box U (continuous semantics) and the finite action set of the scheme.
@@ -146,8 +165,10 @@ pub enum Horizon {
 #[serde(deny_unknown_fields)]
 pub struct Grid {
     pub axes: Vec<Axis>,
-    /// Off-grid queries: `clamp` (the paper's boundary treatment).
-    pub boundary: Boundary,
+    /// The boundary of every axis that does not name its own (absent: `clamp`, the paper's
+    /// treatment). Until problem files had per-axis boundaries this field was required.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub boundary: Option<Boundary>,
 }
 
 /// One grid axis.
@@ -159,15 +180,22 @@ pub struct Axis {
     pub hi: Dec,
     /// Number of nodes, at least 2.
     pub nodes: u64,
+    /// This axis's boundary (absent: the grid's `boundary`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub boundary: Option<Boundary>,
 }
 
-/// Boundary treatment of off-grid queries.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+/// Boundary treatment of off-grid queries, per axis.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Boundary {
-    /// Foot points are clamped coordinate-wise to the grid box.
+    /// Foot points are clamped to [lo, hi]; nodes lo + i (hi - lo) / (n - 1).
+    #[default]
     Clamp,
+    /// The axis is a circle of period P = hi - lo (an angle): foot coordinates are taken
+    /// modulo P; nodes lo + i P / n, i < n (hi is node 0 again, not a node of its own).
+    Periodic,
 }
 
 /// Discretization choices of the semi-Lagrangian scheme (proofs-notes/semantics.md,

@@ -26,11 +26,13 @@ use super::ival::{self, Ival};
 /// Largest state dimension a problem can have (format::problem_model accepts 1 to 16).
 pub const MAX_DIM: usize = 16;
 
-/// The foot box on one axis meets cell `base` with weights (w0 on `base`, w1 on
-/// `base + 1`), or lies exactly on node `base` (`single`, weight 1).
+/// The foot box on one axis meets cell `base` with weights (w0 on node `base`, w1 on node
+/// `next`: `base + 1`, or 0 across the seam of a periodic axis), or lies exactly on node
+/// `base` (`single`, weight 1).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Piece {
     pub base: usize,
+    pub next: usize,
     pub w0: Ival,
     pub w1: Ival,
     pub single: bool,
@@ -47,6 +49,7 @@ impl Default for AxisPieces {
     fn default() -> Self {
         let p = Piece {
             base: 0,
+            next: 1,
             w0: ival::ONE,
             w1: ival::ZERO,
             single: true,
@@ -94,6 +97,7 @@ pub fn axis_pieces(s: Ival, n: usize, top: Ival) -> Result<AxisPieces, PieceErro
         if let Some(j) = num_traits::ToPrimitive::to_usize(&fl.inf()).filter(|&j| j < n) {
             let mut out = AxisPieces::default();
             out.pieces[0].base = j;
+            out.pieces[0].next = j + 1;
             out.len = 1;
             return Ok(out);
         }
@@ -126,47 +130,112 @@ pub fn axis_pieces(s: Ival, n: usize, top: Ival) -> Result<AxisPieces, PieceErro
                 "foot box misses a cell it was found to touch",
             ));
         }
-        let piece = if t == ival::ZERO {
-            Piece {
-                base: c,
-                w0: ival::ONE,
-                w1: ival::ZERO,
-                single: true,
-            }
-        } else if t == ival::ONE {
-            Piece {
-                base: c + 1,
-                w0: ival::ONE,
-                w1: ival::ZERO,
-                single: true,
-            }
-        } else {
-            // w0 = 1 - t encloses {1 - t}; w0, w1 ⊆ [0, 1] and w0 + w1 ∋ 1 are checked, not
-            // assumed (they are what makes the interpolant a convex combination).
-            let w0 = ival::ONE - t;
-            if !(w0.subset(ival::UNIT) && t.subset(ival::UNIT)) {
-                return Err(PieceError::Structure("interpolation weight outside [0, 1]"));
-            }
-            if !(w0 + t).contains(1.0) {
-                return Err(PieceError::Structure(
-                    "interpolation weights do not sum to 1",
-                ));
-            }
-            Piece {
-                base: c,
-                w0,
-                w1: t,
-                single: false,
-            }
+        push_piece(&mut out, cell_piece(t, c, c + 1)?);
+    }
+    Ok(out)
+}
+
+/// The piece of a box with local coordinates `t` (nonempty, in [0, 1]) in the cell from node
+/// `base` to node `next`: a single node when t is exactly 0 or 1, else the weights
+/// w0 = 1 - t, w1 = t, whose structural properties (w0, w1 ⊆ [0, 1], w0 + w1 ∋ 1) are checked,
+/// not assumed (they are what makes the interpolant a convex combination).
+fn cell_piece(t: Ival, base: usize, next: usize) -> Result<Piece, PieceError> {
+    let single = |node: usize| Piece {
+        base: node,
+        next: node + 1,
+        w0: ival::ONE,
+        w1: ival::ZERO,
+        single: true,
+    };
+    if t == ival::ZERO {
+        return Ok(single(base));
+    }
+    if t == ival::ONE {
+        return Ok(single(next));
+    }
+    let w0 = ival::ONE - t;
+    if !(w0.subset(ival::UNIT) && t.subset(ival::UNIT)) {
+        return Err(PieceError::Structure("interpolation weight outside [0, 1]"));
+    }
+    if !(w0 + t).contains(1.0) {
+        return Err(PieceError::Structure(
+            "interpolation weights do not sum to 1",
+        ));
+    }
+    Ok(Piece {
+        base,
+        next,
+        w0,
+        w1: t,
+        single: false,
+    })
+}
+
+/// Appends a piece unless it is a single node already there (two cells that reduce to the
+/// same node give the same enclosure). At most two pieces are ever pushed.
+fn push_piece(out: &mut AxisPieces, piece: Piece) {
+    let dup = out
+        .as_slice()
+        .iter()
+        .any(|q| q.single && piece.single && q.base == piece.base);
+    if !dup && out.len < 2 {
+        out.pieces[out.len] = piece;
+        out.len += 1;
+    }
+}
+
+/// The pieces of the foot box `s` (index units, not reduced) on a periodic axis of `n >= 2`
+/// nodes: the axis is the circle R / nZ in index units, node c at c mod n, and cell c spans
+/// [c, c + 1] from node c mod n to node (c + 1) mod n (the seam cell n - 1 runs from node
+/// n - 1 to node 0). Any shift of s by a multiple of n names the same points of the circle,
+/// so s is first shifted by -q n with the integer q = floor(inf(s / n)); then the touched
+/// cells are c = floor(a) ..= floor(b) of the shifted box [a, b] (every integer c with
+/// [c, c + 1] meeting [a, b]), with t = (s - c) ∩ [0, 1] as for a clamped axis. A box
+/// meeting more than two cells is [`PieceError::Wide`].
+pub fn periodic_pieces(s: Ival, n: usize) -> Result<AxisPieces, PieceError> {
+    if s.is_empty() {
+        return Err(PieceError::Structure("empty foot box"));
+    }
+    let (Some(np), Ok(ni)) = (
+        u64::try_from(n).ok().and_then(ival::point_u64),
+        i64::try_from(n),
+    ) else {
+        return Err(PieceError::Structure("cell index too large"));
+    };
+    if n < 2 || !s.is_common_interval() {
+        return Err(PieceError::Wide);
+    }
+    // q and c as exact integers (|q n| < 2^53 keeps the shift exact up to rounding of s)
+    let to_int = |v: f64| num_traits::ToPrimitive::to_i64(&v).filter(|x| x.abs() < 1 << 52);
+    let Some(q) = to_int((s / np).floor().inf()) else {
+        return Err(PieceError::Wide);
+    };
+    let Some(shift) = q.checked_mul(ni).and_then(ival::point_i64) else {
+        return Err(PieceError::Wide);
+    };
+    let s = s - shift;
+    let fl = s.floor();
+    let (Some(c_lo), Some(c_hi)) = (to_int(fl.inf()), to_int(fl.sup())) else {
+        return Err(PieceError::Wide);
+    };
+    if c_hi - c_lo >= 2 {
+        return Err(PieceError::Wide);
+    }
+    let wrap = |c: i64| usize::try_from(c.rem_euclid(ni)).unwrap_or(0);
+    let mut out = AxisPieces::default();
+    for c in c_lo..=c_hi {
+        let Some(cp) = ival::point_i64(c) else {
+            return Err(PieceError::Structure("cell index too large"));
         };
-        let dup = out
-            .as_slice()
-            .iter()
-            .any(|q| q.single && piece.single && q.base == piece.base);
-        if !dup {
-            out.pieces[out.len] = piece;
-            out.len += 1;
+        let t = (s - cp).intersection(ival::UNIT);
+        if t.is_empty() {
+            // only the right end of the box can sit on the cell's lower edge: floor(b) = c
+            // with b = c is t = {0}, never empty; an empty t is a structural failure
+            return Err(PieceError::Structure(
+                "foot box misses a cell it was found to touch",
+            ));
         }
+        push_piece(&mut out, cell_piece(t, wrap(c), wrap(c + 1))?);
     }
     Ok(out)
 }
@@ -186,6 +255,7 @@ pub fn exact_entry(q: i64, r: u64, d: u64) -> Result<ExactEntry, PieceError> {
     if r == 0 {
         let piece = Piece {
             base: 0,
+            next: 1,
             w0: ival::ONE,
             w1: ival::ZERO,
             single: true,
@@ -211,6 +281,7 @@ pub fn exact_entry(q: i64, r: u64, d: u64) -> Result<ExactEntry, PieceError> {
     }
     let piece = Piece {
         base: 0,
+        next: 1,
         w0,
         w1,
         single: false,
@@ -229,6 +300,7 @@ pub fn place(e: &ExactEntry, offset: usize, n: usize, out: &mut AxisPieces) -> O
     let piece = &mut out.pieces[0];
     let node = |piece: &mut Piece, base: usize| {
         piece.base = base;
+        piece.next = base + 1;
         piece.single = true;
     };
     if p < 0 {
@@ -241,7 +313,11 @@ pub fn place(e: &ExactEntry, offset: usize, n: usize, out: &mut AxisPieces) -> O
     } else if p >= last {
         node(piece, last);
     } else {
-        *piece = Piece { base: p, ..e.piece };
+        *piece = Piece {
+            base: p,
+            next: p + 1,
+            ..e.piece
+        };
     }
     Some(())
 }
@@ -265,7 +341,7 @@ pub fn eval(values: &[Ival], strides: &[usize], axes: &[AxisPieces], k: usize, o
             eval(values, strides, axes, k + 1, at)
         } else {
             let a = eval(values, strides, axes, k + 1, at);
-            let b = eval(values, strides, axes, k + 1, at + stride);
+            let b = eval(values, strides, axes, k + 1, off + p.next * stride);
             // (1 - t) a + t b with both weights >= 0: no dependency blow-up on interval a, b
             p.w1.mul_add(b, p.w0 * a)
         };
@@ -295,7 +371,10 @@ pub fn eval_simple(values: &[Ival], strides: &[usize], axes: &[AxisPieces]) -> O
             if m == SIMPLE_LERPS {
                 return None;
             }
-            lerp[m] = (stride, p.w0, p.w1);
+            // the step from node base to node next (negative across a periodic seam:
+            // wrapping arithmetic, exact modulo 2^64, so base + step is next's offset)
+            let step = (p.next * stride).wrapping_sub(p.base * stride);
+            lerp[m] = (step, p.w0, p.w1);
             m += 1;
         }
     }
@@ -306,7 +385,7 @@ pub fn eval_simple(values: &[Ival], strides: &[usize], axes: &[AxisPieces]) -> O
         let mut o = off;
         for (a, l) in lerp.iter().enumerate().take(m) {
             if (c >> (m - 1 - a)) & 1 == 1 {
-                o += l.0;
+                o = o.wrapping_add(l.0);
             }
         }
         *slot = at(o);
@@ -353,6 +432,57 @@ mod tests {
     }
     fn iv(a: f64, b: f64) -> Ival {
         ival::from_bounds(a, b).unwrap()
+    }
+
+    /// On a periodic axis of 4 nodes: a point in the seam cell weighs node 3 and node 0; a
+    /// point one period away is the same; a point on node 4 is node 0; a box across node 3
+    /// meets cells 2 and 3 (the seam); a box wider than a cell pair is wide.
+    #[test]
+    fn a_periodic_box_wraps_at_the_seam() {
+        let values = [p(0.0), p(10.0), p(20.0), p(30.0)];
+        let at = |s: Ival| {
+            let a = periodic_pieces(s, 4).unwrap();
+            let axes = [a];
+            (a, eval(&values, &[1], &axes, 0, 0))
+        };
+        let (a, v) = at(p(3.5));
+        assert_eq!((a.len, a.pieces[0].base, a.pieces[0].next), (1, 3, 0));
+        assert_eq!(v, p(15.0));
+        assert_eq!(at(p(-0.5)).1, p(15.0));
+        assert_eq!(at(p(11.5)).1, p(15.0));
+        let (a, v) = at(p(4.0));
+        assert!(a.pieces[0].single && a.pieces[0].base == 0 && a.len == 1);
+        assert_eq!(v, p(0.0));
+        let (a, v) = at(iv(2.75, 3.25));
+        assert_eq!(a.len, 2);
+        assert_eq!(
+            (a.pieces[0].base, a.pieces[1].base, a.pieces[1].next),
+            (2, 3, 0)
+        );
+        // the exact range is [22.5, 30] (cell 2: [27.5, 30], the seam cell: [22.5, 30]);
+        // with independent weight enclosures cell 2 gives [0.75, 1] 30 + [0, 0.25] 20
+        assert_eq!(v, iv(22.5, 35.0));
+        assert_eq!(periodic_pieces(iv(0.5, 2.5), 4), Err(PieceError::Wide));
+        assert_eq!(periodic_pieces(ival::ENTIRE, 4), Err(PieceError::Wide));
+        assert!(periodic_pieces(ival::EMPTY, 4).is_err());
+    }
+
+    /// The seam's step is negative: eval_simple (wrapping offsets) agrees with eval on
+    /// every point of a 2-D grid whose last axis is periodic.
+    #[test]
+    fn the_seam_in_eval_simple_is_the_seam_in_eval() {
+        let (n0, n1) = (3usize, 5usize);
+        let values: Vec<Ival> = (0..n0 * n1).map(|i| p((i * i % 7) as f64)).collect();
+        let strides = [n1, 1];
+        for s0 in [0.0, 0.25, 1.5, 2.0] {
+            for s1 in [-0.25, 0.0, 3.5, 4.25, 4.75, 7.5] {
+                let a0 = axis_pieces(p(s0), n0, p((n0 - 1) as f64)).unwrap();
+                let a1 = periodic_pieces(p(s1), n1).unwrap();
+                let axes = [a0, a1];
+                let simple = eval_simple(&values, &strides, &axes).unwrap();
+                assert_eq!(simple, eval(&values, &strides, &axes, 0, 0), "{s0} {s1}");
+            }
+        }
     }
 
     #[test]

@@ -33,10 +33,10 @@
 //!   for the nonzero G_kj (tables over one axis) and of b_k(u) are added per node.
 
 use super::exact::{self, affine_table, enclose};
-use super::flow::Flow;
 use super::interp::{self, ExactEntry, PieceError};
 use super::ival::{self, Ival};
-use crate::format::problem_model::{HorizonModel, ProblemModel, QMatrix};
+use super::system::{self, FootRow};
+use crate::format::problem_model::{HorizonModel, ProblemModel};
 use crate::format::problem_v1::{CostKind, Mode, SignGate, Step};
 use num_bigint::BigInt;
 use num_rational::BigRational;
@@ -49,13 +49,6 @@ pub enum HorizonSteps {
     Infinite,
     /// K steps of the recursion.
     Finite { steps: u64 },
-}
-
-/// One row k of the index-space foot map: s_k = sum over terms of `table[i_j]` (+ b_k(u)).
-#[derive(Clone, Debug)]
-pub struct FootRow {
-    /// (j, table over i_j). The first table includes the constant c_k. Never empty.
-    pub terms: Vec<(usize, Vec<Ival>)>,
 }
 
 /// Most entries (actions x nodes of one axis) of a precomputed table of a row.
@@ -118,19 +111,25 @@ pub struct IntervalModel {
     pub lo: Vec<Ival>,
     pub hi: Vec<Ival>,
     pub h: Vec<Ival>,
-    /// A (n x n) and B (n x m), entry-wise enclosures (for reports and tests).
+    /// A (n x n) and B (n x m), entry-wise enclosures (for reports and tests); empty for a
+    /// nonlinear system.
     pub a: Vec<Vec<Ival>>,
     pub b: Vec<Vec<Ival>>,
     /// The actions, entry-wise enclosures.
     pub actions: Vec<Vec<Ival>>,
+    /// The disturbances, entry-wise enclosures (one empty disturbance without a game).
+    pub disturbances: Vec<Vec<Ival>>,
     /// `x[k][i]` encloses lo_k + i h_k.
     pub x: Vec<Vec<Ival>>,
     /// `x_sq[k][i]` encloses (lo_k + i h_k)^2.
     pub x_sq: Vec<Vec<Ival>>,
     /// The index-space foot map (see the module docs).
     pub rows: Vec<FootRow>,
-    /// `shift[u][k]` encloses b_k(u) = (N u)_k / h_k; `None` when it is exactly 0.
+    /// `shift[a][k]` encloses the constant of row k under the (control, disturbance) pair
+    /// a = u * nd + d (b_k(u) = (N u)_k / h_k for a linear system); `None` when exactly 0.
     pub shift: Vec<Vec<Option<Ival>>>,
+    /// Per axis: periodic (foot coordinates wrapped) or clamped.
+    pub periodic: Vec<bool>,
     /// n_k - 1 as a point interval (the clamp's upper end in index space).
     pub top: Vec<Ival>,
     /// Per row: how the hot loop gets its pieces.
@@ -140,38 +139,7 @@ pub struct IntervalModel {
     pub h_exact: Vec<BigRational>,
 }
 
-/// The exact step map (M, N) of the foot points y = M x + N u (module docs): Euler
-/// (M = I + dt A, N = dt B) or the exact flow over dt (A nilpotent, validated by
-/// `format::problem_model`; if it were not, the Euler map would be returned, and `contraction`'s
-/// structural checks still hold, but the problem could not have been validated).
-pub fn step_map(p: &ProblemModel) -> (QMatrix, QMatrix) {
-    let (a, b) = p.linear();
-    if p.step == Step::Exact {
-        if let Some(flow) = Flow::new(a, b) {
-            return flow.step_exact(&p.dt);
-        }
-    }
-    let n = a.len();
-    let m = (0..n)
-        .map(|i| {
-            (0..n)
-                .map(|j| {
-                    let d = if i == j {
-                        BigRational::from_integer(BigInt::from(1))
-                    } else {
-                        BigRational::zero()
-                    };
-                    d + &p.dt * &a[i][j]
-                })
-                .collect()
-        })
-        .collect();
-    let nb = b
-        .iter()
-        .map(|row| row.iter().map(|v| &p.dt * v).collect())
-        .collect();
-    (m, nb)
-}
+pub use super::system::step_map;
 
 fn int(n: usize) -> BigRational {
     BigRational::from_integer(BigInt::from(n))
@@ -187,7 +155,6 @@ impl IntervalModel {
         for k in (0..dim.saturating_sub(1)).rev() {
             strides[k] = strides[k + 1].saturating_mul(shape[k + 1]);
         }
-        let (a_q, b_q) = p.linear();
         let lo_exact: Vec<BigRational> = p.axes.iter().map(|a| a.lo.clone()).collect();
         let h_exact: Vec<BigRational> = p.axes.iter().map(|a| a.spacing()).collect();
 
@@ -203,64 +170,8 @@ impl IntervalModel {
             (g, (ival::ONE - g) / lambda)
         };
 
-        // the exact step map y = M x + N u (module docs)
-        let (m_q, n_q) = step_map(p);
-        let mut rows = Vec::with_capacity(dim);
-        let mut exact_rows: Vec<(BigRational, Vec<BigRational>)> = Vec::with_capacity(dim);
-        for k in 0..dim {
-            let mut c = -&lo_exact[k];
-            for j in 0..dim {
-                c += &m_q[k][j] * &lo_exact[j];
-            }
-            let c = c / &h_exact[k];
-            let mut terms = Vec::new();
-            let mut g_row = Vec::with_capacity(dim);
-            for j in 0..dim {
-                let g = &m_q[k][j] * &h_exact[j] / &h_exact[k];
-                g_row.push(g.clone());
-                if g.is_zero() {
-                    continue;
-                }
-                let c0 = if terms.is_empty() {
-                    c.clone()
-                } else {
-                    BigRational::zero()
-                };
-                terms.push((j, affine_table(&c0, &g, shape[j])));
-            }
-            if terms.is_empty() {
-                // s_k does not depend on the node: a constant table over axis k.
-                terms.push((k, affine_table(&c, &BigRational::zero(), shape[k])));
-            }
-            rows.push(FootRow { terms });
-            exact_rows.push((c, g_row));
-        }
-
-        // b_k(u) = (N u)_k / h_k, exact
-        let shift_exact: Vec<Vec<BigRational>> = p
-            .actions
-            .iter()
-            .map(|u| {
-                (0..dim)
-                    .map(|k| {
-                        let mut nu = BigRational::zero();
-                        for (nkl, ul) in n_q[k].iter().zip(u) {
-                            nu += nkl * ul;
-                        }
-                        nu / &h_exact[k]
-                    })
-                    .collect()
-            })
-            .collect();
-        let shift = shift_exact
-            .iter()
-            .map(|row| {
-                row.iter()
-                    .map(|s| if s.is_zero() { None } else { Some(enclose(s)) })
-                    .collect()
-            })
-            .collect();
-
+        // the index-space foot map of the system (verify/system.rs)
+        let feet = system::index_feet(p);
         let x: Vec<Vec<Ival>> = (0..dim)
             .map(|k| affine_table(&lo_exact[k], &h_exact[k], shape[k]))
             .collect();
@@ -274,6 +185,12 @@ impl IntervalModel {
             .collect();
         let enc_m = |m: &Vec<Vec<BigRational>>| -> Vec<Vec<Ival>> {
             m.iter().map(|r| r.iter().map(enclose).collect()).collect()
+        };
+        let (a, b) = p
+            .linear()
+            .map_or((Vec::new(), Vec::new()), |(a, b)| (enc_m(a), enc_m(b)));
+        let enc_set = |s: &Vec<Vec<BigRational>>| -> Vec<Vec<Ival>> {
+            s.iter().map(|u| u.iter().map(enclose).collect()).collect()
         };
         let horizon = match p.horizon {
             HorizonModel::Infinite => HorizonSteps::Infinite,
@@ -299,17 +216,15 @@ impl IntervalModel {
             lo: p.axes.iter().map(|a| enclose(&a.lo)).collect(),
             hi: p.axes.iter().map(|a| enclose(&a.hi)).collect(),
             h: h_exact.iter().map(enclose).collect(),
-            a: enc_m(a_q),
-            b: enc_m(b_q),
-            actions: p
-                .actions
-                .iter()
-                .map(|u| u.iter().map(enclose).collect())
-                .collect(),
+            a,
+            b,
+            actions: enc_set(&p.actions),
+            disturbances: enc_set(&p.disturbances),
             x,
             x_sq,
-            rows,
-            shift,
+            rows: feet.rows,
+            shift: feet.shift,
+            periodic: p.axes.iter().map(|a| a.periodic()).collect(),
             top,
             shape,
             strides,
@@ -318,7 +233,10 @@ impl IntervalModel {
             h_exact,
         };
         m.plans = (0..dim)
-            .map(|k| m.plan(k, &exact_rows[k], &shift_exact))
+            .map(|k| match &feet.exact {
+                Some((rows, shifts)) if !m.periodic[k] => m.plan(k, &rows[k], shifts),
+                _ => RowPlan::PerNode,
+            })
             .collect();
         m
     }
@@ -330,8 +248,11 @@ impl IntervalModel {
         let Some(row) = self.rows.get(k) else {
             return ival::ENTIRE;
         };
-        for (n, (j, table)) in row.terms.iter().enumerate() {
-            let term = table.get(at(*j)).copied().unwrap_or(ival::ENTIRE);
+        for (n, t) in row.terms.iter().enumerate() {
+            let mut term = t.table.get(at(t.j)).copied().unwrap_or(ival::ENTIRE);
+            if let Some(scale) = &t.scale {
+                term *= scale.get(u).copied().unwrap_or(ival::ENTIRE);
+            }
             s = if n == 0 { term } else { s + term };
         }
         if let Some(Some(b)) = self.shift.get(u).and_then(|sh| sh.get(k)) {
@@ -345,6 +266,29 @@ impl IntervalModel {
     pub fn clamped_box(&self, k: usize, u: usize, at: impl Fn(usize) -> usize) -> Ival {
         let top = self.top.get(k).copied().unwrap_or(ival::ENTIRE);
         ival::min(ival::max(self.row_box(k, u, at), ival::ZERO), top)
+    }
+
+    /// The pieces of the foot on axis k under pair `u` (index units): clamped to the grid
+    /// box ([`interp::axis_pieces`]) or wrapped around a periodic axis
+    /// ([`interp::periodic_pieces`]).
+    pub fn foot_axis(
+        &self,
+        k: usize,
+        u: usize,
+        at: impl Fn(usize) -> usize,
+    ) -> Result<interp::AxisPieces, PieceError> {
+        let n = self.shape.get(k).copied().unwrap_or(0);
+        if self.periodic.get(k).copied().unwrap_or(false) {
+            interp::periodic_pieces(self.row_box(k, u, at), n)
+        } else {
+            let top = self.top.get(k).copied().unwrap_or(ival::ENTIRE);
+            interp::axis_pieces(self.clamped_box(k, u, at), n, top)
+        }
+    }
+
+    /// Disturbances per control (the pairs are a = u * nd + d).
+    pub fn nd(&self) -> usize {
+        self.disturbances.len().max(1)
     }
 
     /// The plan of row k (see [`RowPlan`]); `exact` is (c_k, G_k.), `shift_exact[u][k]` is
@@ -449,7 +393,7 @@ pub(crate) mod tests {
         });
         let p =
             ProblemModel::from_format(&prob, &crate::format::limits::Limits::default()).unwrap();
-        let (m, n) = step_map(&p);
+        let (m, n) = step_map(&p).unwrap();
         let q = |a: i64, b: i64| BigRational::new(BigInt::from(a), BigInt::from(b));
         // M = [[1, dt], [0, 1]], N = [dt^2/2, dt] with dt = 1/20
         assert_eq!(m, vec![vec![q(1, 1), q(1, 20)], vec![q(0, 1), q(1, 1)]]);
@@ -458,7 +402,7 @@ pub(crate) mod tests {
         euler.discretization = None;
         let p =
             ProblemModel::from_format(&euler, &crate::format::limits::Limits::default()).unwrap();
-        assert_eq!(step_map(&p).1, vec![vec![q(0, 1)], vec![q(1, 20)]]);
+        assert_eq!(step_map(&p).unwrap().1, vec![vec![q(0, 1)], vec![q(1, 20)]]);
     }
 
     #[test]
@@ -469,12 +413,13 @@ pub(crate) mod tests {
         // h = 1/4, dt/h = 1/5: s_0 = -0.5 + i0 + 0.0125 i1... check against exact
         // c_0 = (dt/h) A_01 lo_1 = 0.2 * -2.5 = -0.5; G_00 = 1; G_01 = dt h/h = 0.05
         assert_eq!(m.rows[0].terms.len(), 2);
-        assert_eq!(m.rows[0].terms[0].0, 0);
-        assert_eq!(m.rows[0].terms[0].1[3], ival::point(2.5).unwrap());
-        assert_eq!(m.rows[0].terms[1].0, 1);
-        assert!(m.rows[0].terms[1].1[1].contains(0.05) || m.rows[0].terms[1].1[1].sup() == 0.05);
+        assert_eq!(m.rows[0].terms[0].j, 0);
+        assert_eq!(m.rows[0].terms[0].table[3], ival::point(2.5).unwrap());
+        assert_eq!(m.rows[0].terms[1].j, 1);
+        let g = m.rows[0].terms[1].table[1];
+        assert!(g.contains(0.05) || g.sup() == 0.05);
         assert_eq!(m.rows[1].terms.len(), 1);
-        assert_eq!(m.rows[1].terms[0].1[7], ival::point(7.0).unwrap());
+        assert_eq!(m.rows[1].terms[0].table[7], ival::point(7.0).unwrap());
         // b_1(u) = dt u / h = -0.2, 0.2; b_0 = 0
         assert!(m.shift[0][0].is_none());
         assert!(m.shift[1][1].unwrap().contains(0.2));

@@ -79,8 +79,8 @@ pub fn sqrt(x: Ival) -> Ival {
     x.sqrt()
 }
 
-/// sin and cos of x, MPFR-backed (used only to place candidate directions; any direction
-/// is sound).
+/// Enclosures of sin and cos over x, MPFR-backed through inari (the nonlinear systems' foot
+/// rows, `system.rs`; and candidate directions, where any direction is sound).
 pub fn sin_cos(x: Ival) -> (Ival, Ival) {
     (x.sin(), x.cos())
 }

@@ -40,6 +40,7 @@ pub mod partial;
 pub mod report;
 pub mod shard;
 pub mod sign;
+pub mod system;
 
 #[doc = include_str!("../../../../proofs-notes/README.md")]
 pub mod notes {}
@@ -149,6 +150,13 @@ fn prepare(cert_path: &Path, opts: &Options) -> Result<Prepared, InputError> {
             return Err(InputError::invalid(
                 "problem.horizon",
                 "a network value is stationary (it has no time input), so it cannot be the value of a finite horizon; finite-horizon network certificates are refused",
+            )
+            .in_file(cert_path));
+        }
+        Some(_) if !system::is_linear(&loaded.problem) || loaded.problem.is_game() || loaded.problem.any_periodic() => {
+            return Err(InputError::invalid(
+                "problem.system",
+                "network values are checked for linear systems on clamped grids without disturbances only (the Taylor-model next-state map of nonlinear systems, games and periodic inputs is not implemented yet)",
             )
             .in_file(cert_path));
         }

@@ -159,10 +159,9 @@ fn foot_pieces(
                     None => Err(PieceError::Structure("table index out of range")),
                 }
             }
-            // s_k = c_k + sum_j G_kj i_j + b_k(u), clamped: each term an enclosure of an
-            // exact rational (model.rs), so the box contains the exact clamped foot.
-            _ => interp::axis_pieces(m.clamped_box(k, u, |j| idx[j]), m.shape[k], m.top[k])
-                .map(|p| axes[k] = p),
+            // s_k = the row's terms + its shift, clamped or wrapped: each term an enclosure
+            // of an exact real (system.rs), so the box contains the exact foot coordinate.
+            _ => m.foot_axis(k, u, |j| idx[j]).map(|p| axes[k] = p),
         };
         match done {
             Ok(()) => {}
@@ -214,7 +213,33 @@ fn opt(m: &IntervalModel, best: Ival, v: Ival) -> Ival {
     }
 }
 
-/// The enclosure of `opt_u I[V](y_i(u))` at node `flat` with multi-index `idx`.
+/// The disturbances' optimum, opposite to the controls' (max for `reach`, min for `avoid`).
+fn opp(m: &IntervalModel, best: Ival, v: Ival) -> Ival {
+    match m.mode {
+        Mode::Reach => ival::max(best, v),
+        Mode::Avoid => ival::min(best, v),
+    }
+}
+
+/// `opt_u opp_d g(a)` over the pairs a = u * nd + d (without a game nd = 1 and this is
+/// `opt_u g(u)`). Interval min and max enclose the min and max of any reals from their
+/// arguments, so the nested result encloses the exact nested optimum.
+fn game(m: &IntervalModel, mut g: impl FnMut(usize) -> Ival) -> Ival {
+    let nd = m.nd();
+    let pairs = m.shift.len();
+    let mut best = ival::EMPTY;
+    for (u, first) in (0..pairs).step_by(nd).enumerate() {
+        let mut inner = ival::EMPTY;
+        for a in first..(first + nd).min(pairs) {
+            let v = g(a);
+            inner = if a == first { v } else { opp(m, inner, v) };
+        }
+        best = if u == 0 { inner } else { opt(m, best, inner) };
+    }
+    best
+}
+
+/// The enclosure of `opt_u opp_d I[V](y_i(u, d))` at node `flat` with multi-index `idx`.
 #[allow(clippy::too_many_arguments)]
 pub fn continuation(
     m: &IntervalModel,
@@ -225,13 +250,10 @@ pub fn continuation(
     axes: &mut [AxisPieces; MAX_DIM],
     st: &mut Structure,
 ) -> Ival {
-    let mut best = ival::EMPTY;
-    for u in 0..m.shift.len() {
-        let v = foot_value(m, values, global, idx, u, flat, axes, st);
+    game(m, |a| {
         st.feet += 1;
-        best = if u == 0 { v } else { opt(m, best, v) };
-    }
-    best
+        foot_value(m, values, global, idx, a, flat, axes, st)
+    })
 }
 
 /// A grid and the hull of its values.
@@ -265,9 +287,8 @@ pub fn continuation_gated(
     axes: &mut [AxisPieces; MAX_DIM],
     st: &mut Structure,
 ) -> Ival {
-    let mut best = ival::EMPTY;
-    for u in 0..m.shift.len() {
-        let (iv, ir) = if foot_pieces(m, idx, u, flat, axes, st) {
+    game(m, |a| {
+        let (iv, ir) = if foot_pieces(m, idx, a, flat, axes, st) {
             (
                 eval_pieces(m, v.values, axes),
                 eval_pieces(m, r.values, axes),
@@ -276,16 +297,14 @@ pub fn continuation_gated(
             (v.global, r.global)
         };
         st.feet += 1;
-        let g = if ival::certainly_lt(ir, ival::ZERO) {
+        if ival::certainly_lt(ir, ival::ZERO) {
             iv
         } else if ival::certainly_le(ival::ZERO, ir) {
             ival::ZERO
         } else {
             ival::hull(iv, ival::ZERO)
-        };
-        best = if u == 0 { g } else { opt(m, best, g) };
-    }
-    best
+        }
+    })
 }
 
 /// One gated travel step for all nodes: `out[i]` encloses w h(x_i) + gamma opt_u g_u with

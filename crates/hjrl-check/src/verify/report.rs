@@ -209,19 +209,31 @@ pub fn render_problem(p: &ProblemModel, m: &IntervalModel, canonical_json: &str)
         "  canonical problem sha256: {}",
         crate::format::sha256_hex(canonical_json.as_bytes())
     ));
-    let SystemModel::Linear { kind, a, b } = &p.system;
-    let kind = serde_json::to_string(kind).unwrap_or_default();
-    line(format!(
-        "  system: {}, x' = A x + B u, n = {}, m = {}",
-        kind.trim_matches('"'),
-        p.dim,
-        p.control_dim
-    ));
-    for (i, r) in a.iter().enumerate() {
-        line(format!("    A[{i}] = {}", qvec(r)));
-    }
-    for (i, r) in b.iter().enumerate() {
-        line(format!("    B[{i}] = {}", qvec(r)));
+    let kind = serde_json::to_string(&p.system.kind()).unwrap_or_default();
+    let kind = kind.trim_matches('"');
+    let (n, nu) = (p.dim, p.control_dim);
+    match &p.system {
+        SystemModel::Linear { a, b, .. } => {
+            line(format!("  system: {kind}, x' = A x + B u, n = {n}, m = {nu}"));
+            for (i, r) in a.iter().enumerate() {
+                line(format!("    A[{i}] = {}", qvec(r)));
+            }
+            for (i, r) in b.iter().enumerate() {
+                line(format!("    B[{i}] = {}", qvec(r)));
+            }
+        }
+        SystemModel::Dubins3d { speed } => line(format!(
+            "  system: {kind}, x' = v cos th, y' = v sin th, th' = u, v = {}",
+            q(speed)
+        )),
+        SystemModel::Air3d {
+            evader_speed,
+            pursuer_speed,
+        } => line(format!(
+            "  system: {kind}, x' = -v_e + v_p cos psi + u y, y' = v_p sin psi - u x, psi' = d - u, v_e = {}, v_p = {}",
+            q(evader_speed),
+            q(pursuer_speed)
+        )),
     }
     line(format!(
         "  controls: box lo = {}, hi = {}",
@@ -230,6 +242,16 @@ pub fn render_problem(p: &ProblemModel, m: &IntervalModel, canonical_json: &str)
     ));
     for (k, u) in p.actions.iter().enumerate() {
         line(format!("    action {k}: {}", qvec(u)));
+    }
+    if p.is_game() {
+        line(format!(
+            "  disturbances: box lo = {}, hi = {}",
+            qvec(&p.d_lo),
+            qvec(&p.d_hi)
+        ));
+        for (k, d) in p.disturbances.iter().enumerate() {
+            line(format!("    disturbance {k}: {}", qvec(d)));
+        }
     }
     let coords: Vec<String> = p.cost.coords.iter().map(|c| c.to_string()).collect();
     match p.cost.kind {
@@ -267,21 +289,18 @@ pub fn render_problem(p: &ProblemModel, m: &IntervalModel, canonical_json: &str)
             q(t)
         )),
     }
+    let word = |v: serde_json::Result<String>| v.unwrap_or_default().trim_matches('"').to_string();
     for (k, ax) in p.axes.iter().enumerate() {
         line(format!(
-            "  grid axis {k}: lo = {}, hi = {}, nodes = {}, spacing = {}",
+            "  grid axis {k}: lo = {}, hi = {}, nodes = {}, spacing = {}, boundary = {}",
             q(&ax.lo),
             q(&ax.hi),
             ax.nodes,
-            q(&ax.spacing())
+            q(&ax.spacing()),
+            word(serde_json::to_string(&ax.boundary))
         ));
     }
-    let word = |v: serde_json::Result<String>| v.unwrap_or_default().trim_matches('"').to_string();
-    line(format!(
-        "  nodes: {}, boundary: {}",
-        p.node_count,
-        word(serde_json::to_string(&p.boundary))
-    ));
+    line(format!("  nodes: {}", p.node_count));
     line(format!(
         "  discretization: step = {} ({}), sign gate = {} ({})",
         word(serde_json::to_string(&p.step)),

@@ -18,12 +18,13 @@ use crate::format::report_v1::CheckReport;
 use crate::verify::checks::bellman_residual::partition_text;
 use crate::verify::checks::bellman_residual::{histogram_bins, histogram_slot, histogram_with};
 use crate::verify::exact::{enclose, le_f64_rat, print_lower, print_upper, rat};
-use crate::verify::interval_model::{step_map, IntervalModel};
+use crate::verify::interval_model::IntervalModel;
 use crate::verify::ival::{self, Ival};
 use crate::verify::network::forward::NetEval;
 use crate::verify::network::gradient::Gradient;
 use crate::verify::network::partition::{bound_hint_slice, CellBox, Outcome, RoiCells};
 use crate::verify::report;
+use crate::verify::system;
 use num_rational::BigRational;
 use num_traits::{Signed, Zero};
 use rayon::prelude::*;
@@ -63,7 +64,8 @@ const EXACT_CANDIDATES: usize = 4096;
 /// The problem's constants and the theoretical bounds on the value's Lipschitz constant.
 #[derive(Clone, Debug)]
 pub struct Theory {
-    /// L_f = ||A||_inf (exact): ||f(x,u) - f(y,u)||_inf <= L_f ||x - y||_inf
+    /// L_f (exact; ||A||_inf for a linear system, verify/system.rs):
+    /// ||f(x,u) - f(y,u)||_inf <= L_f ||x - y||_inf
     pub l_f: BigRational,
     /// L_h >= the cost's Lipschitz constant for the inf-norm: alpha sqrt(|D|) (travel),
     /// sqrt(|D|) (reach)
@@ -71,23 +73,17 @@ pub struct Theory {
     /// Gamma_lambda(0) = L_h int_0^T e^{(L_f - lambda) r} dr; `None`: unbounded (infinite
     /// horizon with L_f >= lambda)
     pub gamma_lambda: Option<Ival>,
-    /// ||M||_inf of the step map x -> M x + N u (exact)
+    /// a Lipschitz constant of the step map in the inf-norm (exact; ||M||_inf of x -> M x + N u
+    /// for a linear system)
     pub step_norm: BigRational,
     /// the discrete analogue: w L_h sum_{k < K} (gamma ||M||)^k, or w L_h / (1 - gamma ||M||)
     /// for an infinite horizon (`None` when gamma ||M|| is not certainly < 1 there)
     pub discrete: Option<Ival>,
 }
 
-fn inf_norm(a: &[Vec<BigRational>]) -> BigRational {
-    a.iter()
-        .map(|row| row.iter().fold(BigRational::zero(), |s, v| s + v.abs()))
-        .fold(BigRational::zero(), |m, v| if v > m { v } else { m })
-}
-
 /// The problem's L_f, L_h, Gamma_lambda and the discrete bound.
 pub fn theory(p: &ProblemModel, m: &IntervalModel) -> Theory {
-    let (a, _) = p.linear();
-    let l_f = inf_norm(a);
+    let l_f = system::lipschitz_f(p);
     let d = ival::point_u64(p.cost.coords.len() as u64).unwrap_or(ival::ENTIRE);
     let alpha = match p.cost.kind {
         crate::format::problem_v1::CostKind::Travel => enclose(&p.cost.alpha),
@@ -107,8 +103,7 @@ pub fn theory(p: &ProblemModel, m: &IntervalModel) -> Theory {
             })
         }
     };
-    let (mq, _) = step_map(p);
-    let step_norm = inf_norm(&mq);
+    let step_norm = system::step_norm(p);
     let kappa = m.gamma * enclose(&step_norm);
     let discrete = match m.horizon {
         crate::verify::interval_model::HorizonSteps::Infinite => {
@@ -187,6 +182,26 @@ fn claim_row(
     }
 }
 
+/// The neighbours of node `flat` (multi-index `idx`) along axis k, below and above: none
+/// past a clamped end; across the seam of a periodic axis (node n - 1 and node 0 share the
+/// seam cell, so their difference is an edge of the interpolant).
+fn neighbours(m: &IntervalModel, k: usize, idx: &[usize], flat: usize) -> [Option<usize>; 2] {
+    let (st, n, i) = (m.strides[k], m.shape[k], idx[k]);
+    let periodic = m.periodic.get(k).copied().unwrap_or(false);
+    let span = (n - 1) * st;
+    let below = if i > 0 {
+        Some(flat - st)
+    } else {
+        periodic.then(|| flat + span)
+    };
+    let above = if i + 1 < n {
+        Some(flat + st)
+    } else {
+        periodic.then(|| flat - span)
+    };
+    [below, above]
+}
+
 /// The incident edges of node `flat` (multi-index `idx`) along axis k, |dV| / h_k in
 /// intervals: the one below and the one above, where they exist.
 fn edge_pair(
@@ -197,10 +212,10 @@ fn edge_pair(
     idx: &[usize],
     flat: usize,
 ) -> (Option<Ival>, Option<Ival>) {
-    let st = m.strides[k];
     let here = v[flat];
-    let below = (idx[k] > 0).then(|| ival::abs(here - v[flat - st]) * hv);
-    let above = (idx[k] + 1 < m.shape[k]).then(|| ival::abs(v[flat + st] - here) * hv);
+    let [below, above] = neighbours(m, k, idx, flat);
+    let below = below.map(|j| ival::abs(here - v[j]) * hv);
+    let above = above.map(|j| ival::abs(v[j] - here) * hv);
     (below, above)
 }
 
@@ -264,15 +279,11 @@ fn exact_node(m: &IntervalModel, values: &[f64], h: &[BigRational], flat: usize)
     let here = val(flat);
     let mut s = BigRational::zero();
     for (k, hk) in h.iter().enumerate() {
-        let st = m.strides[k];
         let mut best = BigRational::zero();
-        if idx[k] > 0 {
-            best = (&here - val(flat - st)).abs();
-        }
-        if idx[k] + 1 < m.shape[k] {
-            let up = (val(flat + st) - &here).abs();
-            if up > best {
-                best = up;
+        for j in neighbours(m, k, &idx, flat).into_iter().flatten() {
+            let d = (val(j) - &here).abs();
+            if d > best {
+                best = d;
             }
         }
         s += best / hk;

@@ -29,7 +29,9 @@ pub struct Hjb {
 
 impl Hjb {
     pub fn new(p: &ProblemModel, im: &IntervalModel, net: &NetworkModel) -> Hjb {
-        let (a, b) = p.linear();
+        // network values are admitted for linear systems only (verify::prepare)
+        let empty = Vec::new();
+        let (a, b) = p.linear().unwrap_or((&empty, &empty));
         let a: Vec<Vec<Ival>> = a.iter().map(|r| r.iter().map(enclose).collect()).collect();
         let b: Vec<Vec<Ival>> = b.iter().map(|r| r.iter().map(enclose).collect()).collect();
         let bu = im

@@ -41,7 +41,8 @@ pub struct BoxResidual {
 impl BoxResidual {
     pub fn new(p: &ProblemModel, im: &IntervalModel, net: &NetworkModel) -> BoxResidual {
         let n = p.dim;
-        let (mq, nq) = step_map(p);
+        // network values are admitted for linear systems only (verify::prepare)
+        let (mq, nq) = step_map(p).unwrap_or_default();
         let m: Vec<Vec<Ival>> = mq
             .iter()
             .map(|row| row.iter().map(enclose).collect())

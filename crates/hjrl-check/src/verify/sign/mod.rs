@@ -118,6 +118,9 @@ pub fn effective_depth(n: usize, requested: u32) -> u32 {
 pub enum Unsupported {
     NotNilpotent,
     Avoid,
+    /// A nonlinear system, a game or a periodic axis: no exact flow of the continuous
+    /// system over R^n is available.
+    Nonlinear,
 }
 
 /// Everything the classification needs, built once per certificate.
@@ -221,7 +224,10 @@ impl Classifier {
         {
             return Err(Unsupported::Avoid);
         }
-        let (a, b) = p.linear();
+        if p.is_game() || p.any_periodic() {
+            return Err(Unsupported::Nonlinear);
+        }
+        let (a, b) = p.linear().ok_or(Unsupported::Nonlinear)?;
         Flow::new(a, b).ok_or(Unsupported::NotNilpotent)
     }
 

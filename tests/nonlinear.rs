@@ -1,0 +1,388 @@
+//! Nonlinear systems, games and periodic axes (issue 18, first part): the checker's node
+//! enclosure against a naive f64 evaluation written here (independent of `src/solve` and of
+//! `src/verify`), and `hjrl solve` + `hjrl-verify` end to end on small Dubins and Air3D
+//! grids, with every claim made false once.
+
+use crate::util::*;
+use hjrl::format::limits::Limits;
+use hjrl::format::problem_model::ProblemModel;
+use hjrl::format::problem_v1::Problem;
+use hjrl::verify::interval_model::IntervalModel;
+use hjrl::verify::operator::enclose_parts;
+use proptest::prelude::*;
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+
+const PI: &str = "3.14159265358979323846";
+
+/// A small Dubins or Air3D problem: (x, y) on a clamped box, the heading periodic.
+#[derive(Clone, Debug)]
+struct P {
+    air: bool,
+    n: [usize; 3],
+    speed: [String; 2],
+    actions: Vec<String>,
+    disturbances: Vec<String>,
+    dt: String,
+    reach_cost: bool,
+    avoid: bool,
+}
+
+fn f(s: &str) -> f64 {
+    s.parse().unwrap()
+}
+
+const LO: [f64; 3] = [-2.0, -1.5, -std::f64::consts::PI];
+const HI: [f64; 3] = [2.0, 2.5, std::f64::consts::PI];
+
+impl P {
+    fn doc(&self) -> Value {
+        let axes = json!([
+            {"lo": "-2", "hi": "2", "nodes": self.n[0]},
+            {"lo": "-1.5", "hi": "2.5", "nodes": self.n[1]},
+            {"lo": format!("-{PI}"), "hi": PI, "nodes": self.n[2], "boundary": "periodic"}
+        ]);
+        let (system, cost, lambda, horizon) = (
+            if self.air {
+                json!({"kind": "air3d", "evader_speed": self.speed[0], "pursuer_speed": self.speed[1]})
+            } else {
+                json!({"kind": "dubins3d", "speed": self.speed[0]})
+            },
+            if self.reach_cost {
+                json!({"kind": "reach", "radius": "0.7", "coords": [0, 1]})
+            } else {
+                json!({"kind": "travel", "alpha": "1", "radius": "0.7", "coords": [0, 1]})
+            },
+            if self.reach_cost { "0" } else { "1" },
+            if self.reach_cost {
+                json!({"finite": self.dt})
+            } else {
+                json!("infinite")
+            },
+        );
+        let set = |v: &[String]| json!({"box": {"lo": ["-1"], "hi": ["1"]}, "actions": v.iter().map(|a| vec![a.clone()]).collect::<Vec<_>>()});
+        let mut doc = json!({
+            "schema": "hjrl/problem/v1",
+            "system": system,
+            "controls": set(&self.actions),
+            "cost": cost,
+            "mode": if self.avoid { "avoid" } else { "reach" },
+            "lambda": lambda,
+            "dt": self.dt,
+            "horizon": horizon,
+            "grid": {"axes": axes}
+        });
+        if self.air {
+            doc["disturbances"] = set(&self.disturbances);
+        }
+        doc
+    }
+
+    fn h(&self, k: usize) -> f64 {
+        let cells = if k == 2 { self.n[2] } else { self.n[k] - 1 };
+        (HI[k] - LO[k]) / cells as f64
+    }
+
+    fn x(&self, k: usize, i: usize) -> f64 {
+        LO[k] + i as f64 * self.h(k)
+    }
+
+    /// The trilinear interpolant, clamped on axes 0 and 1, periodic on axis 2.
+    fn interp(&self, v: &[f64], y: [f64; 3]) -> f64 {
+        let mut c = [0usize; 3];
+        let mut next = [0usize; 3];
+        let mut t = [0.0; 3];
+        for k in 0..3 {
+            if k == 2 {
+                let s = (y[2] - LO[2]) / self.h(2);
+                let fl = s.floor();
+                t[2] = s - fl;
+                let n = self.n[2] as i64;
+                c[2] = (fl as i64).rem_euclid(n) as usize;
+                next[2] = (c[2] + 1) % self.n[2];
+            } else {
+                let s = (y[k].clamp(LO[k], HI[k]) - LO[k]) / self.h(k);
+                c[k] = (s.floor() as usize).min(self.n[k] - 2);
+                next[k] = c[k] + 1;
+                t[k] = s - c[k] as f64;
+            }
+        }
+        let at = |i: usize, j: usize, l: usize| v[(i * self.n[1] + j) * self.n[2] + l];
+        let mut acc = 0.0;
+        for corner in 0..8 {
+            let pick = |k: usize| (corner >> (2 - k)) & 1 == 1;
+            let idx: Vec<usize> = (0..3)
+                .map(|k| if pick(k) { next[k] } else { c[k] })
+                .collect();
+            let w: f64 = (0..3)
+                .map(|k| if pick(k) { t[k] } else { 1.0 - t[k] })
+                .product();
+            acc += w * at(idx[0], idx[1], idx[2]);
+        }
+        acc
+    }
+
+    fn field(&self, x: [f64; 3], u: f64, d: f64) -> [f64; 3] {
+        let (s, c) = x[2].sin_cos();
+        if self.air {
+            let (ve, vp) = (f(&self.speed[0]), f(&self.speed[1]));
+            [-ve + vp * c + u * x[1], vp * s - u * x[0], d - u]
+        } else {
+            let v = f(&self.speed[0]);
+            [v * c, v * s, u]
+        }
+    }
+
+    /// opt_u opp_d I[V](x + dt f(x, u, d)).
+    fn continuation(&self, v: &[f64], node: [usize; 3]) -> f64 {
+        let x = [self.x(0, node[0]), self.x(1, node[1]), self.x(2, node[2])];
+        let dt = f(&self.dt);
+        let ds: Vec<f64> = if self.air {
+            self.disturbances.iter().map(|d| f(d)).collect()
+        } else {
+            vec![0.0]
+        };
+        let (opt, opp): (Op, Op) = if self.avoid {
+            (f64::max, f64::min)
+        } else {
+            (f64::min, f64::max)
+        };
+        let mut best: Option<f64> = None;
+        for u in &self.actions {
+            let mut inner: Option<f64> = None;
+            for &d in &ds {
+                let fx = self.field(x, f(u), d);
+                let y = [x[0] + dt * fx[0], x[1] + dt * fx[1], x[2] + dt * fx[2]];
+                let val = self.interp(v, y);
+                inner = Some(inner.map_or(val, |b| opp(b, val)));
+            }
+            let inner = inner.unwrap();
+            best = Some(best.map_or(inner, |b| opt(b, inner)));
+        }
+        best.unwrap()
+    }
+}
+
+/// min or max.
+type Op = fn(f64, f64) -> f64;
+
+/// An edit of a problem document.
+type Edit = Box<dyn Fn(&mut Value)>;
+
+fn decimal(lo: i32, hi: i32, scale: f64) -> impl Strategy<Value = String> {
+    (lo..=hi).prop_map(move |k| format!("{}", k as f64 * scale))
+}
+
+fn problems() -> impl Strategy<Value = P> {
+    (
+        any::<bool>(),
+        (3usize..7, 3usize..6, 4usize..9),
+        (decimal(1, 30, 0.1), decimal(1, 30, 0.1)),
+        prop::collection::vec(decimal(-10, 10, 0.1), 1..4),
+        prop::collection::vec(decimal(-10, 10, 0.1), 1..4),
+        decimal(1, 8, 0.05),
+        any::<bool>(),
+        any::<bool>(),
+    )
+        .prop_map(
+            |(air, n, speed, actions, disturbances, dt, reach_cost, avoid)| P {
+                air,
+                n: [n.0, n.1, n.2],
+                speed: [speed.0, speed.1],
+                actions,
+                disturbances,
+                dt,
+                reach_cost,
+                avoid,
+            },
+        )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+
+    /// At every node the checker's enclosure of opt_u opp_d I[V](y) contains the naive f64
+    /// value to 1e-9 (1 + max|V|) and is that tight: a wrong cell, a wrong seam, a wrong
+    /// order of the optima or the hull fallback would be caught.
+    #[test]
+    fn the_enclosure_holds_the_naive_nonlinear_operator(
+        p in problems(),
+        vals in prop::collection::vec(-1.0f64..1.0, 16),
+    ) {
+        let problem: Problem = serde_json::from_value(p.doc()).unwrap();
+        let m = ProblemModel::from_format(&problem, &Limits::default()).unwrap();
+        let im = IntervalModel::new(&m);
+        let count = p.n[0] * p.n[1] * p.n[2];
+        let v: Vec<f64> = (0..count).map(|i| vals[i % vals.len()] * (1.0 + (i % 7) as f64 / 3.0)).collect();
+        let vmax = v.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        let tol = 1e-9 * (1.0 + vmax);
+        let parts = enclose_parts(&im, &v).unwrap();
+        for (flat, part) in parts.iter().enumerate() {
+            let node = [flat / (p.n[1] * p.n[2]), (flat / p.n[2]) % p.n[1], flat % p.n[2]];
+            let want = p.continuation(&v, node);
+            let (lo, hi) = part.continuation;
+            prop_assert!(lo - tol <= want && want <= hi + tol, "node {:?}: {} not in [{}, {}]", node, want, lo, hi);
+            prop_assert!(hi - lo <= tol, "node {:?}: enclosure [{}, {}] too wide", node, lo, hi);
+        }
+    }
+}
+
+/// Solves a small Dubins (travel cost, infinite horizon) or Air3D (reach cost, finite
+/// horizon, a game) problem into `dir`.
+fn small(dir: &Path, air: bool) -> PathBuf {
+    let name = if air { "air3d" } else { "dubins3d" };
+    let mut doc = read_json(&preset(name));
+    let axes = doc["grid"]["axes"].as_array_mut().unwrap();
+    for (ax, n) in axes.iter_mut().zip([13, 11, 12]) {
+        ax["nodes"] = json!(n);
+    }
+    let problem = dir.join(format!("{name}.json"));
+    write_json(&problem, &doc);
+    solve(&problem, dir, name, &[])
+}
+
+fn verify_json(cert: &Path) -> (i32, Value, String) {
+    let report = cert.with_extension("report.json");
+    let o = run(hjrl_verify()
+        .arg(cert)
+        .arg("--json")
+        .arg(&report)
+        .arg("--quiet"));
+    let r = if report.exists() {
+        read_json(&report)
+    } else {
+        Value::Null
+    };
+    (code(&o), r, text(&o))
+}
+
+fn status<'a>(r: &'a Value, name: &str) -> &'a str {
+    r["checks"]
+        .as_array()
+        .and_then(|c| c.iter().find(|c| c["name"] == name))
+        .and_then(|c| c["status"].as_str())
+        .unwrap_or("absent")
+}
+
+/// Both presets, shrunk, verify with every claim the solver makes; the sign claims are not
+/// made (the sign check cannot decide cells of nonlinear systems yet, and an undecided
+/// claim never passes).
+#[test]
+fn small_dubins_and_air3d_verify() {
+    for air in [false, true] {
+        let dir = tempdir();
+        let cert = small(dir.path(), air);
+        let (c, r, t) = verify_json(&cert);
+        assert_eq!(c, 0, "{t}");
+        assert_eq!(r["verdict"], "verified", "{t}");
+        let claims = &read_json(&cert)["claims"];
+        assert!(claims.get("max_sign_mismatches").is_none(), "{claims}");
+        let rows = ["contraction", "lipschitz"];
+        for row in rows {
+            assert_eq!(status(&r, row), "pass", "{row}: {t}");
+        }
+        let horizon_row = if air {
+            "finite_horizon"
+        } else {
+            "bellman_residual"
+        };
+        assert_eq!(status(&r, horizon_row), "pass", "{t}");
+    }
+}
+
+/// Each claim made false (a little below what is proved), one at a time, on both systems:
+/// the right row fails and the verdict is `refuted` with exit 1. A sign claim added to a
+/// nonlinear certificate is never passed.
+#[test]
+fn every_false_claim_on_a_nonlinear_certificate_fails() {
+    for air in [false, true] {
+        let dir = tempdir();
+        let cert = small(dir.path(), air);
+        let good = read_json(&cert);
+        let residual_row = if air {
+            "finite_horizon"
+        } else {
+            "bellman_residual"
+        };
+        let mut edits: Vec<(&str, &str, Value)> = vec![
+            ("bellman_residual", residual_row, json!("1e-30")),
+            ("lipschitz", "lipschitz", json!("1e-3")),
+            ("max_sign_mismatches", "unchecked_claim", json!(0)),
+        ];
+        if !air {
+            edits.push(("contraction_modulus", "contraction", json!("0.9")));
+        } else {
+            edits.push(("contraction_modulus", "contraction", json!("0.999")));
+        }
+        for (claim, row, value) in edits {
+            let mut c = good.clone();
+            c["claims"][claim] = value;
+            let bad = dir.path().join(format!("bad-{claim}.cert.json"));
+            write_json(&bad, &c);
+            let (code, r, t) = verify_json(&bad);
+            assert_eq!(code, 1, "{claim}: {t}");
+            assert_eq!(r["verdict"], "refuted", "{claim}: {t}");
+            assert_eq!(status(&r, row), "fail", "{claim} -> {row}: {t}");
+        }
+    }
+}
+
+/// The old form (`grid.boundary` for every axis) and the new one (per axis) read alike;
+/// fields of the wrong system kind, a missing or unwanted disturbance set, and a game
+/// with policy iteration are refused with exit 2 naming the field.
+#[test]
+fn nonlinear_problem_fields_are_validated() {
+    let dir = tempdir();
+    let base = read_json(&preset("air3d"));
+    let cases: Vec<(&str, Edit)> = vec![
+        (
+            "system.speed",
+            Box::new(|d| d["system"]["speed"] = json!("1")),
+        ),
+        (
+            "system.pursuer_speed",
+            Box::new(|d| d["system"]["pursuer_speed"] = json!("0")),
+        ),
+        (
+            "disturbances",
+            Box::new(|d| {
+                d.as_object_mut().unwrap().remove("disturbances");
+            }),
+        ),
+        (
+            "disturbances.actions[0][0]",
+            Box::new(|d| d["disturbances"]["actions"][0][0] = json!("2")),
+        ),
+        (
+            "system.a",
+            Box::new(|d| d["system"] = json!({"kind": "dubins3d", "speed": "1", "a": [["0"]]})),
+        ),
+    ];
+    for (field, edit) in cases {
+        let mut doc = base.clone();
+        edit(&mut doc);
+        let path = dir.path().join("p.json");
+        write_json(&path, &doc);
+        let o = run(hjrl()
+            .arg("solve")
+            .arg(&path)
+            .arg("-o")
+            .arg(dir.path().join("x.cert.json"))
+            .arg("--quiet"));
+        assert_eq!(code(&o), 2, "{field}: {}", text(&o));
+        assert!(text(&o).contains(field), "{field}: {}", text(&o));
+    }
+    // Dubins with a disturbance set
+    let mut doc = read_json(&preset("dubins3d"));
+    doc["disturbances"] = base["disturbances"].clone();
+    let path = dir.path().join("d.json");
+    write_json(&path, &doc);
+    let o = run(hjrl()
+        .arg("solve")
+        .arg(&path)
+        .arg("-o")
+        .arg(dir.path().join("y.cert.json"))
+        .arg("--quiet"));
+    assert_eq!(code(&o), 2, "{}", text(&o));
+    assert!(text(&o).contains("disturbances"), "{}", text(&o));
+}
