@@ -1,6 +1,8 @@
 //! The solver's f64 operator against the checker's interval enclosure, on arbitrary small
 //! problems: 1-2D linear systems with small decimal parameters, 2..=8 nodes per axis, 1-4
-//! actions, travel or reach cost, reach or avoid mode, arbitrary finite values.
+//! actions, travel or reach cost, reach or avoid mode, arbitrary finite values; and the
+//! nonlinear systems (`dubins3d`, `air3d`, a game with 1-3 disturbances) on 2..=5 x 2..=5 x
+//! 2..=6 nodes with a periodic heading (decimal mode).
 //!
 //! Properties, at every node i:
 //! - **containment**: the solver's (TV)_i (`hjrl::solve::build_operator`, `Operator::backup`)
@@ -56,7 +58,71 @@ struct Case {
     v2: Vec<f64>,
 }
 
+/// A Dubins or Air3D problem, the heading periodic on [-pi, pi) (20 digits), 1-3 actions
+/// and (Air3D) 1-3 disturbances, travel cost with an infinite horizon or the reach cost.
+fn nonlinear_case(u: &mut Unstructured<'_>) -> Result<Case> {
+    let air = u.arbitrary::<bool>()?;
+    let pi = "3.14159265358979323846";
+    let shape = [int_in(u, 2, 5)? as usize, int_in(u, 2, 5)? as usize, int_in(u, 2, 6)? as usize];
+    let axes = json!([
+        {"lo": dec(-int_in(u, 1, 30)?, 1), "hi": dec(int_in(u, 1, 30)?, 1), "nodes": shape[0]},
+        {"lo": dec(-int_in(u, 1, 30)?, 1), "hi": dec(int_in(u, 1, 30)?, 1), "nodes": shape[1]},
+        {"lo": format!("-{pi}"), "hi": pi, "nodes": shape[2], "boundary": "periodic"}
+    ]);
+    let set = |u: &mut Unstructured<'_>| -> Result<Value> {
+        let n = int_in(u, 1, 3)?;
+        let acts: Vec<Vec<String>> = (0..n)
+            .map(|_| Ok(vec![dec(int_in(u, -10, 10)?, 1)]))
+            .collect::<Result<_>>()?;
+        Ok(json!({"box": {"lo": ["-1"], "hi": ["1"]}, "actions": acts}))
+    };
+    let controls = set(u)?;
+    let system = if air {
+        json!({"kind": "air3d", "evader_speed": dec(int_in(u, 1, 30)?, 1), "pursuer_speed": dec(int_in(u, 1, 30)?, 1)})
+    } else {
+        json!({"kind": "dubins3d", "speed": dec(int_in(u, 1, 30)?, 1)})
+    };
+    let reach_cost = u.arbitrary::<bool>()?;
+    let dt = dec(int_in(u, 1, 30)?, 2);
+    let radius = dec(int_in(u, 1, 20)?, 1);
+    let mut problem = json!({
+        "schema": "hjrl/problem/v1",
+        "system": system,
+        "controls": controls,
+        "cost": if reach_cost {
+            json!({"kind": "reach", "radius": radius, "coords": [0, 1]})
+        } else {
+            json!({"kind": "travel", "alpha": "1", "radius": radius, "coords": [0, 1]})
+        },
+        "mode": if u.arbitrary::<bool>()? { "avoid" } else { "reach" },
+        "lambda": if reach_cost { "0".to_string() } else { dec(int_in(u, 1, 30)?, 1) },
+        "dt": dt,
+        "horizon": if reach_cost { json!({"finite": dt}) } else { json!("infinite") },
+        "grid": {"axes": axes},
+    });
+    if air {
+        problem["disturbances"] = set(u)?;
+    }
+    let count: usize = shape.iter().product();
+    let (mut v1, mut v2) = (Vec::with_capacity(count), Vec::with_capacity(count));
+    for _ in 0..count {
+        let x = f64::from(u.arbitrary::<i32>()?) / f64::from(i32::MAX) * 10.0;
+        v1.push(x);
+        v2.push(x + f64::from(u.arbitrary::<u16>()?) / 65536.0);
+    }
+    Ok(Case {
+        problem,
+        dim: 3,
+        dyadic: false,
+        v1,
+        v2,
+    })
+}
+
 fn case(u: &mut Unstructured<'_>) -> Result<Case> {
+    if int_in(u, 0, 3)? == 0 {
+        return nonlinear_case(u);
+    }
     let dyadic_mode = u.arbitrary::<bool>()?;
     let dim = if u.arbitrary::<bool>()? { 2 } else { 1 };
     let cdim = if u.arbitrary::<bool>()? { 2 } else { 1 };
@@ -197,12 +263,16 @@ fn case(u: &mut Unstructured<'_>) -> Result<Case> {
 
 fn solver_values(model: &ProblemModel, dim: usize, v: &[f64]) -> Vec<f64> {
     fn run<const D: usize>(m: &ProblemModel, v: &[f64]) -> Vec<f64> {
+        // the solver's lattice has a ghost node at the end of a periodic axis
         let op = hjrl::solve::build_operator::<D>(m);
-        (0..v.len()).map(|i| op.backup(v, i).0).collect()
+        let padded = hjrl::solve::add_ghosts(m, v);
+        let out: Vec<f64> = (0..padded.len()).map(|i| op.backup(&padded, i).0).collect();
+        hjrl::solve::strip_ghosts(m, &out)
     }
     match dim {
         1 => run::<1>(model, v),
-        _ => run::<2>(model, v),
+        2 => run::<2>(model, v),
+        _ => run::<3>(model, v),
     }
 }
 

@@ -861,7 +861,9 @@ fn run_solve(a: SolveArgs) -> Result<(), Failure> {
             show(&claims.contraction_modulus),
             show(&claims.bellman_residual),
             show(&claims.zero_tolerance),
-            claims.max_sign_mismatches.unwrap_or(0)
+            claims
+                .max_sign_mismatches
+                .map_or("-".to_string(), |m| m.to_string())
         );
         println!(
             "wrote {} ({}, {})",

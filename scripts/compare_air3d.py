@@ -1,0 +1,92 @@
+"""Air3D: hjrl's BRT against hj_reachability's on the same grid, node by node.
+
+Usage: .venv/bin/python scripts/compare_air3d.py PROBLEM.json HJRL_VALUE.npy OUT.json
+
+Runs hj_reachability's Air3D example (its bundled system, `hj.systems.Air3d`) on the grid,
+speeds, turn rates, capture radius and horizon of the hjrl problem (a `kind: air3d` problem
+with a periodic third axis and `horizon.finite`), then compares the negative sets: IoU,
+the nodes inside one and not the other, and the same counts restricted to nodes away from
+hj_reachability's zero level (|V_hj| > margin) and away from the clamped boundary, where
+the two schemes (semi-Lagrangian on a finite action set vs. hj_reachability's upwind ENO
+with Lax-Friedrichs dissipation and its extrapolating boundary) should agree. Writes the
+numbers to OUT.json and prints them. Nothing here is trusted: it is an experiment.
+Also saves hj_reachability's grid beside OUT.json (OUT.hj_reachability.npy, C order, the
+problem's shape), for `hjrl import grid`. Installed into .venv by scripts/bench_air3d.sh,
+not by the tests.
+"""
+
+import json
+import sys
+import time
+
+import numpy as np
+
+
+def main():
+    problem_path, value_path, out_path = sys.argv[1:4]
+    import jax
+    import jax.numpy as jnp
+    import hj_reachability as hj
+
+    jax.config.update("jax_enable_x64", True)
+    p = json.load(open(problem_path))
+    assert p["system"]["kind"] == "air3d"
+    axes = p["grid"]["axes"]
+    lo = np.array([float(a["lo"]) for a in axes])
+    hi = np.array([float(a["hi"]) for a in axes])
+    shape = tuple(int(a["nodes"]) for a in axes)
+    periodic = [a.get("boundary", p["grid"].get("boundary", "clamp")) == "periodic" for a in axes]
+    assert periodic == [False, False, True], "this script handles a periodic heading only"
+    u_max = max(abs(float(x)) for x in p["controls"]["box"]["lo"] + p["controls"]["box"]["hi"])
+    d_max = max(abs(float(x)) for x in p["disturbances"]["box"]["lo"] + p["disturbances"]["box"]["hi"])
+    dyn = hj.systems.Air3d(
+        evader_speed=float(p["system"]["evader_speed"]),
+        pursuer_speed=float(p["system"]["pursuer_speed"]),
+        evader_max_turn_rate=u_max,
+        pursuer_max_turn_rate=d_max,
+    )
+    grid = hj.Grid.from_lattice_parameters_and_boundary_conditions(
+        hj.sets.Box(jnp.array(lo), jnp.array(hi)), shape, periodic_dims=2
+    )
+    r = float(p["cost"]["radius"])
+    values0 = jnp.linalg.norm(grid.states[..., :2], axis=-1) - r
+    settings = hj.SolverSettings.with_accuracy(
+        "very_high", hamiltonian_postprocessor=hj.solver.backwards_reachable_tube
+    )
+    horizon = float(p["horizon"]["finite"])
+    t0 = time.time()
+    v_hj = np.asarray(
+        hj.step(settings, dyn, grid, 0.0, values0, -horizon, progress_bar=False).block_until_ready()
+    )
+    hj_seconds = time.time() - t0
+
+    np.save(out_path.replace(".json", "") + ".hj_reachability.npy", v_hj)
+    v = np.load(value_path)
+    assert v.shape == v_hj.shape, (v.shape, v_hj.shape)
+    ours, theirs = v < 0, v_hj < 0
+    inter, union = np.sum(ours & theirs), np.sum(ours | theirs)
+    h = (hi - lo) / (np.array(shape) - np.array([1, 1, 0]))
+    margin = 2.0 * float(np.max(h[:2]))
+    interior = np.zeros(shape, bool)
+    interior[2:-2, 2:-2, :] = True
+    away = interior & (np.abs(v_hj) > margin)
+    out = {
+        "grid": list(shape),
+        "hj_reachability_seconds": round(hj_seconds, 3),
+        "hj_reachability_version": getattr(hj, "__version__", "unknown"),
+        "nodes_negative_hjrl": int(ours.sum()),
+        "nodes_negative_hj_reachability": int(theirs.sum()),
+        "iou": float(inter / union) if union else 1.0,
+        "only_hjrl": int(np.sum(ours & ~theirs)),
+        "only_hj_reachability": int(np.sum(theirs & ~ours)),
+        "margin": margin,
+        "away_nodes": int(away.sum()),
+        "away_disagreements": int(np.sum(away & (ours != theirs))),
+        "away_iou": float(np.sum(away & ours & theirs) / max(1, np.sum(away & (ours | theirs)))),
+    }
+    json.dump(out, open(out_path, "w"), indent=2)
+    print(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()
