@@ -567,3 +567,28 @@ fn network_lipschitz_and_hjb_rows() {
     assert_eq!(code(&o), 2, "{}", text(&o));
     assert!(text(&o).contains("--lipschitz-method"), "{}", text(&o));
 }
+
+/// A network certificate whose problem has a periodic axis (or a nonlinear system, or a
+/// game: one predicate, `verify::network_supported`) is refused with exit 2 by the checker
+/// and by `hjrl prove` alike, naming the field, instead of being bounded as if it were
+/// clamped (or panicking on a missing linear step map).
+#[test]
+fn network_values_of_unsupported_problems_are_refused_everywhere() {
+    let dir = tempdir();
+    let npz = siren_npz(dir.path());
+    let cert = export(dir.path(), &npz, "net", &[]);
+    let mut c = read_json(&cert);
+    c["problem"]["grid"]["axes"][0]["boundary"] = serde_json::json!("periodic");
+    write_json(&cert, &c);
+    for o in [
+        run(hjrl_verify().arg(&cert)),
+        run(hjrl().arg("prove").arg(&cert)),
+    ] {
+        let t = text(&o);
+        assert_eq!(code(&o), 2, "{t}");
+        assert!(
+            t.contains("problem.system") && t.contains("linear systems"),
+            "{t}"
+        );
+    }
+}

@@ -386,3 +386,84 @@ fn nonlinear_problem_fields_are_validated() {
     assert_eq!(code(&o), 2, "{}", text(&o));
     assert!(text(&o).contains("disturbances"), "{}", text(&o));
 }
+
+/// A periodic axis whose cost and dynamics are not periodic (the double integrator's
+/// position on [0, 2) with the target disk in it): the solver's ghost node takes node 0's
+/// coordinate, so value iteration, Gauss-Seidel and policy iteration all write certificates
+/// that verify (before, the ghost had its own cost at x = 2 and the residual was refuted).
+#[test]
+fn a_periodic_position_verifies_with_every_method() {
+    let dir = tempdir();
+    let doc = json!({"schema": "hjrl/problem/v1", "system": {"kind": "double_integrator"},
+        "controls": {"box": {"lo": ["-1"], "hi": ["1"]}, "actions": [["-1"], ["1"]]},
+        "cost": {"kind": "travel", "alpha": "1", "radius": "0.5", "coords": [0, 1]},
+        "mode": "reach", "lambda": "1", "dt": "0.05", "horizon": "infinite",
+        "grid": {"axes": [{"lo": "0", "hi": "2", "nodes": 21, "boundary": "periodic"},
+                          {"lo": "-1", "hi": "1", "nodes": 21}]},
+        "solver": {"tolerance": "1e-9", "max_iterations": 5000}});
+    let problem = dir.path().join("p.json");
+    write_json(&problem, &doc);
+    for method in ["value-iteration", "gauss-seidel", "policy-iteration"] {
+        let cert = solve(
+            &problem,
+            dir.path(),
+            method,
+            &["--method", method, "--no-prove"],
+        );
+        let (c, r, t) = verify_json(&cert);
+        assert_eq!(
+            (c, r["verdict"].as_str()),
+            (0, Some("verified")),
+            "{method}: {t}"
+        );
+    }
+}
+
+/// The work bound counts one foot per node and (control, disturbance) pair: eight
+/// disturbances state about eight times the operator work of one.
+#[test]
+fn the_budget_counts_every_disturbance() {
+    let dir = tempdir();
+    let mut works = Vec::new();
+    for n in [1usize, 8] {
+        let mut doc = read_json(&preset("air3d"));
+        for (ax, nodes) in doc["grid"]["axes"]
+            .as_array_mut()
+            .unwrap()
+            .iter_mut()
+            .zip([9, 8, 8])
+        {
+            ax["nodes"] = json!(nodes);
+        }
+        doc["controls"]["actions"] = json!([["1"]]);
+        let ds: Vec<Vec<String>> = (0..n)
+            .map(|k| vec![format!("{}", k as f64 / 8.0)])
+            .collect();
+        doc["disturbances"]["actions"] = json!(ds);
+        doc["horizon"] = json!({"finite": "0.1"});
+        let problem = dir.path().join(format!("d{n}.json"));
+        write_json(&problem, &doc);
+        let cert = solve(&problem, dir.path(), &format!("d{n}"), &["--no-prove"]);
+        let (c, r, t) = verify_json(&cert);
+        assert_eq!(c, 0, "{t}");
+        let row = r["checks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["name"] == "budget")
+            .unwrap();
+        let how = row["how"]
+            .as_str()
+            .or(row["detail"].as_str())
+            .unwrap_or_default()
+            .to_string();
+        let op: u64 = how
+            .split("grid operator ")
+            .nth(1)
+            .and_then(|s| s.split_whitespace().next())
+            .and_then(|s| s.parse().ok())
+            .unwrap_or_else(|| panic!("no operator work in {row}"));
+        works.push(op);
+    }
+    assert!(works[1] >= 7 * works[0], "{works:?}");
+}

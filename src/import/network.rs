@@ -79,6 +79,7 @@ pub fn write_network(job: &OnnxImport, net: &OnnxNet) -> Result<ImportedNet, Imp
     let lim = &job.limits;
     let problem = read_problem(&job.problem, lim.max_bytes)?;
     let model = ProblemModel::from_format(&problem, lim).map_err(|e| e.in_file(&job.problem))?;
+    crate::verify::network_supported(&model).map_err(|e| e.in_file(&job.problem))?;
     if net.layers.is_empty() {
         return Err(InputError::invalid("layers", "no layer")
             .in_file(&job.model)

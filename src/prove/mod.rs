@@ -186,6 +186,9 @@ fn write_hint(
 pub fn prove(cert_path: &Path, opts: &ProveOptions, limits: &Limits) -> Result<Proved, ProveError> {
     let start = Instant::now();
     let loaded = integrity::load_without_hints(cert_path, limits)?;
+    if loaded.network.is_some() {
+        crate::verify::network_supported(&loaded.problem).map_err(|e| e.in_file(cert_path))?;
+    }
     let m = IntervalModel::new(&loaded.problem);
     let mut cert = loaded.cert.clone();
     let mut out = Proved::nothing(opts.sign || cert.claims.has_sign());

@@ -82,6 +82,9 @@ pub fn prove_slice(
     out: &Path,
 ) -> Result<Manifest, ProveError> {
     let loaded = integrity::load_without_hints(cert_path, limits)?;
+    if loaded.network.is_some() {
+        crate::verify::network_supported(&loaded.problem).map_err(|e| e.in_file(cert_path))?;
+    }
     let m = IntervalModel::new(&loaded.problem);
     let cert = &loaded.cert;
     let sign_searched = opts.sign || cert.claims.has_sign();
@@ -255,6 +258,9 @@ pub fn merge(
 ) -> Result<Proved, ProveError> {
     let start = Instant::now();
     let loaded = integrity::load_without_hints(cert_path, limits)?;
+    if loaded.network.is_some() {
+        crate::verify::network_supported(&loaded.problem).map_err(|e| e.in_file(cert_path))?;
+    }
     let m = IntervalModel::new(&loaded.problem);
     let all = read_manifests(manifests, &loaded, limits)?;
     let mut cert = loaded.cert.clone();

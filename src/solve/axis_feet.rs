@@ -59,10 +59,10 @@ impl AxisFeet {
             let mut x: Vec<f64> = grid.lo.clone();
             let mut y = vec![0.0; d];
             for ik in 0..grid.n[k] {
-                x[k] = grid.lo[k] + ik as f64 * grid.h[k];
+                x[k] = grid.coordinate(k, ik);
                 for ij in 0..n_other {
                     if let Some(j) = other {
-                        x[j] = grid.lo[j] + ij as f64 * grid.h[j];
+                        x[j] = grid.coordinate(j, ij);
                     }
                     for u in actions {
                         dynamics.step(&x, u, dt, &mut y);

@@ -60,8 +60,9 @@ impl Lattice {
 
     /// The same lattice with the axes marked in `periodic` periodic of period hi - lo: a
     /// point's coordinate is reduced into [lo, hi) before it is located, so its cell is
-    /// one of the first n - 1, and the last node (at hi) stands for node 0 (a ghost node
-    /// the caller keeps equal to it, to rounding).
+    /// one of the first n - 1, and the last node stands for node 0: a ghost node with node
+    /// 0's coordinate ([`Lattice::coordinate`]), so a synchronous backup gives it node 0's
+    /// value; [`Lattice::sync_ghosts`] copies node 0's value after other methods.
     pub fn with_periodic(mut self, periodic: Vec<bool>) -> Self {
         self.periodic = periodic;
         self
@@ -72,13 +73,48 @@ impl Lattice {
         self.n.len()
     }
 
-    /// Coordinates of node `flat` written into `x`.
+    /// Coordinate of index `i` on axis `k`: lo + i h, except that the ghost node of a
+    /// periodic axis (its last) takes node 0's coordinate, so that its cost and its feet are
+    /// node 0's and a synchronous backup gives it node 0's value to the bit.
+    #[inline]
+    pub fn coordinate(&self, k: usize, i: usize) -> f64 {
+        let i = if self.periodic[k] && i + 1 == self.n[k] {
+            0
+        } else {
+            i
+        };
+        self.lo[k] + i as f64 * self.h[k]
+    }
+
+    /// Coordinates of node `flat` written into `x` ([`Lattice::coordinate`]).
     pub fn node(&self, flat: usize, x: &mut [f64]) {
         let mut r = flat;
         for (k, xk) in x.iter_mut().enumerate().take(self.dim()) {
             let i = r / self.strides[k];
             r %= self.strides[k];
-            *xk = self.lo[k] + i as f64 * self.h[k];
+            *xk = self.coordinate(k, i);
+        }
+    }
+
+    /// Sets every ghost node (the last index of a periodic axis) to the node it stands for
+    /// (index 0 on those axes), so that interpolation across a seam reads node 0's value.
+    pub fn sync_ghosts<T: Copy>(&self, v: &mut [T]) {
+        if !self.periodic.iter().any(|&p| p) {
+            return;
+        }
+        for flat in 0..self.len.min(v.len()) {
+            let mut src = flat;
+            let mut r = flat;
+            for k in 0..self.dim() {
+                let i = r / self.strides[k];
+                r %= self.strides[k];
+                if self.periodic[k] && i + 1 == self.n[k] {
+                    src -= i * self.strides[k];
+                }
+            }
+            if src != flat {
+                v[flat] = v[src];
+            }
         }
     }
 

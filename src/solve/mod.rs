@@ -323,6 +323,10 @@ fn solve_in_pool<const D: usize>(
         },
     };
     let mut it = it;
+    // a ghost equals its node after a synchronous sweep; after Gauss-Seidel or policy
+    // evaluation it may lag: the residual and the claims read node 0's value at a seam
+    op.grid.sync_ghosts(&mut it.values);
+    op.grid.sync_ghosts(&mut it.policy);
     if opts.f32_output {
         it.values.iter_mut().for_each(|v| *v = f64::from(*v as f32));
     }

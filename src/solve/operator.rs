@@ -219,7 +219,7 @@ impl<const D: usize> Operator<D> {
             (CHUNK / row).max(1)
         };
         let coords: Vec<Vec<f64>> = (0..D)
-            .map(|k| (0..g.n[k]).map(|i| g.lo[k] + i as f64 * g.h[k]).collect())
+            .map(|k| (0..g.n[k]).map(|i| g.coordinate(k, i)).collect())
             .collect();
         let n = g.len.saturating_mul(na);
         let padded = if blocked {

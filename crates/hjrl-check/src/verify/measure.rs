@@ -268,7 +268,7 @@ pub fn validate(
             let nodes = m.node_count;
             let structure_ok = |s: &super::operator::Structure| {
                 s.first_bad
-                    .is_none_or(|(n, a, _)| n < nodes && a < m.actions.len())
+                    .is_none_or(|(n, a, _)| n < nodes && a < m.shift.len())
             };
             let sweep_ok = match (m.horizon, &g.residual, &g.finite) {
                 (HorizonSteps::Infinite, Some(r), None) => {
@@ -285,7 +285,7 @@ pub fn validate(
             let lip_ok = g.lipschitz.as_ref().is_some_and(|l| {
                 l.exact
                     .as_ref()
-                    .is_none_or(|(q, c)| *c < sign_cells(m).max(1) && q.len() <= MAX_EXACT_DIGITS)
+                    .is_none_or(|(q, c)| *c < m.node_count.max(1) && q.len() <= MAX_EXACT_DIGITS)
             });
             loaded.network.is_none()
                 && sweep_ok

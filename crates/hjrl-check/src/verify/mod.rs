@@ -153,15 +153,15 @@ fn prepare(cert_path: &Path, opts: &Options) -> Result<Prepared, InputError> {
             )
             .in_file(cert_path));
         }
-        Some(_) if !system::is_linear(&loaded.problem) || loaded.problem.is_game() || loaded.problem.any_periodic() => {
-            return Err(InputError::invalid(
-                "problem.system",
-                "network values are checked for linear systems on clamped grids without disturbances only (the Taylor-model next-state map of nonlinear systems, games and periodic inputs is not implemented yet)",
-            )
-            .in_file(cert_path));
-        }
-        Some(net) => admit_network(&m, net, opts, &loaded),
-        None => admit_grid(&m, opts, &loaded.cert.claims, ok_hint(&loaded)),
+        Some(net) => network_supported(&loaded.problem)
+            .and_then(|()| admit_network(&m, net, opts, &loaded)),
+        None => admit_grid(
+            &loaded.problem,
+            &m,
+            opts,
+            &loaded.cert.claims,
+            ok_hint(&loaded),
+        ),
     }
     .map_err(|e| e.in_file(cert_path))?;
     Ok(Prepared {
@@ -250,7 +250,8 @@ fn judge_all(p: Prepared, opts: &Options, me: Measurement, start: Instant) -> Re
         }
         measure::Measured::Grid(g) => {
             nodes = u64::try_from(m.node_count).unwrap_or(u64::MAX);
-            actions = u64::try_from(m.actions.len()).unwrap_or(u64::MAX);
+            // every (control, disturbance) pair is one foot per node
+            actions = u64::try_from(m.shift.len()).unwrap_or(u64::MAX);
             sweeps = match m.horizon {
                 HorizonSteps::Infinite => 1,
                 HorizonSteps::Finite { steps } => steps,
@@ -368,8 +369,23 @@ fn sign_size(m: &IntervalModel, finite_steps: Option<u64>, piece_bound: u64) -> 
     }
 }
 
+/// Whether network values of this problem can be checked: linear systems on clamped grids
+/// without disturbances only (the Taylor-model next-state map of nonlinear systems, games
+/// and periodic inputs is not implemented yet). Every path that bounds a network over a
+/// problem (the checker, `hjrl prove`, `hjrl import onnx`) asks this first.
+pub fn network_supported(p: &crate::format::problem_model::ProblemModel) -> Result<(), InputError> {
+    if system::is_linear(p) && !p.is_game() && !p.any_periodic() {
+        return Ok(());
+    }
+    Err(InputError::invalid(
+        "problem.system",
+        "network values are checked for linear systems on clamped grids without disturbances only (the Taylor-model next-state map of nonlinear systems, games and periodic inputs is not implemented yet)",
+    ))
+}
+
 /// Admits the checks of a grid value against the work budget before any of them starts.
 fn admit_grid(
+    problem: &crate::format::problem_model::ProblemModel,
     m: &IntervalModel,
     opts: &Options,
     claims: &crate::format::cert_v1::Claims,
@@ -381,15 +397,18 @@ fn admit_grid(
         HorizonSteps::Finite { steps } => (steps, Some(steps)),
     };
     let gated = m.sign_gate == crate::format::problem_v1::SignGate::Reach;
+    // one foot per node and (control, disturbance) pair
     a.admit(budget::grid_sweeps(
         m.dim,
         m.node_count,
-        m.actions.len(),
+        m.shift.len(),
         sweeps,
         gated,
     ))?;
     a.admit(budget::grid_lipschitz(m.dim, m.node_count as u64))?;
-    if let (true, Some(h)) = (claims.has_sign(), hint) {
+    // a problem out of the classifier's scope never reads its sign hint
+    let classified = sign::Classifier::scope(problem).is_ok();
+    if let (true, true, Some(h)) = (classified, claims.has_sign(), hint) {
         let piece = budget::grid_piece_bound(m.dim, sign::effective_depth(m.dim, 8));
         a.admit(hinted_sign_cost(&sign_size(m, finite, piece), h))?;
     }

@@ -125,8 +125,13 @@ fn modulus(m: &IntervalModel, claim: &Dec) -> (bool, String) {
 fn structure(m: &IntervalModel, st: &Structure) -> String {
     match st.first_bad {
         None if st.bad == 0 => format!(
-            "structure: {} foot boxes, each clamped inside the grid box, interpolation weights in [0, 1] summing to 1{}",
+            "structure: {} foot boxes, each clamped inside the grid box{}, interpolation weights in [0, 1] summing to 1{}",
             st.feet,
+            if m.periodic.iter().any(|&p| p) {
+                " (wrapped around its periodic axes)"
+            } else {
+                ""
+            },
             if st.wide > 0 {
                 format!(" ({} wide boxes enclosed by the hull of all values)", st.wide)
             } else {
@@ -134,11 +139,16 @@ fn structure(m: &IntervalModel, st: &Structure) -> String {
             }
         ),
         None => format!("structure: {} foot boxes failed", st.bad),
-        Some((node, action, why)) => format!(
-            "structure: {} foot box(es) failed; first at node {} x = {}, action {action}: {why}",
+        Some((node, pair, why)) => format!(
+            "structure: {} foot box(es) failed; first at node {} x = {}, {}: {why}",
             st.bad,
             index_text(&m.multi_index(node)),
-            m.coordinates_text(&m.multi_index(node))
+            m.coordinates_text(&m.multi_index(node)),
+            if m.nd() > 1 {
+                format!("action {} against disturbance {}", pair / m.nd(), pair % m.nd())
+            } else {
+                format!("action {pair}")
+            }
         ),
     }
 }

@@ -67,6 +67,8 @@ pub struct Theory {
     /// L_f (exact; ||A||_inf for a linear system, verify/system.rs):
     /// ||f(x,u) - f(y,u)||_inf <= L_f ||x - y||_inf
     pub l_f: BigRational,
+    /// whether the system is linear (then L_f = ||A||_inf and ||M|| is the step map's norm)
+    pub linear: bool,
     /// L_h >= the cost's Lipschitz constant for the inf-norm: alpha sqrt(|D|) (travel),
     /// sqrt(|D|) (reach)
     pub l_h: Ival,
@@ -119,6 +121,7 @@ pub fn theory(p: &ProblemModel, m: &IntervalModel) -> Theory {
         }
     };
     Theory {
+        linear: system::is_linear(p),
         l_f,
         l_h,
         gamma_lambda,
@@ -140,7 +143,12 @@ fn theory_text(t: &Theory, value_constant: f64) -> String {
             format!("<= {}", print_upper(g.sup()))
         });
     let mut s = format!(
-        "theory: L_f = ||A||_inf = {}, L_h <= {}, Gamma_lambda {gl} (paper, Lemma Lipschitz in state); discrete analogue w L_h / (1 - gamma ||M||_inf) with ||M||_inf = {}: {disc}",
+        "theory: L_f = {}{}, L_h <= {}, Gamma_lambda {gl} (paper, Lemma Lipschitz in state); discrete analogue w L_h / (1 - gamma ||M||_inf) with ||M||_inf = {}: {disc}",
+        if t.linear {
+            "||A||_inf = "
+        } else {
+            "a bound of ||Df||_inf over the control and disturbance boxes = "
+        },
         crate::verify::exact::fmt_rational(&t.l_f),
         print_upper(t.l_h.sup()),
         crate::verify::exact::fmt_rational(&t.step_norm),
