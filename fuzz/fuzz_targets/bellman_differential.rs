@@ -63,7 +63,11 @@ struct Case {
 fn nonlinear_case(u: &mut Unstructured<'_>) -> Result<Case> {
     let air = u.arbitrary::<bool>()?;
     let pi = "3.14159265358979323846";
-    let shape = [int_in(u, 2, 5)? as usize, int_in(u, 2, 5)? as usize, int_in(u, 2, 6)? as usize];
+    let shape = [
+        int_in(u, 2, 5)? as usize,
+        int_in(u, 2, 5)? as usize,
+        int_in(u, 2, 6)? as usize,
+    ];
     let axes = json!([
         {"lo": dec(-int_in(u, 1, 30)?, 1), "hi": dec(int_in(u, 1, 30)?, 1), "nodes": shape[0]},
         {"lo": dec(-int_in(u, 1, 30)?, 1), "hi": dec(int_in(u, 1, 30)?, 1), "nodes": shape[1]},

@@ -1,7 +1,8 @@
 //! Soundness of `hjrl::verify::run` under arbitrary mutations of certificates that verify.
 //!
-//! Twelve tiny base certificates (5x5 to 9x9 double integrators, a 1D linear system, integrator
-//! chains of dimensions 3 to 8 on 2 or 3 nodes per axis; infinite
+//! Fourteen tiny base certificates (5x5 to 9x9 double integrators, a 1D linear system, integrator
+//! chains of dimensions 3 to 8 on 2 or 3 nodes per axis, a Dubins car and an Air3D game with
+//! a periodic heading; infinite
 //! horizon with irrational gamma, finite horizon with lambda = 0 where everything is rational,
 //! finite horizon with lambda > 0, the reach cost) are solved once by `hjrl::solve` and
 //! written to a per-process temporary folder. Each input picks a base and applies 1 to 6
@@ -23,7 +24,9 @@
 //! - mutations that must be refused are refused (when no JSON byte was flipped, which could
 //!   undo them): a flipped `.npy` byte without a new sha256, a truncated JSON, an escaping or
 //!   broken path give `Err`; an unknown claim is never verified;
-//! - **soundness**: when the verdict is `verified`, the certificate's claims are checked
+//! - **soundness** (linear systems on clamped grids without disturbances: the brute force
+//!   below is exact rational arithmetic, which sin and cos are not; the nonlinear bases are
+//!   fuzzed for the other properties): when the verdict is `verified`, the certificate's claims are checked
 //!   independently of the checker. The certificate is re-read from its bytes with
 //!   `serde_json::Value` and a decimal parser written here (no `hjrl::format` type), the
 //!   value file with a `.npy` decoder written here, and the operator is recomputed by brute
@@ -42,8 +45,8 @@
 #![no_main]
 
 use hjrl::format::limits::Limits;
-use hjrl::format::problem_model::ProblemModel;
 use hjrl::format::npy;
+use hjrl::format::problem_model::ProblemModel;
 use hjrl::format::problem_v1::{Method, Problem};
 use hjrl::format::report_v1::{CheckReport, Verdict};
 use hjrl::format::sha256_hex;
@@ -123,7 +126,41 @@ fn base_problems() -> Vec<Value> {
                "grid": di(5, "-1", "1")}),
     ];
     v.extend((3..=8).map(|n: usize| chain(n, if n <= 5 { 3 } else { 2 })));
+    // 12: a Dubins car, heading periodic on [-pi, pi), infinite horizon
+    let heading = json!({"lo": "-3.14159265358979323846", "hi": "3.14159265358979323846",
+                         "nodes": 6, "boundary": "periodic"});
+    v.push(
+        json!({"schema": s, "system": {"kind": "dubins3d", "speed": "1"},
+        "controls": {"box": box1, "actions": [["-1"], ["0"], ["1"]]},
+        "cost": {"kind": "travel", "alpha": "1", "radius": "0.5", "coords": [0, 1]},
+        "mode": "reach", "lambda": "1", "dt": "0.1", "horizon": "infinite",
+        "grid": {"axes": [{"lo": "-1", "hi": "1", "nodes": 6}, {"lo": "-1", "hi": "1", "nodes": 5},
+                          heading]}}),
+    );
+    // 13: Air3D, a game, the reach cost over a finite horizon
+    v.push(json!({"schema": s, "system": {"kind": "air3d", "evader_speed": "1", "pursuer_speed": "1"},
+        "controls": {"box": box1, "actions": [["-1"], ["1"]]},
+        "disturbances": {"box": box1, "actions": [["-1"], ["1"]]},
+        "cost": {"kind": "reach", "radius": "0.5", "coords": [0, 1]},
+        "mode": "avoid", "lambda": "0", "dt": "0.05", "horizon": {"finite": "0.2"},
+        "grid": {"axes": [{"lo": "-1", "hi": "2", "nodes": 6}, {"lo": "-1.5", "hi": "1.5", "nodes": 5},
+                          {"lo": "0", "hi": "6.28318530717958647693", "nodes": 6, "boundary": "periodic"}]}}));
     v
+}
+
+/// Whether the exact-rational brute force applies: a linear system on clamped axes without
+/// disturbances (it knows no sin, cos or wrap).
+fn brute_forceable(problem: &Value) -> bool {
+    let linear = matches!(
+        problem["system"]["kind"].as_str(),
+        Some("double_integrator" | "planar_double_integrator" | "chained_integrator" | "linear")
+    );
+    let periodic = |b: &Value| b.as_str() == Some("periodic");
+    let any_periodic = periodic(&problem["grid"]["boundary"])
+        || problem["grid"]["axes"]
+            .as_array()
+            .is_some_and(|a| a.iter().any(|ax| periodic(&ax["boundary"])));
+    linear && !any_periodic && problem.get("disturbances").is_none()
 }
 
 /// An n-D integrator chain x_i' = x_{i+1}, u driving the last coordinate, the disc of radius
@@ -233,6 +270,9 @@ fn world() -> &'static World {
 /// The brute force is not vacuous: it accepts the base and refutes the base with one value
 /// moved by 1e-3 (a residual or distance far above the claimed ~1e-12).
 fn self_test(dir: &Path, cert: &Value, values: &[f64], shape: &[usize]) {
+    if !brute_forceable(&cert["problem"]) {
+        return;
+    }
     let mut c = cert.clone();
     let npy = npy::encode_f64(shape, values);
     write(&dir.join("self.npy"), &npy);
@@ -1382,6 +1422,9 @@ fn brute_force(text: &[u8], dir: &Path, checks: &[CheckReport]) -> Result<(), St
     let cert: Value = serde_json::from_slice(text).map_err(|e| format!("JSON: {e}"))?;
     if cert["schema"] != "hjrl/cert/v1" || cert["problem"]["schema"] != "hjrl/problem/v1" {
         return Err("schema".into());
+    }
+    if !brute_forceable(&cert["problem"]) {
+        return Ok(()); // out of the brute force's scope (module docs)
     }
     let e = read_problem(&cert["problem"])?;
     let path = cert["value"]["path"].as_str().ok_or("value.path")?;

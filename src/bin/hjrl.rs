@@ -405,11 +405,12 @@ struct SolveArgs {
     #[arg(long, default_value = "1e-12")]
     residual_margin: String,
     /// The claimed `zero_tolerance`: |V| is at most this on every cell outside the
-    /// backward reachable tube (checked by hjrl-verify's `sign`).
+    /// backward reachable tube (checked by hjrl-verify's `sign`; no sign claim is made for
+    /// problems the sign check cannot decide yet: nonlinear systems, games, periodic axes).
     #[arg(long, default_value = "1e-9")]
     zero_tolerance: String,
     /// The claimed `max_sign_mismatches`: at most this many cells whose proved
-    /// classification contradicts the value's sign.
+    /// classification contradicts the value's sign (not made where `--zero-tolerance` is not).
     #[arg(long, default_value_t = 0)]
     max_sign_mismatches: u64,
     /// Element type of the value grid written.
