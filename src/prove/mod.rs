@@ -11,6 +11,7 @@ pub mod network;
 pub mod shard;
 pub mod sign;
 pub mod tighten;
+pub mod unicycle;
 
 use crate::format::cert_v1::{FileRef, Hints};
 use crate::format::decimal::Dec;

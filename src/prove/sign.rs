@@ -6,6 +6,7 @@
 //! whether a decided piece is right.
 
 use super::greedy::Greedy;
+use super::unicycle::{self, Guide};
 use crate::format::problem_model::ProblemModel;
 use crate::format::sign_hint::{SignHint, INSIDE, OUTSIDE, SPLIT, UNDECIDED};
 use crate::verify::interval_model::IntervalModel;
@@ -58,6 +59,8 @@ pub struct SignProver {
     greedy: Greedy,
     /// avoid mode: the value-maximizing greedy
     evasive: Greedy,
+    /// the unicycle systems' guide (then `greedy` and `evasive` are unused)
+    guide: Option<Guide>,
     /// the longest reach witness tried
     max_steps: usize,
     depth: u32,
@@ -95,7 +98,9 @@ impl SignProver {
             ..greedy.clone()
         };
         let limit = c.step_limits().0;
+        let guide = c.unicycle().and_then(|_| Guide::new(p, m, values));
         Ok(SignProver {
+            guide,
             max_steps: max_steps.map_or(limit, |k| k.min(limit)),
             depth: effective_depth(p.dim, depth),
             n: p.dim,
@@ -202,6 +207,9 @@ impl SignProver {
 
     /// A proof for the box with center `c` and half widths `scale` times the level-0 ones.
     fn search_box(&self, c: &[Ival], scale: Ival, two_phase: &TwoPhase) -> Found {
+        if let (Some(uni), Some(g)) = (self.c.unicycle(), &self.guide) {
+            return search_unicycle(&self.c, uni, g, c, scale);
+        }
         if self.c.is_avoid() {
             return self.search_avoid(c, scale);
         }
@@ -316,6 +324,34 @@ impl SignProver {
         }
         Err(near.get())
     }
+}
+
+/// A unicycle system's piece: the likelier verdict first (by the value at its center).
+fn search_unicycle(
+    cl: &Classifier,
+    uni: &crate::verify::sign::Unicycles,
+    g: &Guide,
+    c: &[Ival],
+    scale: Ival,
+) -> Found {
+    let center = [ival::mid(c[0]), ival::mid(c[1]), ival::mid(c[2])];
+    let piece = cl.unicycle_piece(c, scale);
+    let order = if g.value_at(&center) < 0.0 {
+        [false, true]
+    } else {
+        [true, false]
+    };
+    for outside in order {
+        if let Some(seq) = unicycle::find(uni, g, &piece, &center, outside) {
+            let v = if outside {
+                Verdict::Outside
+            } else {
+                Verdict::Inside
+            };
+            return Found::new(v, Some(seq));
+        }
+    }
+    Found::new(Verdict::Undecided, None)
 }
 
 /// A witness record: its length word, then its runs (`None` when an action index does not

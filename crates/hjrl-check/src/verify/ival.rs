@@ -85,6 +85,21 @@ pub fn sin_cos(x: Ival) -> (Ival, Ival) {
     (x.sin(), x.cos())
 }
 
+/// An enclosure of cos over x (MPFR-backed through inari).
+pub fn cos(x: Ival) -> Ival {
+    x.cos()
+}
+
+/// {floor(y) : y in x}: an interval with integer ends.
+pub fn floor(x: Ival) -> Ival {
+    x.floor()
+}
+
+/// An enclosure of atan2(y, x) in (-pi, pi] over the boxes (empty where only (0, 0) is).
+pub fn atan2(y: Ival, x: Ival) -> Ival {
+    y.atan2(x)
+}
+
 /// {|y| : y in x}.
 pub fn abs(x: Ival) -> Ival {
     x.abs()

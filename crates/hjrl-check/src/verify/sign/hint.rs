@@ -85,7 +85,12 @@ impl<'a> Cursor<'a> {
 
 impl Classifier {
     /// Whether a leaf with `token` owns a witness record (reach: inside; avoid: outside).
+    /// A unicycle system's inside and outside leaves both do (the reaching and the avoiding
+    /// player's witness).
     pub fn carries_witness(&self, token: u8) -> bool {
+        if self.uni.is_some() {
+            return token == INSIDE || token == OUTSIDE;
+        }
         match self.avoid {
             Some(_) => token == OUTSIDE,
             None => token == INSIDE,
@@ -221,6 +226,24 @@ impl Classifier {
         }
         let (c, scale) = self.box_center(w.idx, level, local);
         let at = || format!("level {level}, piece {local:?}");
+        if let (Some(uni), true) = (&self.uni, tok != UNDECIDED) {
+            let runs = cur.witness()?;
+            let piece = self.unicycle_piece(&c, scale);
+            let v = if tok == INSIDE {
+                if !uni.inside(&piece, actions(runs)) {
+                    return Err(format!("{}: the inside proof does not hold", at()));
+                }
+                Verdict::Inside
+            } else {
+                let seq: Vec<usize> = actions(runs).collect();
+                if !uni.outside(&piece, &seq) {
+                    return Err(format!("{}: the outside proof does not hold", at()));
+                }
+                Verdict::Outside
+            };
+            self.record(w, v, level, local, res, seen);
+            return Ok(());
+        }
         let v = match tok {
             UNDECIDED => Verdict::Undecided,
             INSIDE => {

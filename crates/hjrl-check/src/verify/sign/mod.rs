@@ -40,6 +40,7 @@ mod avoid;
 mod hint;
 mod inside;
 mod outside;
+mod unicycle;
 mod walk;
 
 use avoid::{build_avoid, Avoid};
@@ -47,6 +48,7 @@ pub use hint::{CellHint, HintError, HintIndex};
 use inside::corner_offsets;
 pub use inside::runs_of;
 use outside::{build_outside, Outside, TABLE_PER_STEP, TABLE_SUB};
+pub use unicycle::{hinted_players, Piece as UnicyclePiece, Unicycles, CONTROL, DISTURBANCE};
 pub use walk::{Classified, Requirement, CHUNK};
 
 /// Largest number of witness steps for an infinite horizon.
@@ -156,6 +158,9 @@ pub struct Classifier {
     actions_enc: Vec<Vec<Ival>>,
     radius: Ival,
     steps: usize,
+    /// the Dubins car and Air3D: the unicycle proofs replace every linear one
+    /// (`unicycle.rs`); the linear tables above are then empty
+    uni: Option<Unicycles>,
 }
 
 fn q_int(k: usize) -> BigRational {
@@ -217,23 +222,28 @@ fn norm_sq_d(coords: &[usize], x: &[Ival]) -> Ival {
 }
 
 impl Classifier {
-    /// The exact flow of `p`, or why the problem is out of the classifier's scope (cheap:
-    /// no table is built).
-    pub fn scope(p: &ProblemModel) -> Result<Flow, Unsupported> {
+    /// The exact flow of `p` (`None`: a unicycle system, proved by `unicycle.rs`), or why the
+    /// problem is out of the classifier's scope (cheap: no table is built).
+    pub fn scope(p: &ProblemModel) -> Result<Option<Flow>, Unsupported> {
         if p.mode == Mode::Avoid && (p.horizon == HorizonModel::Infinite || p.cost.coords.len() > 2)
         {
             return Err(Unsupported::Avoid);
+        }
+        if p.linear().is_none() {
+            return unicycle::scope(p).map(|()| None);
         }
         if p.is_game() || p.any_periodic() {
             return Err(Unsupported::Nonlinear);
         }
         let (a, b) = p.linear().ok_or(Unsupported::Nonlinear)?;
-        Flow::new(a, b).ok_or(Unsupported::NotNilpotent)
+        Flow::new(a, b).map(Some).ok_or(Unsupported::NotNilpotent)
     }
 
     /// Builds the classifier, or says why the problem is out of scope.
     pub fn new(p: &ProblemModel, m: &IntervalModel) -> Result<Classifier, Unsupported> {
-        let flow = Classifier::scope(p)?;
+        let Some(flow) = Classifier::scope(p)? else {
+            return Classifier::unicycles(p, m);
+        };
         let n = p.dim;
         let (phi, gamma) = flow.step(&p.dt);
         let gamma_u: Vec<Vec<Ival>> = m
@@ -316,12 +326,64 @@ impl Classifier {
             },
             flow,
             outside,
+            uni: None,
         })
+    }
+
+    /// The classifier of a unicycle system: the shared fields, no linear tables.
+    fn unicycles(p: &ProblemModel, m: &IntervalModel) -> Result<Classifier, Unsupported> {
+        let n = p.dim;
+        let (max_steps, steps) = match p.horizon {
+            HorizonModel::Finite { steps, .. } => {
+                let k = usize::try_from(steps).unwrap_or(usize::MAX);
+                (k.saturating_sub(1), k)
+            }
+            HorizonModel::Infinite => (MAX_WITNESS_STEPS, 0),
+        };
+        let uni = Unicycles::new(p, m, max_steps)?;
+        // no linear proof runs: a zero system stands in for the flow field
+        let zero = |r: usize, c: usize| vec![vec![BigRational::from_integer(BigInt::from(0)); c]; r];
+        let flow = Flow::new(&zero(n, n), &zero(n, 1)).ok_or(Unsupported::Nonlinear)?;
+        let two = ival::point(2.0).unwrap_or(ival::ONE);
+        Ok(Classifier {
+            n,
+            coords: p.cost.coords.clone(),
+            r_sq: m.radius_sq,
+            phi: Vec::new(),
+            gamma_u: Vec::new(),
+            max_steps,
+            gens: Vec::new(),
+            offsets: Vec::new(),
+            pow: Vec::new(),
+            drift: Vec::new(),
+            half: m.h.iter().map(|&h| h / two).collect(),
+            lo: m.lo.clone(),
+            h: m.h.clone(),
+            outside: None,
+            avoid: None,
+            flow,
+            dt: enclose(&p.dt),
+            actions_enc: m.actions.clone(),
+            radius: m.radius,
+            steps,
+            uni: Some(uni),
+        })
+    }
+
+    /// The unicycle proofs' data, for a Dubins or Air3D problem.
+    pub fn unicycle(&self) -> Option<&Unicycles> {
+        self.uni.as_ref()
+    }
+
+    /// The unicycle proofs' view of a piece (center `c`, scale of the level-0 half widths).
+    pub fn unicycle_piece(&self, c: &[Ival], scale: Ival) -> UnicyclePiece {
+        let hw: Vec<Ival> = self.half.iter().map(|&h| h * scale).collect();
+        UnicyclePiece::new(c, &hw)
     }
 
     /// True when outside proofs are attempted (finite horizon, |D| <= 2).
     pub fn proves_outside(&self) -> bool {
-        self.outside.is_some()
+        self.outside.is_some() || (self.uni.is_some() && self.steps > 0)
     }
 
     /// The center and the scale of a box: level-0 cell with lowest node `idx`, piece `local`

@@ -1,0 +1,186 @@
+//! UNTRUSTED: witness candidates for the unicycle systems (Dubins car, Air3D), guided by the
+//! grid's value. Each candidate is tested by the checker's own obligations
+//! (`Unicycles::first_inside`, `Unicycles::outside`), so a wrong guess costs time only.
+//!
+//! The reaching player (reach: the control, avoid: the disturbance) lowers the value, the
+//! avoiding player raises it. A greedy sequence follows the piece's center through the
+//! scheme's Euler step: at each step the hinted player takes the action whose worst case over
+//! the other player's actions is best, and the state moves on with the other's best reply.
+
+use crate::format::problem_model::{ProblemModel, SystemModel};
+use crate::solve::dynamics::{Air3d, Dubins3d, Dynamics};
+use crate::verify::interval_model::IntervalModel;
+use crate::verify::ival;
+use crate::verify::sign::{Unicycles, CONTROL};
+use num_traits::ToPrimitive;
+
+/// The f64 data of a greedy search.
+pub struct Guide {
+    f: Box<dyn Dynamics>,
+    dt: f64,
+    /// the rates of each player's actions (an absent player: one null action)
+    rates: [Vec<f64>; 2],
+    lo: Vec<f64>,
+    h: Vec<f64>,
+    nodes: Vec<usize>,
+    strides: Vec<usize>,
+    periodic: Vec<bool>,
+    values: Vec<f64>,
+}
+
+impl Guide {
+    /// The guide of a unicycle problem by the value at every node (`None` for other systems).
+    pub fn new(p: &ProblemModel, m: &IntervalModel, values: &[f64]) -> Option<Guide> {
+        let f64_of = |q: &num_rational::BigRational| q.to_f64().unwrap_or(0.0);
+        let f: Box<dyn Dynamics> = match &p.system {
+            SystemModel::Dubins3d { speed } => Box::new(Dubins3d {
+                speed: f64_of(speed),
+            }),
+            SystemModel::Air3d {
+                evader_speed,
+                pursuer_speed,
+            } => Box::new(Air3d {
+                evader_speed: f64_of(evader_speed),
+                pursuer_speed: f64_of(pursuer_speed),
+            }),
+            SystemModel::Linear { .. } => return None,
+        };
+        let rates = |set: &[Vec<num_rational::BigRational>]| -> Vec<f64> {
+            set.iter().map(|a| a.first().map_or(0.0, f64_of)).collect()
+        };
+        let d = if p.is_game() {
+            rates(&p.disturbances)
+        } else {
+            vec![0.0]
+        };
+        Some(Guide {
+            f,
+            dt: f64_of(&p.dt),
+            rates: [rates(&p.actions), d],
+            lo: m.lo.iter().map(|&x| ival::mid(x)).collect(),
+            h: m.h.iter().map(|&x| ival::mid(x)).collect(),
+            nodes: m.shape.clone(),
+            strides: m.strides.clone(),
+            periodic: m.periodic.clone(),
+            values: values.to_vec(),
+        })
+    }
+
+    /// The trilinear interpolant at `y` (clamped axes clamped, periodic ones wrapped).
+    pub fn value_at(&self, y: &[f64; 3]) -> f64 {
+        let mut base = [0usize; 3];
+        let mut next = [0usize; 3];
+        let mut t = [0.0f64; 3];
+        for k in 0..3 {
+            let n = self.nodes[k];
+            let s = (y[k] - self.lo[k]) / self.h[k];
+            let (c, frac, c1) = if self.periodic[k] {
+                let s = s.rem_euclid(n as f64);
+                let c = (s.floor() as usize).min(n - 1);
+                (c, s - c as f64, (c + 1) % n)
+            } else {
+                let s = s.clamp(0.0, (n - 1) as f64);
+                let c = (s.floor() as usize).min(n.saturating_sub(2));
+                (c, s - c as f64, c + 1)
+            };
+            base[k] = c * self.strides[k];
+            next[k] = c1 * self.strides[k];
+            t[k] = frac;
+        }
+        let mut acc = 0.0;
+        for corner in 0..8 {
+            let mut w = 1.0;
+            let mut idx = 0;
+            for k in 0..3 {
+                if corner >> k & 1 == 1 {
+                    w *= t[k];
+                    idx += next[k];
+                } else {
+                    w *= 1.0 - t[k];
+                    idx += base[k];
+                }
+            }
+            if w != 0.0 {
+                acc += w * self.values.get(idx).copied().unwrap_or(0.0);
+            }
+        }
+        acc
+    }
+
+    fn step(&self, x: &[f64; 3], u: f64, d: f64) -> [f64; 3] {
+        let mut out = [0.0; 3];
+        self.f.step(x, &[u, d], self.dt, &mut out);
+        out
+    }
+
+    /// The greedy sequence of `player` (lowering the value when `lower`, else raising it)
+    /// from `start`, `steps` long.
+    pub fn sequence(&self, start: &[f64; 3], player: usize, lower: bool, steps: usize) -> Vec<usize> {
+        let other = 1 - player;
+        let better = |a: f64, b: f64| if lower { a < b } else { a > b };
+        let mut x = *start;
+        let mut out = Vec::with_capacity(steps);
+        for _ in 0..steps {
+            let mut best: Option<(f64, usize, [f64; 3])> = None;
+            for (a, &ra) in self.rates[player].iter().enumerate() {
+                // the other player's best reply to a
+                let mut reply: Option<(f64, [f64; 3])> = None;
+                for &rb in &self.rates[other] {
+                    let (u, d) = if player == CONTROL { (ra, rb) } else { (rb, ra) };
+                    let y = self.step(&x, u, d);
+                    let v = self.value_at(&y);
+                    if reply.is_none_or(|(w, _)| better(w, v)) {
+                        reply = Some((v, y));
+                    }
+                }
+                if let Some((v, y)) = reply {
+                    if best.is_none_or(|(w, _, _)| better(v, w)) {
+                        best = Some((v, a, y));
+                    }
+                }
+            }
+            let Some((_, a, y)) = best else { break };
+            out.push(a);
+            x = y;
+        }
+        out
+    }
+
+    /// The number of actions of `player`.
+    pub fn actions(&self, player: usize) -> usize {
+        self.rates[player].len()
+    }
+}
+
+/// The witness of a piece, if one of the candidates proves it: the inside witness (cut at its
+/// first proving step) or the outside one.
+pub fn find(
+    uni: &Unicycles,
+    guide: &Guide,
+    piece: &crate::verify::sign::UnicyclePiece,
+    center: &[f64; 3],
+    outside: bool,
+) -> Option<Vec<usize>> {
+    let (player, count) = uni.witness_player(outside);
+    let (steps, max_steps) = uni.limits();
+    if outside {
+        if steps == 0 {
+            return None;
+        }
+        let greedy = guide.sequence(center, player, false, steps);
+        return std::iter::once(greedy)
+            .chain((0..count).map(|a| vec![a; steps]))
+            .find(|seq| uni.outside(piece, seq));
+    }
+    let len = max_steps.min(MAX_INSIDE_STEPS);
+    let greedy = guide.sequence(center, player, true, len);
+    std::iter::once(greedy)
+        .chain((0..count).map(|a| vec![a; len]))
+        .find_map(|seq| {
+            let k = uni.first_inside(piece, &seq)?;
+            Some(seq[..k].to_vec())
+        })
+}
+
+/// Longest inside witness tried.
+pub const MAX_INSIDE_STEPS: usize = 600;
