@@ -336,12 +336,25 @@ fn search_unicycle(
 ) -> Found {
     let center = [ival::mid(c[0]), ival::mid(c[1]), ival::mid(c[2])];
     let piece = cl.unicycle_piece(c, scale);
-    let order = if g.value_at(&center) < 0.0 {
-        [false, true]
-    } else {
-        [true, false]
+    // the value at the piece's corners says which proof may hold (a guess: the scheme's
+    // sign is not the truth, so a straddling piece tries both)
+    let half: Vec<f64> = cl.half_widths().iter().map(|&h| h * ival::mid(scale)).collect();
+    let (mut neg, mut pos) = (false, false);
+    for corner in 0..8 {
+        let y: [f64; 3] = std::array::from_fn(|k| {
+            center[k] + if corner >> k & 1 == 1 { half[k] } else { -half[k] }
+        });
+        let v = g.value_at(&y);
+        neg |= v < 0.0;
+        pos |= v >= 0.0;
+    }
+    let order: &[bool] = match (neg, pos) {
+        (true, false) => &[false],
+        (false, true) => &[true],
+        _ if g.value_at(&center) < 0.0 => &[false, true],
+        _ => &[true, false],
     };
-    for outside in order {
+    for &outside in order {
         if let Some(seq) = unicycle::find(uni, g, &piece, &center, outside) {
             let v = if outside {
                 Verdict::Outside

@@ -150,6 +150,35 @@ impl Guide {
     pub fn actions(&self, player: usize) -> usize {
         self.rates[player].len()
     }
+
+    /// Open-loop candidates of `player`, `steps` long: each constant action, going straight
+    /// (a rate-0 action, else the lowest and highest rates alternating), and a hard turn of
+    /// 2^i steps each way before going straight.
+    pub fn candidates(&self, player: usize, steps: usize) -> Vec<Vec<usize>> {
+        let rates = &self.rates[player];
+        let by = |f: fn(f64, f64) -> bool| {
+            (0..rates.len()).fold(0, |best, a| if f(rates[a], rates[best]) { a } else { best })
+        };
+        let (low, high) = (by(|a, b| a < b), by(|a, b| a > b));
+        let straight: Vec<usize> = match rates.iter().position(|&r| r == 0.0) {
+            Some(z) => vec![z; steps],
+            None => (0..steps).map(|k| if k % 2 == 0 { low } else { high }).collect(),
+        };
+        let mut out: Vec<Vec<usize>> = (0..rates.len()).map(|a| vec![a; steps]).collect();
+        out.push(straight.clone());
+        for i in 1..8 {
+            let m = (1usize << i).min(steps);
+            for turn in [low, high] {
+                let mut seq = vec![turn; m];
+                seq.extend_from_slice(&straight[..steps - m]);
+                out.push(seq);
+            }
+            if m == steps {
+                break;
+            }
+        }
+        out
+    }
 }
 
 /// The witness of a piece, if one of the candidates proves it: the inside witness (cut at its
@@ -161,7 +190,7 @@ pub fn find(
     center: &[f64; 3],
     outside: bool,
 ) -> Option<Vec<usize>> {
-    let (player, count) = uni.witness_player(outside);
+    let (player, _) = uni.witness_player(outside);
     let (steps, max_steps) = uni.limits();
     if outside {
         if steps == 0 {
@@ -169,13 +198,13 @@ pub fn find(
         }
         let greedy = guide.sequence(center, player, false, steps);
         return std::iter::once(greedy)
-            .chain((0..count).map(|a| vec![a; steps]))
+            .chain(guide.candidates(player, steps))
             .find(|seq| uni.outside(piece, seq));
     }
     let len = max_steps.min(MAX_INSIDE_STEPS);
     let greedy = guide.sequence(center, player, true, len);
     std::iter::once(greedy)
-        .chain((0..count).map(|a| vec![a; len]))
+        .chain(guide.candidates(player, len))
         .find_map(|seq| {
             let k = uni.first_inside(piece, &seq)?;
             Some(seq[..k].to_vec())

@@ -37,9 +37,9 @@ pub const BINS: usize = 1024;
 pub const CONE_DIRS: usize = 64;
 /// Sub-intervals of one step in the fan tables' Riemann sums.
 pub const SUBSTEPS: usize = 4;
-/// Most steps a fan table covers (memory 3 BINS (K + 1) f64); proofs that need a boxed rate
+/// Most steps a fan table covers (memory 2 (FAN_LEVELS + 1) BINS (K + 1) f64); proofs that need a boxed rate
 /// beyond it fail (the piece stays undecided).
-pub const FAN_STEPS: usize = 1000;
+pub const FAN_STEPS: usize = 500;
 /// Direction offsets (in bins, from the slab's center direction) an outside slab tries.
 pub const SLAB_TRIES: [i64; 5] = [0, -8, 8, -24, 24];
 
@@ -55,6 +55,30 @@ struct Fan {
     /// [k * BINS + b]
     at: Vec<f64>,
     over: Vec<f64>,
+    /// range maxima: `windows[l]` = (at, at + over) with entry [k * BINS + b] the largest over
+    /// the 2^l bins b, b + 1, ... (mod BINS); level 0 is the tables themselves
+    windows: Vec<(Vec<f64>, Vec<f64>)>,
+}
+
+/// Most levels of a fan's range maxima (windows up to 2^(FAN_LEVELS - 1) bins).
+pub const FAN_LEVELS: usize = 6;
+
+/// The range maxima of `base` ((steps + 1) rows of BINS) for windows of 2^l bins,
+/// l = 0..levels.
+fn windows(base: &[f64], levels: usize) -> Vec<Vec<f64>> {
+    let mut out = vec![base.to_vec()];
+    for l in 1..levels {
+        let prev = &out[l - 1];
+        let half = 1usize << (l - 1);
+        let next: Vec<f64> = (0..prev.len())
+            .map(|i| {
+                let (row, b) = (i / BINS * BINS, i % BINS);
+                prev[i].max(prev[row + (b + half) % BINS])
+            })
+            .collect();
+        out.push(next);
+    }
+    out
 }
 
 /// The f64 upper end of `x`, or +inf when `x` is empty.
@@ -137,7 +161,8 @@ impl Fan {
         let mut fan = Fan {
             steps,
             at: vec![0.0; (steps + 1) * BINS],
-            over: vec![0.0; steps.max(1) * BINS],
+            over: vec![0.0; (steps + 1) * BINS],
+            windows: Vec::new(),
         };
         for (b, (at, over)) in columns.into_iter().enumerate() {
             for (k, x) in at.into_iter().enumerate() {
@@ -147,6 +172,20 @@ impl Fan {
                 fan.over[k * BINS + b] = x;
             }
         }
+        // at + over, rounded up (the last row's `over` is 0: no slab starts at step K)
+        let reach: Vec<f64> = fan
+            .at
+            .iter()
+            .zip(&fan.over)
+            .map(|(&a, &o)| match (ival::point(a), ival::point(o)) {
+                (Some(a), Some(o)) => sup(a + o),
+                _ => f64::INFINITY,
+            })
+            .collect();
+        fan.windows = windows(&fan.at, FAN_LEVELS)
+            .into_iter()
+            .zip(windows(&reach, FAN_LEVELS))
+            .collect();
         fan
     }
 
@@ -158,34 +197,47 @@ impl Fan {
             return None;
         }
         let row = k * BINS;
-        let value = |b: usize| -> Option<Ival> {
-            let at = ival::point(*self.at.get(row + b)?)?;
-            if slab {
-                Some(at + ival::point(*self.over.get(row + b)?)?)
-            } else {
-                Some(at)
-            }
-        };
-        let mut best: Option<Ival> = None;
-        for b in bins_of(angles, w) {
-            let v = value(b)?;
-            best = Some(best.map_or(v, |x| ival::max(x, v)));
+        let (first, len) = bin_range(angles, w);
+        // cover the len bins from `first` by windows of the largest level that fits
+        let level = (usize::BITS - 1 - len.leading_zeros()) as usize;
+        let level = level.min(self.windows.len().checked_sub(1)?);
+        let (at, reach) = self.windows.get(level)?;
+        let table = if slab { reach } else { at };
+        let size = 1usize << level;
+        let mut best = f64::NEG_INFINITY;
+        let mut start = 0;
+        while start + size < len {
+            best = best.max(*table.get(row + (first + start) % BINS)?);
+            start += size;
         }
-        best
+        best = best.max(*table.get(row + (first + len - size) % BINS)?);
+        ival::point(best)
     }
 }
 
 /// The bins that together cover every angle of `angles` (mod 2 pi): floor(a / w) from the
-/// lower to the upper end, all of them when that spans the circle or cannot be computed.
-fn bins_of(angles: Ival, w: Ival) -> impl Iterator<Item = usize> {
+/// lower to the upper end (the first bin and the count), all of them when that spans the
+/// circle or cannot be computed.
+fn bin_range(angles: Ival, w: Ival) -> (usize, usize) {
     let t = angles / w;
     let end = |x: f64| num_traits::ToPrimitive::to_i64(&x).filter(|v| v.abs() < 1 << 52);
     let range = (!t.is_empty())
         .then(|| (end(ival::floor(t).inf()), end(ival::floor(t).sup())))
         .and_then(|(a, b)| Some((a?, b?)))
         .filter(|(a, b)| b - a + 1 < BINS as i64);
-    let (a, b) = range.unwrap_or((0, BINS as i64 - 1));
-    (a..=b).map(|i| usize::try_from(i.rem_euclid(BINS as i64)).unwrap_or(0))
+    match range {
+        Some((a, b)) => (
+            usize::try_from(a.rem_euclid(BINS as i64)).unwrap_or(0),
+            usize::try_from(b - a + 1).unwrap_or(BINS),
+        ),
+        None => (0, BINS),
+    }
+}
+
+/// The bins of [`bin_range`], in order.
+fn bins_of(angles: Ival, w: Ival) -> impl Iterator<Item = usize> {
+    let (first, len) = bin_range(angles, w);
+    (0..len).map(move |i| (first + i) % BINS)
 }
 
 /// One unicycle of the relative position.
