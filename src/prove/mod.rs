@@ -148,8 +148,14 @@ pub const DEFAULT_SIGN_DEPTH: u32 = 3;
 /// (31^4) depth 1 decided 452,418 cells inside instead of 139,636 but took 711 s instead of
 /// 65 s and wrote a 514 MB hint that takes 87 s to check instead of 3 s (proofs-notes/
 /// sign_hints.md, "Cost"); `--sign-depth` asks for more.
-pub fn default_depth(n: usize) -> u32 {
-    if n <= 3 {
+/// The unicycle systems (Dubins, Air3D): 0, their searches cost about 20 times a linear
+/// system's per piece (measured on the `air3d` preset, 51 x 40 x 50: depth 0 decided 89.3% of
+/// the area in 33 s, depth 1 93.4% in 117 s; proofs-notes/sign.md).
+pub fn default_depth(p: &crate::format::problem_model::ProblemModel) -> u32 {
+    let n = p.dim;
+    if p.linear().is_none() {
+        0
+    } else if n <= 3 {
         DEFAULT_SIGN_DEPTH
     } else {
         0
@@ -276,7 +282,7 @@ fn find_sign(
     cells: std::ops::Range<usize>,
 ) -> Option<sign_hint::SignHint> {
     let p = &loaded.problem;
-    let depth = depth.unwrap_or_else(|| default_depth(p.dim));
+    let depth = depth.unwrap_or_else(|| default_depth(p));
     let prover = match &loaded.network {
         Some(net) => {
             let values = sign::network_node_values(m, net);

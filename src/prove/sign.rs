@@ -348,8 +348,16 @@ fn search_unicycle(
         neg |= v < 0.0;
         pos |= v >= 0.0;
     }
+    let outside_proofs = uni.limits().0 > 0;
     let order: &[bool] = match (neg, pos) {
         (true, false) => &[false],
+        // no outside proof without a finite horizon, and nothing in the value says inside
+        (false, true) if !outside_proofs => {
+            return Found {
+                near: false,
+                ..Found::new(Verdict::Undecided, None)
+            }
+        }
         (false, true) => &[true],
         _ if g.value_at(&center) < 0.0 => &[false, true],
         _ => &[true, false],
