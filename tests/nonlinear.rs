@@ -238,7 +238,9 @@ fn small(dir: &Path, air: bool) -> PathBuf {
     }
     let problem = dir.join(format!("{name}.json"));
     write_json(&problem, &doc);
-    solve(&problem, dir, name, &[])
+    // the coarse grids' boundary cells are mismatched (intrinsic to a multilinear
+    // interpolant of a value whose sign changes in a cell: proofs-notes/sign.md)
+    solve(&problem, dir, name, &["--max-sign-mismatches", "100000"])
 }
 
 fn verify_json(cert: &Path) -> (i32, Value, String) {
@@ -264,9 +266,8 @@ fn status<'a>(r: &'a Value, name: &str) -> &'a str {
         .unwrap_or("absent")
 }
 
-/// Both presets, shrunk, verify with every claim the solver makes; the sign claims are not
-/// made (the sign check cannot decide cells of nonlinear systems yet, and an undecided
-/// claim never passes).
+/// Both presets, shrunk, verify with every claim the solver makes, the sign claims among
+/// them (the unicycle proofs, proofs-notes/sign.md).
 #[test]
 fn small_dubins_and_air3d_verify() {
     for air in [false, true] {
@@ -276,8 +277,8 @@ fn small_dubins_and_air3d_verify() {
         assert_eq!(c, 0, "{t}");
         assert_eq!(r["verdict"], "verified", "{t}");
         let claims = &read_json(&cert)["claims"];
-        assert!(claims.get("max_sign_mismatches").is_none(), "{claims}");
-        let rows = ["contraction", "lipschitz"];
+        assert!(claims.get("max_sign_mismatches").is_some(), "{claims}");
+        let rows = ["contraction", "lipschitz", "sign"];
         for row in rows {
             assert_eq!(status(&r, row), "pass", "{row}: {t}");
         }
@@ -291,8 +292,8 @@ fn small_dubins_and_air3d_verify() {
 }
 
 /// Each claim made false (a little below what is proved), one at a time, on both systems:
-/// the right row fails and the verdict is `refuted` with exit 1. A sign claim added to a
-/// nonlinear certificate is never passed.
+/// the right row fails and the verdict is `refuted` with exit 1; the sign claims too (one
+/// more cell inside or outside than proved).
 #[test]
 fn every_false_claim_on_a_nonlinear_certificate_fails() {
     for air in [false, true] {
@@ -304,11 +305,40 @@ fn every_false_claim_on_a_nonlinear_certificate_fails() {
         } else {
             "bellman_residual"
         };
+        let more = |name: &str| {
+            let proved: f64 = good["claims"][name].as_str().unwrap().parse().unwrap();
+            json!(format!("{}", proved + 1.0))
+        };
         let mut edits: Vec<(&str, &str, Value)> = vec![
             ("bellman_residual", residual_row, json!("1e-30")),
             ("lipschitz", "lipschitz", json!("1e-3")),
-            ("max_sign_mismatches", "unchecked_claim", json!(0)),
+            (
+                "min_sign_inside_cells",
+                "sign",
+                more("min_sign_inside_cells"),
+            ),
+            (
+                "min_sign_outside_cells",
+                "sign",
+                more("min_sign_outside_cells"),
+            ),
         ];
+        // the proved mismatch count: claiming fewer fails
+        let (_, report, _) = verify_json(&cert);
+        let row = report["checks"]
+            .as_array()
+            .and_then(|c| c.iter().find(|c| c["name"] == "sign"))
+            .cloned()
+            .unwrap_or(Value::Null);
+        let proved = row["proved"].as_str().unwrap_or("").to_string();
+        let mismatched: u64 = proved
+            .split_whitespace()
+            .next()
+            .and_then(|w| w.parse().ok())
+            .unwrap_or_else(|| panic!("sign row {row}"));
+        if mismatched > 0 {
+            edits.push(("max_sign_mismatches", "sign", json!(mismatched - 1)));
+        }
         if !air {
             edits.push(("contraction_modulus", "contraction", json!("0.9")));
         } else {
@@ -443,7 +473,12 @@ fn the_budget_counts_every_disturbance() {
         doc["horizon"] = json!({"finite": "0.1"});
         let problem = dir.path().join(format!("d{n}.json"));
         write_json(&problem, &doc);
-        let cert = solve(&problem, dir.path(), &format!("d{n}"), &["--no-prove"]);
+        let cert = solve(
+            &problem,
+            dir.path(),
+            &format!("d{n}"),
+            &["--max-sign-mismatches", "100000"],
+        );
         let (c, r, t) = verify_json(&cert);
         assert_eq!(c, 0, "{t}");
         let row = r["checks"]

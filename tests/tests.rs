@@ -56,6 +56,10 @@ mod sharding;
 /// operator; small Dubins and Air3D certificates solved, verified, and refuted claim by claim.
 mod nonlinear;
 
+/// The unicycle systems' `sign` proofs (Dubins, Air3D; reach and avoid, games, finite and
+/// infinite horizons) against an RK4 simulation with adversarial inputs, written here.
+mod unicycle_sign;
+
 /// `hjrl import grid`: files written by np.save and scipy.io.savemat in hj_reachability's,
 /// helperOC's and OptimizedDP's layouts import equal to the source; a foreign level set gets
 /// a `sign` verdict; claims parsed or refused.

@@ -406,7 +406,8 @@ struct SolveArgs {
     residual_margin: String,
     /// The claimed `zero_tolerance`: |V| is at most this on every cell outside the
     /// backward reachable tube (checked by hjrl-verify's `sign`; no sign claim is made for
-    /// problems the sign check cannot decide yet: nonlinear systems, games, periodic axes).
+    /// problems out of its scope: a linear system with a periodic axis or a game, a periodic
+    /// position axis, avoid mode with an infinite horizon).
     #[arg(long, default_value = "1e-9")]
     zero_tolerance: String,
     /// The claimed `max_sign_mismatches`: at most this many cells whose proved
@@ -430,7 +431,7 @@ struct SolveArgs {
     #[arg(long)]
     no_prove: bool,
     /// Bisection depth of the `sign` search `hjrl prove` runs (default: 3 up to 3
-    /// dimensions, 0 above).
+    /// dimensions, 0 above; 0 for `dubins3d` and `air3d`).
     #[arg(long, value_parser = clap::value_parser!(u32).range(0..=8))]
     sign_depth: Option<u32>,
     /// No progress bar and no summary.
@@ -557,7 +558,8 @@ struct ProveFlags {
     #[arg(long)]
     tighten: bool,
     /// Bisection depth of undecided cells in the `sign` search (default: 3 up to 3
-    /// dimensions, 0 above, where each level costs 2^n children).
+    /// dimensions, 0 above, where each level costs 2^n children; 0 for `dubins3d` and
+    /// `air3d`, whose searches cost more per piece).
     #[arg(long, value_parser = clap::value_parser!(u32).range(0..=8))]
     sign_depth: Option<u32>,
     /// Network values: cells per axis of the partition the continuum residual search starts

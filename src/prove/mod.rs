@@ -143,7 +143,8 @@ pub fn sign_hint_name(cert: &Path) -> String {
 /// The sign search's bisection depth up to 3 dimensions.
 pub const DEFAULT_SIGN_DEPTH: u32 = 3;
 
-/// The sign search's default bisection depth in dimension n: 3 up to 3 dimensions, 0 above.
+/// The sign search's default bisection depth of a problem in dimension n: 3 up to 3
+/// dimensions, 0 above.
 /// Each level splits an undecided box into 2^n children, each searched again: on `pdi4d`
 /// (31^4) depth 1 decided 452,418 cells inside instead of 139,636 but took 711 s instead of
 /// 65 s and wrote a 514 MB hint that takes 87 s to check instead of 3 s (proofs-notes/

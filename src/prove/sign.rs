@@ -338,11 +338,20 @@ fn search_unicycle(
     let piece = cl.unicycle_piece(c, scale);
     // the value at the piece's corners says which proof may hold (a guess: the scheme's
     // sign is not the truth, so a straddling piece tries both)
-    let half: Vec<f64> = cl.half_widths().iter().map(|&h| h * ival::mid(scale)).collect();
+    let half: Vec<f64> = cl
+        .half_widths()
+        .iter()
+        .map(|&h| h * ival::mid(scale))
+        .collect();
     let (mut neg, mut pos) = (false, false);
     for corner in 0..8 {
         let y: [f64; 3] = std::array::from_fn(|k| {
-            center[k] + if corner >> k & 1 == 1 { half[k] } else { -half[k] }
+            center[k]
+                + if corner >> k & 1 == 1 {
+                    half[k]
+                } else {
+                    -half[k]
+                }
         });
         let v = g.value_at(&y);
         neg |= v < 0.0;

@@ -115,7 +115,13 @@ impl Guide {
 
     /// The greedy sequence of `player` (lowering the value when `lower`, else raising it)
     /// from `start`, `steps` long.
-    pub fn sequence(&self, start: &[f64; 3], player: usize, lower: bool, steps: usize) -> Vec<usize> {
+    pub fn sequence(
+        &self,
+        start: &[f64; 3],
+        player: usize,
+        lower: bool,
+        steps: usize,
+    ) -> Vec<usize> {
         let other = 1 - player;
         let better = |a: f64, b: f64| if lower { a < b } else { a > b };
         let mut x = *start;
@@ -126,7 +132,11 @@ impl Guide {
                 // the other player's best reply to a
                 let mut reply: Option<(f64, [f64; 3])> = None;
                 for &rb in &self.rates[other] {
-                    let (u, d) = if player == CONTROL { (ra, rb) } else { (rb, ra) };
+                    let (u, d) = if player == CONTROL {
+                        (ra, rb)
+                    } else {
+                        (rb, ra)
+                    };
                     let y = self.step(&x, u, d);
                     let v = self.value_at(&y);
                     if reply.is_none_or(|(w, _)| better(w, v)) {
@@ -162,7 +172,9 @@ impl Guide {
         let (low, high) = (by(|a, b| a < b), by(|a, b| a > b));
         let straight: Vec<usize> = match rates.iter().position(|&r| r == 0.0) {
             Some(z) => vec![z; steps],
-            None => (0..steps).map(|k| if k % 2 == 0 { low } else { high }).collect(),
+            None => (0..steps)
+                .map(|k| if k % 2 == 0 { low } else { high })
+                .collect(),
         };
         let mut out: Vec<Vec<usize>> = (0..rates.len()).map(|a| vec![a; steps]).collect();
         out.push(straight.clone());

@@ -193,6 +193,54 @@ pub struct SignSize {
     pub finite_steps: Option<u64>,
     /// the work of one bound of the value on a piece
     pub piece_bound: u64,
+    /// unicycle systems: the units whose bounded inputs get fan tables (0: linear)
+    pub unicycle_units: u64,
+}
+
+/// A unicycle system's fan tables: per unit 2 (FAN_LEVELS + 1) tables of BINS x (K + 1) f64
+/// (K capped at FAN_STEPS), and the heading lattice (at most LATTICE_ENTRIES (cos, sin)).
+fn unicycle_bytes(s: &SignSize) -> u64 {
+    use crate::verify::sign::unicycle_limits as l;
+    let k = s
+        .finite_steps
+        .unwrap_or(u(MAX_WITNESS_STEPS))
+        .min(u(l::FAN_STEPS));
+    mul(&[
+        s.unicycle_units,
+        2,
+        u(l::FAN_LEVELS) + 1,
+        u(l::BINS),
+        k + 1,
+        8,
+    ])
+    .saturating_add(mul(&[s.unicycle_units, l::LATTICE_ENTRIES, 2, IVAL]))
+}
+
+/// A unicycle system's work: building the fans (BINS x K x SUBSTEPS entries of a few
+/// interval operations) and, per piece, K slabs of SLAB_TRIES directions and 64 inside
+/// directions, each a bounded number of window look-ups per unit.
+fn unicycle_work(s: &SignSize, tokens: u64) -> u64 {
+    use crate::verify::sign::unicycle_limits as l;
+    if s.unicycle_units == 0 {
+        return 0;
+    }
+    let k = s.finite_steps.unwrap_or(u(MAX_WITNESS_STEPS));
+    let fans = mul(&[
+        s.unicycle_units,
+        u(l::BINS),
+        k.min(u(l::FAN_STEPS)),
+        u(l::SUBSTEPS),
+        16,
+    ]);
+    let lookups = u(l::BINS) >> (l::FAN_LEVELS - 1);
+    let per_piece = mul(&[
+        k,
+        u(l::SLAB_TRIES.len()) + 2,
+        s.unicycle_units,
+        lookups + 20,
+    ])
+    .saturating_add(mul(&[64, s.unicycle_units, lookups + 20]));
+    fans.saturating_add(tokens.saturating_mul(per_piece))
 }
 
 /// The memory of the sign check's tables: the box generators per step (and their corner
@@ -218,6 +266,7 @@ fn sign_bytes(s: &SignSize) -> u64 {
             IVAL,
         ]))
         .saturating_add(mul(&[s.cells, 64]))
+        .saturating_add(unicycle_bytes(s))
 }
 
 /// The sign check from a hint of `tokens` pieces whose witness records have `steps` steps
@@ -248,7 +297,8 @@ pub fn sign_hinted(s: &SignSize, tokens: u64, steps: u64) -> Cost {
         work: tokens
             .saturating_mul(per_piece)
             .saturating_add(steps.saturating_mul(step))
-            .saturating_add(run_tables),
+            .saturating_add(run_tables)
+            .saturating_add(unicycle_work(s, tokens)),
         bytes: sign_bytes(s),
     }
 }
@@ -321,6 +371,7 @@ mod tests {
             target_dim: 2,
             finite_steps: None,
             piece_bound: grid_piece_bound(16, 0),
+            unicycle_units: 2,
         };
         let s = sign_hinted(&size, 1, 10);
         assert!(s.work > 0 && s.work < u64::MAX);

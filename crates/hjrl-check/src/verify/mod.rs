@@ -357,8 +357,14 @@ fn cell_count(m: &IntervalModel) -> u64 {
 }
 
 /// The size of the sign check of `m` (`piece_bound`: the work of one bound of the value).
-fn sign_size(m: &IntervalModel, finite_steps: Option<u64>, piece_bound: u64) -> budget::SignSize {
+fn sign_size(
+    p: &crate::format::problem_model::ProblemModel,
+    m: &IntervalModel,
+    finite_steps: Option<u64>,
+    piece_bound: u64,
+) -> budget::SignSize {
     budget::SignSize {
+        unicycle_units: sign::unicycle_units(p),
         dim: m.dim,
         cells: cell_count(m),
         depth: sign::effective_depth(m.dim, 8),
@@ -410,7 +416,7 @@ fn admit_grid(
     let classified = sign::Classifier::scope(problem).is_ok();
     if let (true, true, Some(h)) = (classified, claims.has_sign(), hint) {
         let piece = budget::grid_piece_bound(m.dim, sign::effective_depth(m.dim, 8));
-        a.admit(hinted_sign_cost(&sign_size(m, finite, piece), h))?;
+        a.admit(hinted_sign_cost(&sign_size(problem, m, finite, piece), h))?;
     }
     Ok(a)
 }
@@ -497,7 +503,10 @@ fn admit_network(
         let levels = checks::sign::network_refine(m.dim) as usize;
         let refine = budget::pow2_saturating(m.dim.saturating_mul(levels)).saturating_mul(2);
         let piece = eval.saturating_mul(refine);
-        a.admit(hinted_sign_cost(&sign_size(m, None, piece), h))?;
+        a.admit(hinted_sign_cost(
+            &sign_size(&loaded.problem, m, None, piece),
+            h,
+        ))?;
     }
     Ok(a)
 }

@@ -51,6 +51,21 @@ use outside::{build_outside, Outside, TABLE_PER_STEP, TABLE_SUB};
 pub use unicycle::{hinted_players, Piece as UnicyclePiece, Unicycles, CONTROL, DISTURBANCE};
 pub use walk::{Classified, Requirement, CHUNK};
 
+/// The unicycle proofs' table sizes, for the work budget.
+pub mod unicycle_limits {
+    pub use super::unicycle::{BINS, FAN_LEVELS, FAN_STEPS, LATTICE_ENTRIES, SLAB_TRIES, SUBSTEPS};
+}
+
+/// The units of a unicycle system whose bounded inputs may get fan tables (0: any other).
+pub fn unicycle_units(p: &ProblemModel) -> u64 {
+    use crate::format::problem_model::SystemModel;
+    match p.system {
+        SystemModel::Dubins3d { .. } => 1,
+        SystemModel::Air3d { .. } => 2,
+        SystemModel::Linear { .. } => 0,
+    }
+}
+
 /// Largest number of witness steps for an infinite horizon.
 pub const MAX_WITNESS_STEPS: usize = 4000;
 /// The most steps one witness run can carry (its low 16 bits).
@@ -342,7 +357,8 @@ impl Classifier {
         };
         let uni = Unicycles::new(p, m, max_steps)?;
         // no linear proof runs: a zero system stands in for the flow field
-        let zero = |r: usize, c: usize| vec![vec![BigRational::from_integer(BigInt::from(0)); c]; r];
+        let zero =
+            |r: usize, c: usize| vec![vec![BigRational::from_integer(BigInt::from(0)); c]; r];
         let flow = Flow::new(&zero(n, n), &zero(n, 1)).ok_or(Unsupported::Nonlinear)?;
         let two = ival::point(2.0).unwrap_or(ival::ONE);
         Ok(Classifier {

@@ -90,16 +90,28 @@ fn sup(x: Ival) -> f64 {
     }
 }
 
+/// An angle with its enclosed cos and sin.
+type Angle = (f64, Ival, Ival);
+
 /// sup cos over the exact set [a - b', a' - b] (a, a' f64 ends of a heading set, b <= b' the
 /// ends of a bin, known by enclosures `blo`, `bhi` and their cos and sin): 1 when the set may
 /// hold a multiple of 2 pi, else the larger end value (cos has no other interior maximum),
 /// each by cos(x - y) = cos x cos y + sin x sin y over the enclosures.
-fn sup_cos_gap(a: (f64, Ival, Ival), a2: (f64, Ival, Ival), blo: (Ival, Ival, Ival), bhi: (Ival, Ival, Ival)) -> f64 {
+fn sup_cos_gap(
+    a: Angle,
+    a2: Angle,
+    blo: (Ival, Ival, Ival),
+    bhi: (Ival, Ival, Ival),
+) -> f64 {
     let (Some(pa), Some(pa2)) = (ival::point(a.0), ival::point(a2.0)) else {
         return 1.0;
     };
-    let gap = ival::hull(pa - bhi.0, pa2 - blo.0) / (ival::PI * ival::point(2.0).unwrap_or(ival::ENTIRE));
-    if gap.is_empty() || ival::floor(gap).sup() >= gap.inf() || ival::floor(gap).inf() < ival::floor(gap).sup() {
+    let gap =
+        ival::hull(pa - bhi.0, pa2 - blo.0) / (ival::PI * ival::point(2.0).unwrap_or(ival::ENTIRE));
+    if gap.is_empty()
+        || ival::floor(gap).sup() >= gap.inf()
+        || ival::floor(gap).inf() < ival::floor(gap).sup()
+    {
         return 1.0;
     }
     let left = a.1.mul_add(bhi.1, a.2 * bhi.2);
@@ -120,7 +132,7 @@ impl Fan {
             let (s, c) = ival::sin_cos(ival::point(x).unwrap_or(ival::ENTIRE));
             (x, c, s)
         };
-        let heads: Vec<((f64, Ival, Ival), (f64, Ival, Ival))> = (0..steps * SUBSTEPS)
+        let heads: Vec<(Angle, Angle)> = (0..steps * SUBSTEPS)
             .into_par_iter()
             .map(|j| {
                 let s = ival::hull(
@@ -261,7 +273,7 @@ struct Unit {
 }
 
 /// Most entries of a heading lattice's table.
-const LATTICE_ENTRIES: u64 = 1 << 17;
+pub const LATTICE_ENTRIES: u64 = 1 << 17;
 
 /// Heading offsets on a lattice: with the rates r_a = p_a / q (p_a integers), every offset
 /// dt sum_j r_(a_j) is m dt / q for the integer m = sum_j p_(a_j), |m| <= `half`; `table` holds
@@ -275,7 +287,11 @@ struct Lattice {
 impl Lattice {
     /// The lattice of `rates` for sequences of at most `len` steps of length `dt`, when its
     /// table has at most [`LATTICE_ENTRIES`] entries.
-    fn new(rates: &[num_rational::BigRational], dt: &num_rational::BigRational, len: usize) -> Option<Lattice> {
+    fn new(
+        rates: &[num_rational::BigRational],
+        dt: &num_rational::BigRational,
+        len: usize,
+    ) -> Option<Lattice> {
         use num_integer::Integer;
         use num_traits::ToPrimitive;
         let q = rates
@@ -283,7 +299,11 @@ impl Lattice {
             .fold(num_bigint::BigInt::from(1), |l, r| l.lcm(r.denom()));
         let steps: Vec<i64> = rates
             .iter()
-            .map(|r| (r * num_rational::BigRational::from_integer(q.clone())).to_integer().to_i64())
+            .map(|r| {
+                (r * num_rational::BigRational::from_integer(q.clone()))
+                    .to_integer()
+                    .to_i64()
+            })
             .collect::<Option<_>>()?;
         let widest = steps.iter().map(|p| p.unsigned_abs()).max()?;
         let half = widest.checked_mul(u64::try_from(len).ok()?)?;
@@ -447,7 +467,11 @@ pub fn hinted_players(mode: Mode) -> [usize; 2] {
 
 impl Unicycles {
     /// The proofs' data for `p`, or why it is out of scope.
-    pub fn new(p: &ProblemModel, m: &IntervalModel, max_steps: usize) -> Result<Unicycles, Unsupported> {
+    pub fn new(
+        p: &ProblemModel,
+        m: &IntervalModel,
+        max_steps: usize,
+    ) -> Result<Unicycles, Unsupported> {
         scope(p)?;
         let steps = match p.horizon {
             HorizonModel::Finite { steps, .. } => usize::try_from(steps).unwrap_or(usize::MAX),
@@ -487,7 +511,11 @@ impl Unicycles {
                 let (set, (lo, hi), exact) = if player == CONTROL {
                     (rates(&m.actions), boxed(&p.u_lo, &p.u_hi), &p.actions)
                 } else {
-                    (rates(&m.disturbances), boxed(&p.d_lo, &p.d_hi), &p.disturbances)
+                    (
+                        rates(&m.disturbances),
+                        boxed(&p.d_lo, &p.d_hi),
+                        &p.disturbances,
+                    )
                 };
                 let exact: Vec<num_rational::BigRational> =
                     exact.iter().filter_map(|a| a.first().cloned()).collect();
@@ -528,7 +556,10 @@ impl Unicycles {
             dt,
             steps,
             max_steps,
-            actions: [m.actions.len(), if p.is_game() { m.disturbances.len() } else { 1 }],
+            actions: [
+                m.actions.len(),
+                if p.is_game() { m.disturbances.len() } else { 1 },
+            ],
             hinted,
         })
     }
@@ -546,7 +577,11 @@ impl Unicycles {
 
     /// Every hinted unit's track after `seq` (indices into `player`'s actions); `None` when
     /// an index is out of range.
-    fn tracks_after(&self, player: usize, seq: impl Iterator<Item = usize>) -> Option<(Vec<Track>, usize)> {
+    fn tracks_after(
+        &self,
+        player: usize,
+        seq: impl Iterator<Item = usize>,
+    ) -> Option<(Vec<Track>, usize)> {
         let mut tracks = vec![Track::START; self.units.len()];
         let mut k = 0usize;
         for a in seq {
@@ -616,7 +651,14 @@ impl Unicycles {
     /// < r cos(pi / J) (`tracks`: the hinted player's units after k steps). The directions
     /// are tried from `first` on (the order changes the work, not the answer); `Err(j)`: the
     /// first direction that fails.
-    fn inside_at(&self, pc: &Piece, player: usize, tracks: &[Track], k: usize, first: usize) -> Result<(), usize> {
+    fn inside_at(
+        &self,
+        pc: &Piece,
+        player: usize,
+        tracks: &[Track],
+        k: usize,
+        first: usize,
+    ) -> Result<(), usize> {
         if k > self.max_steps {
             return Err(first);
         }
@@ -703,7 +745,15 @@ impl Unicycles {
 
     /// A lower bound of d . x over the slab of step k for every state of the piece, with d
     /// the direction of bin `b`.
-    fn slab_lower(&self, pc: &Piece, player: usize, tracks: &[Track], k: usize, a: usize, b: usize) -> Option<Ival> {
+    fn slab_lower(
+        &self,
+        pc: &Piece,
+        player: usize,
+        tracks: &[Track],
+        k: usize,
+        a: usize,
+        b: usize,
+    ) -> Option<Ival> {
         let opposite = (b + BINS / 2) % BINS;
         let dn = *self.dirs.get(opposite)?;
         // inf d . q = -sup (-d) . q
@@ -763,7 +813,10 @@ mod tests {
         assert_eq!(one, vec![0]);
         let wrap: Vec<usize> = bins_of(ival::from_bounds(-0.001, 0.001).unwrap(), w).collect();
         assert_eq!(wrap, vec![BINS - 1, 0]);
-        assert_eq!(bins_of(ival::from_bounds(-10.0, 10.0).unwrap(), w).count(), BINS);
+        assert_eq!(
+            bins_of(ival::from_bounds(-10.0, 10.0).unwrap(), w).count(),
+            BINS
+        );
         assert_eq!(bins_of(ival::ENTIRE, w).count(), BINS);
     }
 
@@ -788,7 +841,11 @@ mod tests {
                     let a = (b as f64 + 0.5) * 2.0 * std::f64::consts::PI / BINS as f64;
                     let s = x * a.cos() + y * a.sin();
                     let bound = fan.bound(k + 1, ival::point(a).unwrap(), false, w).unwrap();
-                    assert!(s <= bound.sup() + 1e-6, "k {k} bin {b}: {s} > {}", bound.sup());
+                    assert!(
+                        s <= bound.sup() + 1e-6,
+                        "k {k} bin {b}: {s} > {}",
+                        bound.sup()
+                    );
                 }
             }
         }
