@@ -112,8 +112,8 @@ enum Cmd {
 enum ImportCmd {
     /// A value grid from numpy, hj_reachability or OptimizedDP (`.npy`, float32 or float64,
     /// C or Fortran order) or helperOC/ToolboxLS (`.mat` v5/v7): its shape must be the
-    /// problem's grid (nodes per axis, in the problem's axis order, both ends of every axis
-    /// included), optionally with one time axis first or last. Writes DIR/NAME.npy and the
+    /// problem's grid (nodes per axis, in the problem's axis order: both ends of a clamped
+    /// axis included, a periodic axis's n nodes without its upper end), optionally with one time axis first or last. Writes DIR/NAME.npy and the
     /// certificate, then runs `hjrl prove` unless `--no-prove`.
     Grid(ImportGridArgs),
     /// A SIREN-like MLP from an ONNX file (Gemm or MatMul + Add layers, each with an optional

@@ -97,12 +97,7 @@ type Angle = (f64, Ival, Ival);
 /// ends of a bin, known by enclosures `blo`, `bhi` and their cos and sin): 1 when the set may
 /// hold a multiple of 2 pi, else the larger end value (cos has no other interior maximum),
 /// each by cos(x - y) = cos x cos y + sin x sin y over the enclosures.
-fn sup_cos_gap(
-    a: Angle,
-    a2: Angle,
-    blo: (Ival, Ival, Ival),
-    bhi: (Ival, Ival, Ival),
-) -> f64 {
+fn sup_cos_gap(a: Angle, a2: Angle, blo: (Ival, Ival, Ival), bhi: (Ival, Ival, Ival)) -> f64 {
     let (Some(pa), Some(pa2)) = (ival::point(a.0), ival::point(a2.0)) else {
         return 1.0;
     };
