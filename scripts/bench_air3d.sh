@@ -14,7 +14,7 @@ cargo build --release --quiet
 echo "== hjrl solve"
 /usr/bin/time -f "solve: %e s wall" target/release/hjrl solve "$problem" -o "$out/air3d.cert.json"
 echo "== hjrl-verify"
-/usr/bin/time -f "verify: %e s wall" target/release/hjrl-verify "$out/air3d.cert.json" --quiet --json "$out/air3d.report.json" || true
+/usr/bin/time -f "verify: %e s wall" target/release/hjrl-verify "$out/air3d.cert.json" --quiet --json "$out/air3d.report.json" --cells-out "$out/cells.npy" || true
 grep -o '"verdict": *"[a-z]*"' "$out/air3d.report.json"
 echo "== hj_reachability on the same grid"
-.venv/bin/python scripts/compare_air3d.py "$problem" "$out/air3d.npy" "$out/compare.json"
+.venv/bin/python scripts/compare_air3d.py "$problem" "$out/air3d.npy" "$out/compare.json" "$out/cells.npy"

@@ -74,8 +74,9 @@ fn adversary(kind: usize, j: usize, lo: f64, hi: f64, rng: &mut Rng) -> f64 {
     }
 }
 
-/// Solves `doc` and checks its decided cells by simulation; returns (inside, outside) cells.
-fn check_by_simulation(dir: &Path, name: &str, doc: &Value) -> (usize, usize) {
+/// Solves `doc` and checks its decided cells by simulation; returns (inside, outside) cells
+/// and the decided cells on the seam of a periodic heading (node n - 1 to node 0).
+fn check_by_simulation(dir: &Path, name: &str, doc: &Value) -> (usize, usize, usize) {
     let problem = dir.join(format!("{name}.json"));
     write_json(&problem, doc);
     let cert = solve(&problem, dir, name, &["--max-sign-mismatches", "1000000"]);
@@ -119,22 +120,21 @@ fn check_by_simulation(dir: &Path, name: &str, doc: &Value) -> (usize, usize) {
                 a["nodes"].as_u64().unwrap() as usize,
             );
             let periodic = a.get("boundary").is_some_and(|b| b == "periodic");
-            (
-                lo,
-                if periodic {
-                    (hi - lo) / n as f64
-                } else {
-                    (hi - lo) / (n - 1) as f64
-                },
-                n,
-            )
+            // a periodic axis has n cells (the seam cell joins node n - 1 to node 0)
+            if periodic {
+                (lo, (hi - lo) / n as f64, n)
+            } else {
+                (lo, (hi - lo) / (n - 1) as f64, n - 1)
+            }
         })
         .collect();
-    let cells: Vec<usize> = geom.iter().map(|g| g.2 - 1).collect();
+    let cells: Vec<usize> = geom.iter().map(|g| g.2).collect();
     assert_eq!(h.cells as usize, cells.iter().product::<usize>());
     let (mut t, mut w) = (0usize, 0usize);
     let mut rng = Rng(7);
     let (mut inside, mut outside) = (0, 0);
+    let heading_periodic = axes[2].get("boundary").is_some_and(|b| b == "periodic");
+    let mut seam_decided = 0usize;
     let sub = 20; // RK4 steps per scheme step
     for flat in 0..h.cells as usize {
         let tok = h.tokens[t];
@@ -154,6 +154,7 @@ fn check_by_simulation(dir: &Path, name: &str, doc: &Value) -> (usize, usize) {
             flat / cells[2] % cells[1],
             flat % cells[2],
         ];
+        seam_decided += usize::from(idx[2] + 1 == cells[2] && heading_periodic);
         let is_inside = tok == INSIDE;
         // who follows the witness: inside the reaching player (reach: u, avoid: d)
         let hinted_is_u = is_inside != avoid;
@@ -203,7 +204,7 @@ fn check_by_simulation(dir: &Path, name: &str, doc: &Value) -> (usize, usize) {
         }
     }
     assert_eq!((t, w), (h.tokens.len(), h.words.len()));
-    (inside, outside)
+    (inside, outside, seam_decided)
 }
 
 fn shrunk(name: &str, nodes: [u64; 3]) -> Value {
@@ -226,8 +227,10 @@ fn air3d_sign_proofs_hold_under_sampled_inputs() {
     for mode in ["avoid", "reach"] {
         let mut doc = shrunk("air3d", [14, 11, 13]);
         doc["mode"] = json!(mode);
-        let (i, o) = check_by_simulation(dir.path(), &format!("air-{mode}"), &doc);
+        let (i, o, seam) = check_by_simulation(dir.path(), &format!("air-{mode}"), &doc);
         assert!(i > 0 && o > 0, "{mode}: inside {i}, outside {o}");
+        // the periodic heading's seam cells are classified too (and were simulated)
+        assert!(seam > 0, "{mode}: no seam cell decided");
     }
 }
 
@@ -255,7 +258,7 @@ fn dubins_sign_proofs_hold_under_sampled_inputs() {
         ));
     }
     for (name, doc) in cases {
-        let (i, o) = check_by_simulation(dir.path(), name, &doc);
+        let (i, o, _) = check_by_simulation(dir.path(), name, &doc);
         assert!(i > 0, "{name}: no inside cell");
         if name != "dub-inf" {
             assert!(o > 0, "{name}: no outside cell");

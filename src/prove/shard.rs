@@ -108,7 +108,7 @@ pub fn prove_slice(
         Ok::<(), ProveError>(())
     };
     if sign_searched {
-        let cells = shard.range(m.shape.iter().map(|&s| s.saturating_sub(1)).product());
+        let cells = shard.range(m.cell_count());
         if let Some(h) = find_sign(&loaded, &m, opts.sign_depth, cells.clone()) {
             part("hints.sign", "sign", cells, sign_hint::encode(&h))?;
         }
@@ -265,7 +265,7 @@ pub fn merge(
     let all = read_manifests(manifests, &loaded, limits)?;
     let mut cert = loaded.cert.clone();
     let mut out = Proved::nothing(all[0].1.sign_searched);
-    let cells: usize = m.shape.iter().map(|&s| s.saturating_sub(1)).product();
+    let cells: usize = m.cell_count();
     if all[0].1.parts.iter().any(|p| p.role == "hints.sign") {
         let mut h = sign_hint::SignHint {
             dim: loaded.problem.dim as u32,

@@ -119,8 +119,8 @@ impl SignProver {
     /// a hint of their trees only, whose `cells` is their number. Each cell's tree is the
     /// one the whole run writes, so the slices' hints concatenated in order are its hint.
     pub fn prove_cells(&self, m: &IntervalModel, cells: std::ops::Range<usize>) -> SignHint {
-        let shape: Vec<usize> = m.shape.iter().map(|&s| s.saturating_sub(1)).collect();
-        let total: usize = shape.iter().product();
+        let shape = m.cell_shape();
+        let total = m.cell_count();
         let cells = cells.start.min(total)..cells.end.min(total);
         let count = cells.len();
         let per_cell: Vec<(Vec<u8>, Vec<u32>)> = cells

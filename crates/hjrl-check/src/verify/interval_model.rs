@@ -286,6 +286,45 @@ impl IntervalModel {
         }
     }
 
+    /// The cells of the multilinear interpolant per axis: n_k - 1 between the nodes of a
+    /// clamped axis, n_k around a periodic one (its seam cell joins node n_k - 1 to node 0,
+    /// so the cells cover the whole period).
+    pub fn cell_shape(&self) -> Vec<usize> {
+        self.shape
+            .iter()
+            .zip(&self.periodic)
+            .map(|(&n, &p)| if p { n } else { n.saturating_sub(1) })
+            .collect()
+    }
+
+    /// The number of cells, [`IntervalModel::cell_shape`]'s product (saturating).
+    pub fn cell_count(&self) -> usize {
+        self.cell_shape()
+            .iter()
+            .fold(1usize, |c, &k| c.saturating_mul(k))
+    }
+
+    /// The flat node indices of the 2^dim vertices of cell `idx` (vertex bit k set: the
+    /// upper node on axis k), in vertex order; on the seam cell of a periodic axis the
+    /// upper node is node 0. `idx` must be a cell of [`IntervalModel::cell_shape`].
+    pub fn cell_vertices(&self, idx: &[usize]) -> Vec<usize> {
+        let base: usize = idx.iter().zip(&self.strides).map(|(i, s)| i * s).sum();
+        let step = |k: usize| -> (bool, usize) {
+            let n = self.shape[k];
+            (idx[k] + 1 >= n, (n - 1) * self.strides[k])
+        };
+        (0..1usize << self.dim)
+            .map(|vert| {
+                (0..self.dim)
+                    .filter(|k| vert >> k & 1 == 1)
+                    .fold(base, |i, k| match step(k) {
+                        (true, back) => i - back,
+                        (false, _) => i + self.strides[k],
+                    })
+            })
+            .collect()
+    }
+
     /// Disturbances per control (the pairs are a = u * nd + d).
     pub fn nd(&self) -> usize {
         self.disturbances.len().max(1)
@@ -382,6 +421,21 @@ pub(crate) mod tests {
             "grid":{{"axes":[{{"lo":"-2.5","hi":"2.5","nodes":{n}}},{{"lo":"-2.5","hi":"2.5","nodes":{n}}}],"boundary":"clamp"}}}}"#
         );
         serde_json::from_str(&text).unwrap()
+    }
+
+    #[test]
+    fn cells_wrap_the_seam_of_a_periodic_axis() {
+        let mut m = IntervalModel::new(
+            &ProblemModel::from_format(&di_problem(4), &Limits::default()).unwrap(),
+        );
+        // 4 x 4 nodes, strides (4, 1): 3 x 3 cells clamped
+        assert_eq!((m.cell_shape(), m.cell_count()), (vec![3, 3], 9));
+        assert_eq!(m.cell_vertices(&[2, 2]), vec![10, 14, 11, 15]);
+        // axis 1 periodic: 4 cells on it, the last one joins node 3 to node 0
+        m.periodic = vec![false, true];
+        assert_eq!((m.cell_shape(), m.cell_count()), (vec![3, 4], 12));
+        assert_eq!(m.cell_vertices(&[1, 2]), vec![6, 10, 7, 11]);
+        assert_eq!(m.cell_vertices(&[1, 3]), vec![7, 11, 4, 8]);
     }
 
     #[test]

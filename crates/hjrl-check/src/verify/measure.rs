@@ -82,9 +82,9 @@ fn sign_inputs(
     Some((claim, hint))
 }
 
-/// The cells of `m`'s sign check (n_k - 1 per axis).
+/// The cells of `m`'s sign check ([`IntervalModel::cell_shape`]).
 fn sign_cells(m: &IntervalModel) -> usize {
-    m.shape.iter().map(|&s| s.saturating_sub(1)).product()
+    m.cell_count()
 }
 
 /// The tally of `r` (cells from `first`), and the classes when `shard` is the whole run.
@@ -243,8 +243,7 @@ fn outcome_fits(o: &Outcome, cells: usize, n: usize) -> bool {
 /// Whether a merged sign tally fits `m`'s cells (shape, indices, pieces).
 fn tally_fits(t: &SignTally, m: &IntervalModel) -> bool {
     let cells = sign_cells(m);
-    let shape: Vec<usize> = m.shape.iter().map(|&s| s.saturating_sub(1)).collect();
-    t.shape == shape
+    t.shape == m.cell_shape()
         && t.depth <= 16
         && t.rejected.as_ref().is_none_or(|e| e.cell < cells)
         && t.mismatches.iter().all(|(c, pm)| {

@@ -349,11 +349,11 @@ fn with_threads<T: Send>(
     }
 }
 
-/// The grid's cells (n_k - 1 per axis), saturating.
+/// The grid's cells ([`IntervalModel::cell_shape`]), saturating.
 fn cell_count(m: &IntervalModel) -> u64 {
-    m.shape
+    m.cell_shape()
         .iter()
-        .fold(1u64, |c, &s| c.saturating_mul(s.saturating_sub(1) as u64))
+        .fold(1u64, |c, &s| c.saturating_mul(s as u64))
 }
 
 /// The size of the sign check of `m` (`piece_bound`: the work of one bound of the value).

@@ -30,7 +30,7 @@ const LISTED: usize = 20;
 pub struct SignResult {
     /// `None` when the problem is out of the classifier's scope (with the reason)
     pub cells: Result<Vec<crate::verify::sign::CellResult>, Unsupported>,
-    /// cell grid shape (n_k - 1 per axis)
+    /// cell grid shape (n_k - 1 per clamped axis, n_k per periodic one)
     pub shape: Vec<usize>,
     pub depth: u32,
     pub outside_proved: bool,
@@ -78,7 +78,7 @@ pub fn compute_slice(
     cells: std::ops::Range<usize>,
 ) -> SignResult {
     let zeta: BigRational = zero_tolerance(claim).to_rational();
-    let shape: Vec<usize> = m.shape.iter().map(|&s| s - 1).collect();
+    let shape = m.cell_shape();
     classified(Classifier::new(p, m), shape, hint, |c, src| {
         c.run(m, v, m.cost, &zeta, stop_after, src, cells)
     })
@@ -88,7 +88,7 @@ pub fn compute_slice(
 /// slice, or all of them), mergeable in cell order ([`SignTally::merge`]).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SignTally {
-    /// the cell grid's shape (n_k - 1 per axis)
+    /// the cell grid's shape (n_k - 1 per clamped axis, n_k per periodic one)
     pub shape: Vec<usize>,
     pub depth: u32,
     pub outside_proved: bool,
@@ -220,7 +220,7 @@ pub fn missing_hint_row(
     allow_undecided: bool,
 ) -> CheckReport {
     if let Err(why) = Classifier::scope(p) {
-        let cells: usize = m.shape.iter().map(|&s| s.saturating_sub(1)).product();
+        let cells: usize = m.cell_count();
         return nothing_decided(
             claim,
             unsupported_reason(&why),
@@ -586,7 +586,7 @@ pub fn compute_network(
     use crate::verify::network::forward::NetEval;
     use crate::verify::network::partition::{CellBox, RoiCells};
     let zeta: BigRational = zero_tolerance(claim).to_rational();
-    let shape: Vec<usize> = m.shape.iter().map(|&s| s - 1).collect();
+    let shape = m.cell_shape();
     let eval = NetEval::new(net, m.dim);
     let grid = RoiCells::new(p, &shape);
     let strides: Vec<usize> = {

@@ -135,8 +135,9 @@ pub fn effective_depth(n: usize, requested: u32) -> u32 {
 pub enum Unsupported {
     NotNilpotent,
     Avoid,
-    /// A nonlinear system, a game or a periodic axis: no exact flow of the continuous
-    /// system over R^n is available.
+    /// No proof method applies: a linear system with a game or a periodic axis (its exact
+    /// flow is over R^n, unwrapped, and has no disturbance), or a unicycle problem outside
+    /// [`unicycle::scope`] (a target not on the position axes, a periodic position axis).
     Nonlinear,
 }
 

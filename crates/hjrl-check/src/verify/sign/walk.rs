@@ -7,23 +7,28 @@ use crate::format::sign_hint::SignHint;
 
 /// The value bounds of the multilinear interpolant on a piece: [min, max] over the piece's
 /// corners (a multilinear function on a box attains its extremes at corners), each corner
-/// value enclosed in interval arithmetic from the exact vertex values.
+/// value enclosed in interval arithmetic from the exact vertex values. `verts`: the flat
+/// node indices of the cell's 2^n vertices ([`IntervalModel::cell_vertices`], which wraps
+/// the seam of a periodic axis).
 pub(super) fn piece_bounds(
     values: &[Ival],
-    strides: &[usize],
-    base: usize,
+    verts: &[usize],
     n: usize,
     level: u32,
     local: &[u64],
 ) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    let value = |vert: usize| {
+        verts
+            .get(vert)
+            .and_then(|&i| values.get(i))
+            .copied()
+            .unwrap_or(ival::ENTIRE)
+    };
     if level == 0 {
         // the piece is the cell: its corners are the vertices (2^n look-ups, not 4^n)
         for vert in 0..(1usize << n) {
-            let idx = (0..n)
-                .filter(|k| vert >> k & 1 == 1)
-                .fold(base, |i, k| i + strides[k]);
-            let v = values.get(idx).copied().unwrap_or(ival::ENTIRE);
+            let v = value(vert);
             lo = lo.min(v.inf());
             hi = hi.max(v.sup());
         }
@@ -41,16 +46,14 @@ pub(super) fn piece_bounds(
         let mut v = ival::ZERO;
         for vert in 0..(1usize << n) {
             let mut w = ival::ONE;
-            let mut idx = base;
             for k in 0..n {
                 if vert >> k & 1 == 1 {
                     w *= t[k];
-                    idx += strides[k];
                 } else {
                     w *= ival::ONE - t[k];
                 }
             }
-            v = w.mul_add(values.get(idx).copied().unwrap_or(ival::ENTIRE), v);
+            v = w.mul_add(value(vert), v);
         }
         lo = lo.min(v.inf());
         hi = hi.max(v.sup());
@@ -156,8 +159,8 @@ impl Classifier {
         source: (&SignHint, &HintIndex),
         cells: std::ops::Range<usize>,
     ) -> Classified {
-        let bound = |_: &[usize], base: usize, level: u32, local: &[u64]| {
-            piece_bounds(values, &m.strides, base, self.n, level, local)
+        let bound = |idx: &[usize], _: usize, level: u32, local: &[u64]| {
+            piece_bounds(values, &m.cell_vertices(idx), self.n, level, local)
         };
         self.run_with(m, cost, zeta, &bound, stop_after, source, cells)
     }
@@ -180,8 +183,8 @@ impl Classifier {
         source: (&SignHint, &HintIndex),
         range: std::ops::Range<usize>,
     ) -> Classified {
-        let cell_shape: Vec<usize> = m.shape.iter().map(|&s| s.saturating_sub(1)).collect();
-        let cells: usize = range.end.min(cell_shape.iter().product());
+        let cell_shape = m.cell_shape();
+        let cells: usize = range.end.min(m.cell_count());
         let depth = source.1.depth;
         let mut out = Classified {
             cells: Vec::new(),
