@@ -502,3 +502,64 @@ fn the_budget_counts_every_disturbance() {
     }
     assert!(works[1] >= 7 * works[0], "{works:?}");
 }
+
+/// `hjrl experiment air3d` on a shrunk preset: the certificate it writes verifies (its claims
+/// tightened to what the checker proves, `max_sign_mismatches` among them), its summary's
+/// cell counts are the report's and cover every cell (the heading's seam included), and the
+/// pictures and the cell map exist.
+#[test]
+fn experiment_air3d_solves_proves_verifies_and_draws() {
+    let dir = tempdir();
+    let mut doc = read_json(&preset("air3d"));
+    for (ax, n) in doc["grid"]["axes"]
+        .as_array_mut()
+        .unwrap()
+        .iter_mut()
+        .zip([12, 9, 10])
+    {
+        ax["nodes"] = json!(n);
+    }
+    let problem = dir.path().join("air.json");
+    write_json(&problem, &doc);
+    let out = dir.path().join("exp");
+    let o = run(hjrl()
+        .args(["experiment", "air3d", "--out"])
+        .arg(&out)
+        .arg("--problem")
+        .arg(&problem));
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    let s = read_json(&out.join("air3d.json"));
+    assert_eq!(s["verdict"], "verified", "{s}");
+    assert_eq!(s["cells"], json!([11, 8, 10]), "the periodic heading has 10 cells");
+    let counts = &s["sign"]["cells"];
+    let total: u64 = ["inside", "outside", "undecided", "mixed"]
+        .iter()
+        .map(|k| counts[k].as_u64().unwrap())
+        .sum();
+    assert_eq!(total, 11 * 8 * 10, "{counts}");
+    assert!(counts["inside"].as_u64().unwrap() > 0 && counts["outside"].as_u64().unwrap() > 0);
+    // the certificate verifies on its own, through the binary
+    let (c, r, t) = verify_json(&out.join("air3d.cert.json"));
+    assert_eq!(c, 0, "{t}");
+    let row = r["checks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"] == "sign")
+        .unwrap();
+    assert_eq!(&row["cells"], counts, "the summary is the report's");
+    // cells.npy: int8, one byte per cell after the header (C order)
+    let bytes = std::fs::read(out.join("cells.npy")).unwrap();
+    let header = String::from_utf8_lossy(&bytes[..bytes.len().min(128)]).to_string();
+    assert!(header.contains("'|i1'") && header.contains("(11, 8, 10)"), "{header}");
+    let classes = &bytes[bytes.len() - 11 * 8 * 10..];
+    assert_eq!(
+        classes.iter().filter(|&&c| c == 1).count() as u64,
+        counts["inside"].as_u64().unwrap()
+    );
+    for k in [0, 2, 5, 7] {
+        for png in [format!("value_slice{k}.png"), format!("cells_slice{k}.png")] {
+            assert!(out.join(&png).exists(), "{png}");
+        }
+    }
+}

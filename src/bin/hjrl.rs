@@ -307,6 +307,21 @@ enum ExperimentCmd {
         #[arg(long, default_value_t = hjrl::prove::DEFAULT_SIGN_DEPTH)]
         sign_depth: u32,
     },
+    /// Air3D (issue 18): solved, sign proofs searched, claims tightened to what the checker
+    /// proves, verified, and drawn (the value at four headings beside the cell verdicts);
+    /// DIR/air3d.json, DIR/air3d.md, DIR/cells.npy. No network yet (the trainer refuses
+    /// games).
+    Air3d {
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// A 3D problem to run instead of the preset (heading on axis 2).
+        #[arg(long)]
+        problem: Option<PathBuf>,
+        /// Bisection depth of the `sign` proofs [default: `hjrl prove`'s for the problem, 0].
+        #[arg(long)]
+        sign_depth: Option<u32>,
+    },
     /// Stage II: the 201x201 grid and a TD-trained SIREN (the paper's budget by default),
     /// both certified and verified, compared (max/mean |W - V|), drawn (the three heatmaps,
     /// the loss curves); DIR/stage2.json. Resumes an interrupted training in DIR.
@@ -920,6 +935,23 @@ fn main() -> ExitCode {
                 sign_depth,
             };
             hjrl::experiment::stage1::run(&o)
+                .map(|md| println!("wrote {}", md.display()))
+                .map_err(Failure::Other)
+        }
+        Cmd::Experiment {
+            which:
+                ExperimentCmd::Air3d {
+                    out,
+                    problem,
+                    sign_depth,
+                },
+        } => {
+            let o = hjrl::experiment::air3d::Options {
+                out,
+                problem,
+                sign_depth,
+            };
+            hjrl::experiment::air3d::run(&o)
                 .map(|md| println!("wrote {}", md.display()))
                 .map_err(Failure::Other)
         }

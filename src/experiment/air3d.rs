@@ -1,0 +1,223 @@
+//! `hjrl experiment air3d` (issue 18): Air3D solved, its sign proofs searched, the
+//! certificate's claims tightened to what the checker proves, verified, and drawn: the
+//! value's slices at four headings beside the checker's cell verdicts on the same slices;
+//! DIR/air3d.json and DIR/air3d.md. Any 3D problem with the heading on axis 2 may replace
+//! the preset (`--problem`, what the tests use at a small size). No network is trained:
+//! the TD trainer refuses games and periodic axes (said in the summary).
+
+use super::plot;
+use crate::format::limits::Limits;
+use crate::format::parse_json;
+use crate::format::problem_model::ProblemModel;
+use crate::format::problem_v1::Problem;
+use crate::format::report_v1::Report as WireReport;
+use crate::solve::{self, write_cert, SolveOptions};
+use crate::verify;
+use crate::verify::interval_model::IntervalModel;
+use anyhow::Context;
+use serde_json::json;
+use std::path::{Path, PathBuf};
+
+const AIR3D: &str = include_str!("../../certificates/problems/air3d.json");
+
+/// Options of the experiment.
+pub struct Options {
+    pub out: PathBuf,
+    /// A problem to run instead of the preset (3D, heading on axis 2).
+    pub problem: Option<PathBuf>,
+    /// The sign search's depth (`None`: `hjrl prove`'s default for the problem).
+    pub sign_depth: Option<u32>,
+}
+
+/// The problem the experiment runs, parsed and modelled.
+fn load(o: &Options) -> anyhow::Result<(Problem, ProblemModel)> {
+    let text = match &o.problem {
+        Some(p) => std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?,
+        None => AIR3D.as_bytes().to_vec(),
+    };
+    let name = o
+        .problem
+        .as_ref()
+        .map_or("the air3d preset".into(), |p| p.display().to_string());
+    let problem: Problem = parse_json(&text).map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
+    let model = ProblemModel::from_format(&problem, &Limits::default())
+        .map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
+    if model.dim != 3 {
+        anyhow::bail!(
+            "{name}: the experiment draws heading slices of a 3D problem, not {}D",
+            model.dim
+        );
+    }
+    Ok((problem, model))
+}
+
+/// The sign row's counts and areas, or null.
+fn sign_row(r: &WireReport) -> serde_json::Value {
+    r.checks
+        .iter()
+        .find(|c| c.name == "sign")
+        .map(|c| json!({"status": c.status, "cells": c.cells, "area_fraction": c.area_fraction}))
+        .unwrap_or(serde_json::Value::Null)
+}
+
+/// Seconds of `f`.
+fn timed<T>(f: impl FnOnce() -> anyhow::Result<T>) -> anyhow::Result<(T, f64)> {
+    let t = std::time::Instant::now();
+    let v = f()?;
+    Ok((v, t.elapsed().as_secs_f64()))
+}
+
+/// Draws heading slice `k` (node k for the value, cell k for the verdicts).
+#[allow(clippy::too_many_arguments)]
+fn draw_slice(
+    out: &Path,
+    k: usize,
+    values: &[f64],
+    shape: &[usize],
+    cells: &(Vec<usize>, Vec<i8>),
+    extent: (f64, f64, f64, f64),
+    theta: f64,
+) -> anyhow::Result<Vec<String>> {
+    let (nx, ny, nz) = (shape[0], shape[1], shape[2]);
+    let at = |i: usize, j: usize| values[(i * ny + j) * nz + k];
+    let plane: Vec<f64> = (0..nx * ny).map(|f| at(f / ny, f % ny)).collect();
+    let (hx, hy) = (
+        (extent.1 - extent.0) / (nx - 1) as f64,
+        (extent.3 - extent.2) / (ny - 1) as f64,
+    );
+    // the zero level of the slice: its cells with vertices of both signs
+    let mut contour = Vec::new();
+    for (i, j) in (0..nx - 1).flat_map(|i| (0..ny - 1).map(move |j| (i, j))) {
+        let neg = [(0, 0), (1, 0), (0, 1), (1, 1)]
+            .iter()
+            .filter(|(a, b)| at(i + a, j + b) < 0.0)
+            .count();
+        if neg > 0 && neg < 4 {
+            let x = extent.0 + (i as f64 + 0.5) * hx;
+            contour.push((x, extent.2 + (j as f64 + 0.5) * hy));
+        }
+    }
+    let value_png = format!("value_slice{k}.png");
+    plot::heatmap(
+        &out.join(&value_png),
+        &format!("value V at heading node {k} (theta {theta:.3}; black: V = 0)"),
+        (nx, ny),
+        &plane,
+        extent,
+        ("x (pursuer relative, evader frame)", "y"),
+        &contour,
+    )?;
+    let (cs, classes) = cells;
+    let (cx, cy, cz) = (cs[0], cs[1], cs[2]);
+    let cplane: Vec<i8> = (0..cx * cy)
+        .map(|f| classes.get(f * cz + k).copied().unwrap_or(0))
+        .collect();
+    let cells_png = format!("cells_slice{k}.png");
+    plot::cell_map(
+        &out.join(&cells_png),
+        &format!("hjrl-verify cell verdicts, heading cell {k} (from theta {theta:.3})"),
+        (cx, cy),
+        &cplane,
+        extent,
+        &[],
+    )?;
+    Ok(vec![value_png, cells_png])
+}
+
+/// Runs the experiment; writes everything into `o.out`; returns the path of air3d.md.
+pub fn run(o: &Options) -> anyhow::Result<PathBuf> {
+    std::fs::create_dir_all(&o.out)
+        .with_context(|| format!("cannot create {}", o.out.display()))?;
+    let (problem, model) = load(o)?;
+    let (sol, solve_s) = timed(|| {
+        Ok(solve::solve(
+            &model,
+            &SolveOptions::from_model(&model),
+            &|_, _| {},
+        )?)
+    })?;
+    let cert = o.out.join("air3d.cert.json");
+    write_cert::write_certificate(&cert, &problem, &sol, &write_cert::ClaimOptions::default())
+        .with_context(|| format!("cannot write {}", cert.display()))?;
+    let prove_opts = crate::prove::ProveOptions {
+        sign_depth: o.sign_depth,
+        tighten: true,
+        ..Default::default()
+    };
+    let (_, prove_s) = timed(|| {
+        crate::prove::prove(&cert, &prove_opts, &Limits::default())
+            .map_err(|e| anyhow::anyhow!("hjrl prove {}: {e}", cert.display()))
+    })?;
+    let opts = verify::Options {
+        classify_all: true,
+        ..Default::default()
+    };
+    let (report, verify_s) =
+        timed(|| verify::run(&cert, &opts).map_err(|e| anyhow::anyhow!("{e}")))?;
+    let wire = report.to_wire();
+    write_cert::write_atomic(
+        &o.out.join("air3d.report.json"),
+        (serde_json::to_string_pretty(&wire)? + "\n").as_bytes(),
+    )?;
+    let cells = report.cells.clone().ok_or_else(|| {
+        anyhow::anyhow!("the checker classified no cells (see the sign row of air3d.report.json)")
+    })?;
+    let payload: Vec<u8> = cells.1.iter().map(|&c| c.to_le_bytes()[0]).collect();
+    write_cert::write_atomic(
+        &o.out.join("cells.npy"),
+        &crate::format::npy::encode(crate::format::npy::Dtype::I8, &cells.0, &payload),
+    )?;
+    let im = IntervalModel::new(&model);
+    let f = |q: &num_rational::BigRational| num_traits::ToPrimitive::to_f64(q).unwrap_or(0.0);
+    let extent = (
+        f(&model.axes[0].lo),
+        f(&model.axes[0].hi),
+        f(&model.axes[1].lo),
+        f(&model.axes[1].hi),
+    );
+    let (lo2, h2) = (f(&model.axes[2].lo), f(&im.h_exact[2]));
+    let nz = im.shape[2];
+    let mut pictures = Vec::new();
+    for k in [0, nz / 4, nz / 2, 3 * nz / 4]
+        .into_iter()
+        .filter(|&k| k < cells.0[2])
+    {
+        let theta = lo2 + h2 * k as f64;
+        pictures.extend(draw_slice(
+            &o.out,
+            k,
+            &sol.values,
+            &im.shape,
+            &cells,
+            extent,
+            theta,
+        )?);
+    }
+    pictures.dedup();
+    let summary = json!({
+        "problem": problem.name, "grid": im.shape, "cells": cells.0,
+        "verdict": wire.verdict, "sign": sign_row(&wire),
+        "seconds": {"solve": solve_s, "prove": prove_s, "verify": verify_s},
+        "sign_depth": o.sign_depth.unwrap_or(crate::prove::default_depth(&model)),
+        "network": "not trained: hjrl train refuses games and periodic axes (issue 18, not yet)",
+        "pictures": pictures,
+    });
+    write_cert::write_atomic(
+        &o.out.join("air3d.json"),
+        (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
+    )?;
+    let md = format!(
+        "# {}\n\nGrid {:?} (cells {:?}); solve {solve_s:.2} s, prove (sign proofs and `--tighten`) {prove_s:.1} s, verify {verify_s:.1} s; verdict `{:?}`.\n\n\
+Sign row: {}\n\nPictures (value slice beside the cell verdicts of the same heading): {}.\n\n\
+No network: `hjrl train` refuses games and periodic axes so far.\n",
+        problem.name.as_deref().unwrap_or("air3d"),
+        im.shape,
+        cells.0,
+        wire.verdict,
+        sign_row(&wire),
+        pictures.join(", "),
+    );
+    let path = o.out.join("air3d.md");
+    write_cert::write_atomic(&path, md.as_bytes())?;
+    Ok(path)
+}
