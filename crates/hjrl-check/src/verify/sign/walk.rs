@@ -46,11 +46,11 @@ pub(super) fn piece_bounds(
         let mut v = ival::ZERO;
         for vert in 0..(1usize << n) {
             let mut w = ival::ONE;
-            for k in 0..n {
+            for (k, &tk) in t.iter().enumerate() {
                 if vert >> k & 1 == 1 {
-                    w *= t[k];
+                    w *= tk;
                 } else {
-                    w *= ival::ONE - t[k];
+                    w *= ival::ONE - tk;
                 }
             }
             v = w.mul_add(value(vert), v);
