@@ -530,7 +530,11 @@ fn experiment_air3d_solves_proves_verifies_and_draws() {
     assert_eq!(code(&o), 0, "{}", text(&o));
     let s = read_json(&out.join("air3d.json"));
     assert_eq!(s["verdict"], "verified", "{s}");
-    assert_eq!(s["cells"], json!([11, 8, 10]), "the periodic heading has 10 cells");
+    assert_eq!(
+        s["cells"],
+        json!([11, 8, 10]),
+        "the periodic heading has 10 cells"
+    );
     let counts = &s["sign"]["cells"];
     let total: u64 = ["inside", "outside", "undecided", "mixed"]
         .iter()
@@ -551,7 +555,10 @@ fn experiment_air3d_solves_proves_verifies_and_draws() {
     // cells.npy: int8, one byte per cell after the header (C order)
     let bytes = std::fs::read(out.join("cells.npy")).unwrap();
     let header = String::from_utf8_lossy(&bytes[..bytes.len().min(128)]).to_string();
-    assert!(header.contains("'|i1'") && header.contains("(11, 8, 10)"), "{header}");
+    assert!(
+        header.contains("'|i1'") && header.contains("(11, 8, 10)"),
+        "{header}"
+    );
     let classes = &bytes[bytes.len() - 11 * 8 * 10..];
     assert_eq!(
         classes.iter().filter(|&&c| c == 1).count() as u64,

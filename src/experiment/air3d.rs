@@ -67,17 +67,38 @@ fn timed<T>(f: impl FnOnce() -> anyhow::Result<T>) -> anyhow::Result<(T, f64)> {
     Ok((v, t.elapsed().as_secs_f64()))
 }
 
-/// Draws heading slice `k` (node k for the value, cell k for the verdicts).
-#[allow(clippy::too_many_arguments)]
+/// One heading slice: node k (the value) and cell k (the verdicts), the cells of the
+/// slice the report lists as mismatched.
+struct Slice<'a> {
+    k: usize,
+    theta: f64,
+    marks: &'a [(usize, usize)],
+}
+
+/// The (x, y) cells of heading cell `k` with a mismatched piece (the report's list).
+fn mismatched_on(r: &WireReport, k: usize) -> Vec<(usize, usize)> {
+    let mut v: Vec<(usize, usize)> = r
+        .checks
+        .iter()
+        .filter_map(|c| c.mismatches.as_ref())
+        .flatten()
+        .filter(|m| m.cell.get(2) == Some(&k))
+        .filter_map(|m| Some((*m.cell.first()?, *m.cell.get(1)?)))
+        .collect();
+    v.dedup();
+    v
+}
+
+/// Draws heading slice `s`: the value beside the cell verdicts.
 fn draw_slice(
     out: &Path,
-    k: usize,
+    s: &Slice<'_>,
     values: &[f64],
     shape: &[usize],
     cells: &(Vec<usize>, Vec<i8>),
     extent: (f64, f64, f64, f64),
-    theta: f64,
 ) -> anyhow::Result<Vec<String>> {
+    let (k, theta) = (s.k, s.theta);
     let (nx, ny, nz) = (shape[0], shape[1], shape[2]);
     let at = |i: usize, j: usize| values[(i * ny + j) * nz + k];
     let plane: Vec<f64> = (0..nx * ny).map(|f| at(f / ny, f % ny)).collect();
@@ -119,7 +140,7 @@ fn draw_slice(
         (cx, cy),
         &cplane,
         extent,
-        &[],
+        s.marks,
     )?;
     Ok(vec![value_png, cells_png])
 }
@@ -178,22 +199,28 @@ pub fn run(o: &Options) -> anyhow::Result<PathBuf> {
     let (lo2, h2) = (f(&model.axes[2].lo), f(&im.h_exact[2]));
     let nz = im.shape[2];
     let mut pictures = Vec::new();
-    for k in [0, nz / 4, nz / 2, 3 * nz / 4]
+    let mut slices: Vec<usize> = [0, nz / 4, nz / 2, 3 * nz / 4]
         .into_iter()
         .filter(|&k| k < cells.0[2])
-    {
+        .collect();
+    slices.dedup();
+    for k in slices {
         let theta = lo2 + h2 * k as f64;
+        let marks = mismatched_on(&wire, k);
+        let s = Slice {
+            k,
+            theta,
+            marks: &marks,
+        };
         pictures.extend(draw_slice(
             &o.out,
-            k,
+            &s,
             &sol.values,
             &im.shape,
             &cells,
             extent,
-            theta,
         )?);
     }
-    pictures.dedup();
     let summary = json!({
         "problem": problem.name, "grid": im.shape, "cells": cells.0,
         "verdict": wire.verdict, "sign": sign_row(&wire),

@@ -308,18 +308,20 @@ impl IntervalModel {
     /// upper node on axis k), in vertex order; on the seam cell of a periodic axis the
     /// upper node is node 0. `idx` must be a cell of [`IntervalModel::cell_shape`].
     pub fn cell_vertices(&self, idx: &[usize]) -> Vec<usize> {
+        debug_assert_eq!(idx.len(), self.dim);
         let base: usize = idx.iter().zip(&self.strides).map(|(i, s)| i * s).sum();
-        let step = |k: usize| -> (bool, usize) {
-            let n = self.shape[k];
-            (idx[k] + 1 >= n, (n - 1) * self.strides[k])
-        };
+        // the seam: the upper node is node 0, so subtract what `base` added on axis k
+        let seam = |k: usize| self.periodic[k] && idx[k] + 1 >= self.shape[k];
         (0..1usize << self.dim)
             .map(|vert| {
                 (0..self.dim)
                     .filter(|k| vert >> k & 1 == 1)
-                    .fold(base, |i, k| match step(k) {
-                        (true, back) => i - back,
-                        (false, _) => i + self.strides[k],
+                    .fold(base, |i, k| {
+                        if seam(k) {
+                            i - idx[k] * self.strides[k]
+                        } else {
+                            i + self.strides[k]
+                        }
                     })
             })
             .collect()

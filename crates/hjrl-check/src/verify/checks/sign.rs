@@ -298,7 +298,7 @@ fn unsupported_reason(why: &Unsupported) -> &'static str {
     match why {
         Unsupported::Avoid => "avoid mode is classified for finite horizons and targets in at most 2 coordinates only: with an infinite horizon no witness can show that a control avoids the target forever",
         Unsupported::NotNilpotent => "the system matrix A is not nilpotent: the exact flow this check needs is not implemented",
-        Unsupported::Nonlinear => "the system is nonlinear, a game or has a periodic axis: the validated simulation and flowpipe this check would need are not implemented yet",
+        Unsupported::Nonlinear => "no proof method applies: a linear system with a game or a periodic axis, or a unicycle system outside the unicycle proofs' scope (the target on the position axes, both clamped; proofs-notes/sign.md)",
     }
 }
 
