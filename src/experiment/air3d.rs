@@ -51,15 +51,6 @@ fn load(o: &Options) -> anyhow::Result<(Problem, ProblemModel)> {
     Ok((problem, model))
 }
 
-/// The sign row's counts and areas, or null.
-fn sign_row(r: &WireReport) -> serde_json::Value {
-    r.checks
-        .iter()
-        .find(|c| c.name == "sign")
-        .map(|c| json!({"status": c.status, "cells": c.cells, "area_fraction": c.area_fraction}))
-        .unwrap_or(serde_json::Value::Null)
-}
-
 /// Seconds of `f`.
 fn timed<T>(f: impl FnOnce() -> anyhow::Result<T>) -> anyhow::Result<(T, f64)> {
     let t = std::time::Instant::now();
@@ -223,7 +214,7 @@ pub fn run(o: &Options) -> anyhow::Result<PathBuf> {
     }
     let summary = json!({
         "problem": problem.name, "grid": im.shape, "cells": cells.0,
-        "verdict": wire.verdict, "sign": sign_row(&wire),
+        "verdict": wire.verdict, "sign": super::stage1::sign_counts(&wire),
         "seconds": {"solve": solve_s, "prove": prove_s, "verify": verify_s},
         "sign_depth": o.sign_depth.unwrap_or(crate::prove::default_depth(&model)),
         "network": "not trained: hjrl train refuses games and periodic axes (issue 18, not yet)",
@@ -241,7 +232,7 @@ No network: `hjrl train` refuses games and periodic axes so far.\n",
         im.shape,
         cells.0,
         wire.verdict,
-        sign_row(&wire),
+        super::stage1::sign_counts(&wire),
         pictures.join(", "),
     );
     let path = o.out.join("air3d.md");

@@ -89,7 +89,8 @@ fn solve_and_verify(name: &str, text: &str, o: &Options) -> anyhow::Result<(Prob
     ))
 }
 
-fn sign_counts(r: &WireReport) -> serde_json::Value {
+/// The sign row's counts, areas and status, or null.
+pub(super) fn sign_counts(r: &WireReport) -> serde_json::Value {
     r.checks
         .iter()
         .find(|c| c.name == "sign")
