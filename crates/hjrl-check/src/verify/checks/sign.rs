@@ -641,7 +641,7 @@ pub fn compute_network(
         crate::verify::exact::enclose(&zeta).inf(),
     );
     let refine = network_refine(shape.len());
-    let bound = |idx: &[usize], _base: usize, level: u32, local: &[u64]| {
+    let bound = |idx: &[usize], _verts: &[usize], level: u32, local: &[u64]| {
         let cell: usize = idx.iter().zip(&strides).map(|(i, s)| i * s).sum();
         let piece = CellBox {
             cell,

@@ -75,15 +75,17 @@ pub struct Classified {
     pub rejected: Option<HintError>,
 }
 
-/// Bounds (lo, hi) of the value on a piece: (cell multi-index, its base node, level, local).
-pub type PieceBound<'a> = dyn Fn(&[usize], usize, u32, &[u64]) -> (f64, f64) + Sync + 'a;
+/// Bounds (lo, hi) of the value on a piece: (cell multi-index, the flat node indices of its
+/// vertices ([`IntervalModel::cell_vertices`]), level, local).
+pub type PieceBound<'a> = dyn Fn(&[usize], &[usize], u32, &[u64]) -> (f64, f64) + Sync + 'a;
 
 /// What one cell's walk carries.
 pub(super) struct Walk<'a> {
     cost: CostKind,
     zeta: &'a BigRational,
     pub(super) idx: &'a [usize],
-    base: usize,
+    /// the cell's vertices, the seam of a periodic axis wrapped
+    verts: &'a [usize],
     bound: &'a PieceBound<'a>,
     /// the area unit (and the deepest level a piece may have)
     pub(super) depth: u32,
@@ -159,13 +161,13 @@ impl Classifier {
         source: (&SignHint, &HintIndex),
         cells: std::ops::Range<usize>,
     ) -> Classified {
-        let bound = |idx: &[usize], _: usize, level: u32, local: &[u64]| {
-            piece_bounds(values, &m.cell_vertices(idx), self.n, level, local)
+        let bound = |_: &[usize], verts: &[usize], level: u32, local: &[u64]| {
+            piece_bounds(values, verts, self.n, level, local)
         };
         self.run_with(m, cost, zeta, &bound, stop_after, source, cells)
     }
 
-    /// [`Classifier::run`] for any value: `bound(cell, base node, level, local)` returns
+    /// [`Classifier::run`] for any value: `bound(cell, vertices, level, local)` returns
     /// (lo, hi) with lo <= V <= hi on the piece. Cells are checked in C order, in chunks of
     /// [`CHUNK`] cells; with `stop_after = Some(k)` the run stops after the first chunk that
     /// brings the mismatched cells above k (the verdict is then decided), and at the first
@@ -219,15 +221,20 @@ impl Classifier {
         out
     }
 
-    fn cell_at(&self, cell_shape: &[usize], m: &IntervalModel, flat: usize) -> (Vec<usize>, usize) {
+    fn cell_at(
+        &self,
+        cell_shape: &[usize],
+        m: &IntervalModel,
+        flat: usize,
+    ) -> (Vec<usize>, Vec<usize>) {
         let mut idx = vec![0usize; self.n];
         let mut r = flat;
         for k in (0..self.n).rev() {
             idx[k] = r % cell_shape[k];
             r /= cell_shape[k];
         }
-        let base: usize = idx.iter().zip(&m.strides).map(|(i, s)| i * s).sum();
-        (idx, base)
+        let verts = m.cell_vertices(&idx);
+        (idx, verts)
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -236,7 +243,7 @@ impl Classifier {
         cost: CostKind,
         zeta: &'a BigRational,
         idx: &'a [usize],
-        base: usize,
+        verts: &'a [usize],
         bound: &'a PieceBound<'a>,
         depth: u32,
     ) -> Walk<'a> {
@@ -244,7 +251,7 @@ impl Classifier {
             cost,
             zeta,
             idx,
-            base,
+            verts,
             bound,
             depth,
         }
@@ -265,8 +272,8 @@ impl Classifier {
         range
             .into_par_iter()
             .map(|flat| {
-                let (idx, base) = self.cell_at(cell_shape, m, flat);
-                let w = self.walk(cost, zeta, &idx, base, bound, depth);
+                let (idx, verts) = self.cell_at(cell_shape, m, flat);
+                let w = self.walk(cost, zeta, &idx, &verts, bound, depth);
                 self.check_cell(&w, ix.cell(h, flat))
             })
             .collect()
@@ -292,7 +299,7 @@ impl Classifier {
         res.area[slot] += area;
         seen[slot] = true;
         if v != Verdict::Undecided {
-            let (lo, hi) = (w.bound)(w.idx, w.base, level, local);
+            let (lo, hi) = (w.bound)(w.idx, w.verts, level, local);
             if violates(v, w.cost, lo, hi, w.zeta) {
                 res.mismatches.push(PieceMismatch {
                     verdict: v,
