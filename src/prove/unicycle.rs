@@ -1,6 +1,8 @@
 //! UNTRUSTED: witness candidates for the unicycle systems (Dubins car, Air3D), guided by the
 //! grid's value. Each candidate is tested by the checker's own obligations
-//! (`Unicycles::first_inside`, `Unicycles::outside`), so a wrong guess costs time only.
+//! (`Unicycles::first_inside`, `Unicycles::outside`), so a wrong guess costs time only; an
+//! f64 pre-screen of the piece's center ([`Guide::plausible`]) drops the candidates that
+//! cannot hold before that (interval) test.
 //!
 //! The reaching player (reach: the control, avoid: the disturbance) lowers the value, the
 //! avoiding player raises it. A greedy sequence follows the piece's center through the
@@ -26,6 +28,8 @@ pub struct Guide {
     strides: Vec<usize>,
     periodic: Vec<bool>,
     values: Vec<f64>,
+    /// the target's radius (center 0 in (x, y))
+    radius: f64,
 }
 
 impl Guide {
@@ -63,6 +67,7 @@ impl Guide {
             strides: m.strides.clone(),
             periodic: m.periodic.clone(),
             values: values.to_vec(),
+            radius: f64_of(&p.cost.radius),
         })
     }
 
@@ -105,6 +110,57 @@ impl Guide {
             }
         }
         acc
+    }
+
+    /// One classical Runge-Kutta step of length dt under constant rates (u, d): the flow to
+    /// about dt^5 per step (the scheme's Euler step drifts by O(dt) over a horizon).
+    fn rk4(&self, x: &[f64; 3], u: f64, d: f64) -> [f64; 3] {
+        let f = |y: &[f64; 3]| {
+            let mut o = [0.0; 3];
+            self.f.f(y, &[u, d], &mut o);
+            o
+        };
+        let at = |k: &[f64; 3], s: f64| -> [f64; 3] { std::array::from_fn(|i| x[i] + s * k[i]) };
+        let k1 = f(x);
+        let k2 = f(&at(&k1, self.dt / 2.0));
+        let k3 = f(&at(&k2, self.dt / 2.0));
+        let k4 = f(&at(&k3, self.dt));
+        std::array::from_fn(|i| x[i] + self.dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
+    }
+
+    /// A necessary condition for `seq` (of `player`) to prove the piece with center `start`,
+    /// tested on the center under each constant action of the other player (valid inputs, so
+    /// these trajectories lie in the set the checker bounds): inside, some step time at which
+    /// every such trajectory is in the target; outside, every one out of it at every step
+    /// time. In f64 with a margin of 1e-3 r: a wrong answer can only drop a candidate, and the
+    /// checker tests those kept.
+    pub fn plausible(&self, start: &[f64; 3], player: usize, seq: &[usize], outside: bool) -> bool {
+        let other = 1 - player;
+        let r = self.radius;
+        let mut states: Vec<[f64; 3]> = vec![*start; self.rates[other].len()];
+        let inside_now = |s: &[[f64; 3]], bound: f64| s.iter().all(|x| x[0].hypot(x[1]) < bound);
+        let any_in = |s: &[[f64; 3]], bound: f64| s.iter().any(|x| x[0].hypot(x[1]) < bound);
+        for k in 0..=seq.len() {
+            if outside && any_in(&states, r * (1.0 - 1e-3)) {
+                return false;
+            }
+            if !outside && inside_now(&states, r * (1.0 + 1e-3)) {
+                return true;
+            }
+            let Some(&a) = seq.get(k) else { break };
+            let Some(&ra) = self.rates[player].get(a) else {
+                return false;
+            };
+            for (x, &rb) in states.iter_mut().zip(&self.rates[other]) {
+                let (u, d) = if player == CONTROL {
+                    (ra, rb)
+                } else {
+                    (rb, ra)
+                };
+                *x = self.rk4(x, u, d);
+            }
+        }
+        outside
     }
 
     fn step(&self, x: &[f64; 3], u: f64, d: f64) -> [f64; 3] {
@@ -211,12 +267,14 @@ pub fn find(
         let greedy = guide.sequence(center, player, false, steps);
         return std::iter::once(greedy)
             .chain(guide.candidates(player, steps))
+            .filter(|seq| guide.plausible(center, player, seq, true))
             .find(|seq| uni.outside(piece, seq));
     }
     let len = max_steps.min(MAX_INSIDE_STEPS);
     let greedy = guide.sequence(center, player, true, len);
     std::iter::once(greedy)
         .chain(guide.candidates(player, len))
+        .filter(|seq| guide.plausible(center, player, seq, false))
         .find_map(|seq| {
             let k = uni.first_inside(piece, &seq)?;
             Some(seq[..k].to_vec())
@@ -225,3 +283,56 @@ pub fn find(
 
 /// Longest inside witness tried.
 pub const MAX_INSIDE_STEPS: usize = 600;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A Dubins guide with turn rates {-1, 0, 1}, dt 0.1, target radius 0.5 (no value grid:
+    /// the pre-screen does not read it).
+    fn dubins() -> Guide {
+        Guide {
+            f: Box::new(Dubins3d { speed: 1.0 }),
+            dt: 0.1,
+            rates: [vec![-1.0, 0.0, 1.0], vec![0.0]],
+            lo: vec![0.0; 3],
+            h: vec![1.0; 3],
+            nodes: vec![2; 3],
+            strides: vec![4, 2, 1],
+            periodic: vec![false, false, true],
+            values: Vec::new(),
+            radius: 0.5,
+        }
+    }
+
+    #[test]
+    fn the_pre_screen_keeps_what_can_prove_and_drops_what_cannot() {
+        let g = dubins();
+        let straight = vec![1usize; 30];
+        let toward = [2.0, 0.0, std::f64::consts::PI];
+        let away = [2.0, 0.0, 0.0];
+        // heading at the target: it enters after about 1.5 s (inside kept, outside dropped)
+        assert!(g.plausible(&toward, CONTROL, &straight, false));
+        assert!(!g.plausible(&toward, CONTROL, &straight, true));
+        // heading away: it never enters (inside dropped, outside kept)
+        assert!(!g.plausible(&away, CONTROL, &straight, false));
+        assert!(g.plausible(&away, CONTROL, &straight, true));
+        // too short to arrive: inside dropped
+        assert!(!g.plausible(&toward, CONTROL, &straight[..10], false));
+        // an action index out of range is never plausible
+        assert!(!g.plausible(&toward, CONTROL, &[7], false));
+    }
+
+    #[test]
+    fn rk4_follows_the_exact_circle() {
+        // turning at rate 1 with speed 1 from the origin, heading 0: (sin t, 1 - cos t, t)
+        let g = dubins();
+        let mut x = [0.0, 0.0, 0.0];
+        for _ in 0..20 {
+            x = g.rk4(&x, 1.0, 0.0);
+        }
+        let t: f64 = 2.0;
+        assert!((x[0] - t.sin()).abs() < 1e-6 && (x[1] - (1.0 - t.cos())).abs() < 1e-6);
+        assert!((x[2] - t).abs() < 1e-12);
+    }
+}
