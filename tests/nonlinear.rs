@@ -26,6 +26,8 @@ struct P {
     dt: String,
     reach_cost: bool,
     avoid: bool,
+    /// `discretization.step: exact` (the closed-form flow with the input held)
+    exact: bool,
 }
 
 fn f(s: &str) -> f64 {
@@ -74,6 +76,9 @@ impl P {
         });
         if self.air {
             doc["disturbances"] = set(&self.disturbances);
+        }
+        if self.exact {
+            doc["discretization"] = json!({"step": "exact"});
         }
         doc
     }
@@ -133,7 +138,29 @@ impl P {
         }
     }
 
-    /// opt_u opp_d I[V](x + dt f(x, u, d)).
+    /// The Euler step, or the exact flow by 400 RK4 sub-steps (independent of the closed
+    /// forms of `src/solve/held_flow.rs` and the checker's `verify/held_flow.rs`).
+    fn step(&self, x: [f64; 3], u: f64, d: f64, dt: f64) -> [f64; 3] {
+        let add =
+            |a: [f64; 3], b: [f64; 3], s: f64| [a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2]];
+        if !self.exact {
+            return add(x, self.field(x, u, d), dt);
+        }
+        let h = dt / 400.0;
+        let mut z = x;
+        for _ in 0..400 {
+            let k1 = self.field(z, u, d);
+            let k2 = self.field(add(z, k1, h / 2.0), u, d);
+            let k3 = self.field(add(z, k2, h / 2.0), u, d);
+            let k4 = self.field(add(z, k3, h), u, d);
+            for i in 0..3 {
+                z[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+        }
+        z
+    }
+
+    /// opt_u opp_d I[V](y(x, u, d)), y the problem's step.
     fn continuation(&self, v: &[f64], node: [usize; 3]) -> f64 {
         let x = [self.x(0, node[0]), self.x(1, node[1]), self.x(2, node[2])];
         let dt = f(&self.dt);
@@ -151,8 +178,7 @@ impl P {
         for u in &self.actions {
             let mut inner: Option<f64> = None;
             for &d in &ds {
-                let fx = self.field(x, f(u), d);
-                let y = [x[0] + dt * fx[0], x[1] + dt * fx[1], x[2] + dt * fx[2]];
+                let y = self.step(x, f(u), d, dt);
                 let val = self.interp(v, y);
                 inner = Some(inner.map_or(val, |b| opp(b, val)));
             }
@@ -183,9 +209,10 @@ fn problems() -> impl Strategy<Value = P> {
         decimal(1, 8, 0.05),
         any::<bool>(),
         any::<bool>(),
+        any::<bool>(),
     )
         .prop_map(
-            |(air, n, speed, actions, disturbances, dt, reach_cost, avoid)| P {
+            |(air, n, speed, actions, disturbances, dt, reach_cost, avoid, exact)| P {
                 air,
                 n: [n.0, n.1, n.2],
                 speed: [speed.0, speed.1],
@@ -194,6 +221,7 @@ fn problems() -> impl Strategy<Value = P> {
                 dt,
                 reach_cost,
                 avoid,
+                exact,
             },
         )
 }
@@ -228,10 +256,13 @@ proptest! {
 }
 
 /// Solves a small Dubins (travel cost, infinite horizon) or Air3D (reach cost, finite
-/// horizon, a game) problem into `dir`.
-fn small(dir: &Path, air: bool) -> PathBuf {
+/// horizon, a game) problem into `dir`, with Euler steps or the exact flow.
+fn small(dir: &Path, air: bool, exact: bool) -> PathBuf {
     let name = if air { "air3d" } else { "dubins3d" };
     let mut doc = read_json(&preset(name));
+    if exact {
+        doc["discretization"] = json!({"step": "exact"});
+    }
     let axes = doc["grid"]["axes"].as_array_mut().unwrap();
     for (ax, n) in axes.iter_mut().zip([13, 11, 12]) {
         ax["nodes"] = json!(n);
@@ -267,12 +298,12 @@ fn status<'a>(r: &'a Value, name: &str) -> &'a str {
 }
 
 /// Both presets, shrunk, verify with every claim the solver makes, the sign claims among
-/// them (the unicycle proofs, proofs-notes/sign.md).
+/// them (the unicycle proofs, proofs-notes/sign.md), with both steps.
 #[test]
 fn small_dubins_and_air3d_verify() {
-    for air in [false, true] {
+    for (air, exact) in [(false, false), (true, false), (false, true), (true, true)] {
         let dir = tempdir();
-        let cert = small(dir.path(), air);
+        let cert = small(dir.path(), air, exact);
         let (c, r, t) = verify_json(&cert);
         assert_eq!(c, 0, "{t}");
         assert_eq!(r["verdict"], "verified", "{t}");
@@ -293,12 +324,12 @@ fn small_dubins_and_air3d_verify() {
 
 /// Each claim made false (a little below what is proved), one at a time, on both systems:
 /// the right row fails and the verdict is `refuted` with exit 1; the sign claims too (one
-/// more cell inside or outside than proved).
+/// more cell inside or outside than proved), with both steps.
 #[test]
 fn every_false_claim_on_a_nonlinear_certificate_fails() {
-    for air in [false, true] {
+    for (air, exact) in [(false, false), (true, false), (false, true), (true, true)] {
         let dir = tempdir();
-        let cert = small(dir.path(), air);
+        let cert = small(dir.path(), air, exact);
         let good = read_json(&cert);
         let residual_row = if air {
             "finite_horizon"

@@ -2,7 +2,7 @@
 //! problems: 1-2D linear systems with small decimal parameters, 2..=8 nodes per axis, 1-4
 //! actions, travel or reach cost, reach or avoid mode, arbitrary finite values; and the
 //! nonlinear systems (`dubins3d`, `air3d`, a game with 1-3 disturbances) on 2..=5 x 2..=5 x
-//! 2..=6 nodes with a periodic heading (decimal mode).
+//! 2..=6 nodes with a periodic heading, Euler steps or the exact flow (decimal mode).
 //!
 //! Properties, at every node i:
 //! - **containment**: the solver's (TV)_i (`hjrl::solve::build_operator`, `Operator::backup`)
@@ -106,6 +106,11 @@ fn nonlinear_case(u: &mut Unstructured<'_>) -> Result<Case> {
     });
     if air {
         problem["disturbances"] = set(u)?;
+    }
+    if u.arbitrary::<bool>()? {
+        // the closed-form flow with the input held (src/solve/held_flow.rs against the
+        // checker's verify/held_flow.rs)
+        problem["discretization"] = json!({"step": "exact"});
     }
     let count: usize = shape.iter().product();
     let (mut v1, mut v2) = (Vec::with_capacity(count), Vec::with_capacity(count));

@@ -11,6 +11,7 @@
 pub mod axis_feet;
 pub mod dynamics;
 pub mod grid;
+pub mod held_flow;
 pub mod iterate;
 pub mod operator;
 pub mod separable;
@@ -21,6 +22,7 @@ use crate::format::problem_model::{HorizonModel, ProblemModel, SystemModel};
 use crate::format::problem_v1::{CostKind, Method, SignGate, Step};
 use dynamics::{Air3d, Dubins3d, Dynamics, Linear};
 use grid::Lattice;
+use held_flow::Held;
 use iterate::{Iterated, Progress};
 use num_traits::ToPrimitive;
 use operator::{Operator, OperatorParams};
@@ -214,7 +216,8 @@ pub fn add_ghosts(m: &ProblemModel, v: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-/// The system's dynamics in f64 (Euler step unless the problem asks for the exact flow).
+/// The system's dynamics in f64 (Euler step unless the problem asks for the exact flow:
+/// a linear nilpotent system's, or the nonlinear systems' closed form, `held_flow`).
 fn dynamics(m: &ProblemModel) -> Box<dyn Dynamics> {
     match &m.system {
         SystemModel::Linear { a, b, .. } => {
@@ -227,14 +230,26 @@ fn dynamics(m: &ProblemModel) -> Box<dyn Dynamics> {
                 Step::Exact => linear.with_exact_step(f(&m.dt)),
             })
         }
-        SystemModel::Dubins3d { speed } => Box::new(Dubins3d { speed: f(speed) }),
+        SystemModel::Dubins3d { speed } => {
+            let d = Dubins3d { speed: f(speed) };
+            match m.step {
+                Step::Euler => Box::new(d),
+                Step::Exact => Box::new(Held(d)),
+            }
+        }
         SystemModel::Air3d {
             evader_speed,
             pursuer_speed,
-        } => Box::new(Air3d {
-            evader_speed: f(evader_speed),
-            pursuer_speed: f(pursuer_speed),
-        }),
+        } => {
+            let a = Air3d {
+                evader_speed: f(evader_speed),
+                pursuer_speed: f(pursuer_speed),
+            };
+            match m.step {
+                Step::Euler => Box::new(a),
+                Step::Exact => Box::new(Held(a)),
+            }
+        }
     }
 }
 

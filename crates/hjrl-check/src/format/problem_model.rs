@@ -626,7 +626,8 @@ fn grid_model(
     Ok((axes, node_count))
 }
 
-/// `discretization`: an exact step needs a nilpotent A; the reach gate the travel cost and a
+/// `discretization`: an exact step needs a nilpotent A (linear systems) or a Dubins or Air3D
+/// system; the reach gate the travel cost and a
 /// finite horizon.
 fn discretization_model(
     p: &Problem,
@@ -636,14 +637,15 @@ fn discretization_model(
 ) -> Result<Discretization, InputError> {
     let disc = p.discretization.clone().unwrap_or_default();
     if disc.step == Step::Exact {
-        let nilpotent = match system {
+        // the nonlinear systems' exact flow with the input held is closed-form (held_flow.rs)
+        let closed_form = match system {
             SystemModel::Linear { a, .. } => is_nilpotent(a),
-            _ => false,
+            SystemModel::Dubins3d { .. } | SystemModel::Air3d { .. } => true,
         };
-        if !nilpotent {
+        if !closed_form {
             return Err(InputError::invalid(
                 "discretization.step",
-                "`exact` needs a nilpotent A (A^n = 0, e.g. an integrator chain)",
+                "`exact` needs a nilpotent A (A^n = 0, e.g. an integrator chain) for a linear system",
             ));
         }
     }

@@ -224,7 +224,9 @@ pub enum Step {
     /// y = x + dt f(x, u) (paper).
     #[default]
     Euler,
-    /// y = e^{A dt} x + (int_0^dt e^{A s} ds) B u, exact for a constant action.
+    /// The exact flow over dt with the input held constant: y = e^{A dt} x +
+    /// (int_0^dt e^{A s} ds) B u for a linear system (A nilpotent), the closed-form flow for
+    /// `dubins3d` and `air3d` (the heading moves linearly over the step).
     Exact,
 }
 

@@ -28,6 +28,7 @@ pub mod checks;
 pub mod claims;
 pub mod exact;
 pub mod flow;
+pub mod held_flow;
 pub mod interp;
 pub mod interval_model;
 pub mod ival;

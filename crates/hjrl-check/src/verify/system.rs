@@ -17,7 +17,9 @@
 //! th' = u) and Air3D (x' = -v_e + v_p cos psi + u y, y' = v_p sin psi - u x, psi' = d - u)
 //! have rows that are sums of a function of one coordinate and of (pair) x (one coordinate):
 //! each table entry encloses its exact term, with cos and sin enclosed by MPFR (inari), and
-//! interval sums and products of enclosures enclose the exact sum and product.
+//! interval sums and products of enclosures enclose the exact sum and product. The exact
+//! flow with the input held over the step (`step: "exact"`) has rows of the same shape
+//! (`held_flow.rs`).
 
 use super::exact::{affine_table, enclose};
 use super::ival::{self, Ival};
@@ -100,7 +102,14 @@ pub fn step_map(p: &ProblemModel) -> Option<(QMatrix, QMatrix)> {
 pub fn index_feet(p: &ProblemModel) -> IndexFeet {
     match &p.system {
         SystemModel::Linear { .. } => linear_feet(p),
+        SystemModel::Dubins3d { speed } if p.step == Step::Exact => {
+            super::held_flow::dubins_feet(p, speed)
+        }
         SystemModel::Dubins3d { speed } => dubins_feet(p, speed),
+        SystemModel::Air3d {
+            evader_speed,
+            pursuer_speed,
+        } if p.step == Step::Exact => super::held_flow::air3d_feet(p, evader_speed, pursuer_speed),
         SystemModel::Air3d {
             evader_speed,
             pursuer_speed,
@@ -199,7 +208,7 @@ fn enclose_shifts(exact: &[Vec<BigRational>]) -> Vec<Vec<Option<Ival>>> {
 }
 
 /// The own term of an Euler row: i_k, exactly.
-fn own(p: &ProblemModel, k: usize) -> Term {
+pub(super) fn own(p: &ProblemModel, k: usize) -> Term {
     let n = p.axes.get(k).map_or(0, |a| a.nodes);
     Term {
         j: k,
@@ -209,7 +218,7 @@ fn own(p: &ProblemModel, k: usize) -> Term {
 }
 
 /// Enclosures of the coordinates lo_j + i h_j of axis j.
-fn coordinates(p: &ProblemModel, j: usize) -> Vec<Ival> {
+pub(super) fn coordinates(p: &ProblemModel, j: usize) -> Vec<Ival> {
     let a = &p.axes[j];
     affine_table(&a.lo, &a.spacing(), a.nodes)
 }
@@ -232,7 +241,7 @@ fn trig_term(p: &ProblemModel, j: usize, c0: &BigRational, c1: &BigRational, cos
 }
 
 /// Per-pair shifts of the heading row only: `rate(u, d)` dt / h_k.
-fn heading_shifts(
+pub(super) fn heading_shifts(
     p: &ProblemModel,
     k: usize,
     rate: impl Fn(&[BigRational], &[BigRational]) -> BigRational,
@@ -249,7 +258,7 @@ fn heading_shifts(
     enclose_shifts(&exact)
 }
 
-fn first(v: &[BigRational]) -> BigRational {
+pub(super) fn first(v: &[BigRational]) -> BigRational {
     v.first().cloned().unwrap_or_else(BigRational::zero)
 }
 
@@ -357,8 +366,11 @@ pub fn lipschitz_f(p: &ProblemModel) -> BigRational {
 }
 
 /// A proved Lipschitz constant of the step map x -> y(x, u, d) in the inf-norm: ||M||_inf for
-/// linear systems, 1 + dt L_f for an Euler step of a nonlinear one (the mean value theorem
-/// row by row: |y_k(x) - y_k(x')| <= |x_k - x'_k| + dt |f_k(x) - f_k(x')|).
+/// linear systems, 1 + dt L_f for a step of a nonlinear one. Euler: the mean value theorem
+/// row by row, |y_k(x) - y_k(x')| <= |x_k - x'_k| + dt |f_k(x) - f_k(x')|. Exact flow
+/// (`held_flow`): the row sums of |dy_k/dx_j| are, for Dubins, 1 + v |int_0^dt sin or cos|
+/// <= 1 + v dt; for Air3D's x and y rows |cos(u dt)| + |sin(u dt)| + v_p |int_0^dt ...| <=
+/// 1 + |u| dt + v_p dt (|sin a| <= |a|), and 1 in psi's row: 1 + dt L_f in both.
 pub fn step_norm(p: &ProblemModel) -> BigRational {
     match step_map(p) {
         Some((m, _)) => inf_norm(&m),
