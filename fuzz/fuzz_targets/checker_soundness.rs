@@ -1,8 +1,8 @@
 //! Soundness of `hjrl::verify::run` under arbitrary mutations of certificates that verify.
 //!
-//! Fourteen tiny base certificates (5x5 to 9x9 double integrators, a 1D linear system, integrator
+//! Fifteen tiny base certificates (5x5 to 9x9 double integrators, a 1D linear system, integrator
 //! chains of dimensions 3 to 8 on 2 or 3 nodes per axis, a Dubins car and an Air3D game with
-//! a periodic heading; infinite
+//! a periodic heading, that game with the exact flow as its step; infinite
 //! horizon with irrational gamma, finite horizon with lambda = 0 where everything is rational,
 //! finite horizon with lambda > 0, the reach cost) are solved once by `hjrl::solve` and
 //! written to a per-process temporary folder. Each input picks a base and applies 1 to 6
@@ -24,10 +24,13 @@
 //! - mutations that must be refused are refused (when no JSON byte was flipped, which could
 //!   undo them): a flipped `.npy` byte without a new sha256, a truncated JSON, an escaping or
 //!   broken path give `Err`; an unknown claim is never verified;
-//! - **soundness** (linear systems on clamped grids without disturbances: the brute force
-//!   below is exact rational arithmetic, which sin and cos are not; the nonlinear bases are
-//!   fuzzed for the other properties): when the verdict is `verified`, the certificate's claims are checked
-//!   independently of the checker. The certificate is re-read from its bytes with
+//! - **soundness**: when the verdict is `verified`, the certificate's claims are checked
+//!   independently of the checker. Linear systems on clamped grids without disturbances go
+//!   through the exact-rational brute force below; the nonlinear systems, periodic axes and
+//!   games (sin, cos and wraps are not rational) through `f64_oracle`, the operator in f64
+//!   with a stated slack of 1e-9 (1 + max|V| + max|TV|) taken off its residual (that
+//!   module's docs say why the slack covers its rounding), and gamma from the rational
+//!   enclosure below. The certificate is re-read from its bytes with
 //!   `serde_json::Value` and a decimal parser written here (no `hjrl::format` type), the
 //!   value file with a `.npy` decoder written here, and the operator is recomputed by brute
 //!   force in exact rational arithmetic (num-rational): exact foot points, clamping, cells and
@@ -58,6 +61,9 @@ use num_bigint::BigInt;
 use num_rational::BigRational as Q;
 use num_traits::{One, Signed, ToPrimitive, Zero};
 use serde_json::{json, Value};
+
+#[path = "f64_oracle/mod.rs"]
+mod f64_oracle;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -145,6 +151,10 @@ fn base_problems() -> Vec<Value> {
         "mode": "avoid", "lambda": "0", "dt": "0.05", "horizon": {"finite": "0.2"},
         "grid": {"axes": [{"lo": "-1", "hi": "2", "nodes": 6}, {"lo": "-1.5", "hi": "1.5", "nodes": 5},
                           {"lo": "0", "hi": "6.28318530717958647693", "nodes": 6, "boundary": "periodic"}]}}));
+    // 14: the same game with the exact flow as its step
+    let mut exact = v[13].clone();
+    exact["discretization"] = json!({"step": "exact"});
+    v.push(exact);
     v
 }
 
@@ -270,7 +280,7 @@ fn world() -> &'static World {
 /// The brute force is not vacuous: it accepts the base and refutes the base with one value
 /// moved by 1e-3 (a residual or distance far above the claimed ~1e-12).
 fn self_test(dir: &Path, cert: &Value, values: &[f64], shape: &[usize]) {
-    if !brute_forceable(&cert["problem"]) {
+    if !brute_forceable(&cert["problem"]) && f64_oracle::read(&cert["problem"]).is_err() {
         return;
     }
     let mut c = cert.clone();
@@ -1418,50 +1428,95 @@ fn lower_bounds(e: &Exact, values: &[f64]) -> Result<(Q, RI), String> {
     Ok((eps_lo, op.gamma))
 }
 
-fn brute_force(text: &[u8], dir: &Path, checks: &[CheckReport]) -> Result<(), String> {
-    let cert: Value = serde_json::from_slice(text).map_err(|e| format!("JSON: {e}"))?;
-    if cert["schema"] != "hjrl/cert/v1" || cert["problem"]["schema"] != "hjrl/problem/v1" {
-        return Err("schema".into());
-    }
-    if !brute_forceable(&cert["problem"]) {
-        return Ok(()); // out of the brute force's scope (module docs)
-    }
-    let e = read_problem(&cert["problem"])?;
-    let path = cert["value"]["path"].as_str().ok_or("value.path")?;
-    let bytes = std::fs::read(dir.join(path)).map_err(|e| format!("value file: {e}"))?;
-    let (shape, values) = read_npy(&bytes)?;
-    if shape != e.n {
-        return Err(format!("shape {shape:?} vs grid {:?}", e.n));
-    }
-    let count: usize = e.n.iter().product();
-    if count > 4096 || e.steps.is_some_and(|k| k > 2000) {
-        return Ok(()); // out of the brute-force budget (not reached by the mutations above)
-    }
+/// What the claims are compared with: (a lower bound on the residual or the finite-horizon
+/// distance, the gamma enclosure, K, lambda); `None` when neither oracle applies.
+type Bounds = Option<(Q, RI, Option<u64>, Q)>;
+
+/// The horizon fields the comparisons read.
+struct Horizon {
+    steps: Option<u64>,
+    lambda: Q,
+}
+
+/// The exact-rational brute force where it applies (linear, clamped, no game), else the f64
+/// oracle with its stated slack (`f64_oracle`: nonlinear systems, periodic axes, games).
+fn lower_bound_of(problem: &Value, shape: &[usize], values: &[f64]) -> Result<Bounds, String> {
     // (problem, values) -> (eps_lo, gamma): most verified mutants share them
     let key = format!(
         "{}|{}",
-        cert["problem"],
+        problem,
         values
             .iter()
             .map(|v| format!("{:x}", v.to_bits()))
             .collect::<Vec<_>>()
             .join(",")
     );
+    if !brute_forceable(problem) {
+        let Ok(p) = f64_oracle::read(problem) else {
+            return Ok(None);
+        };
+        if shape != p.n.as_slice() {
+            return Err(format!("shape {shape:?} vs grid {:?}", p.n));
+        }
+        let lambda = dec_at(&problem["lambda"], "lambda")?;
+        let dt = dec_at(&problem["dt"], "dt")?;
+        let gamma = exp_neg(&(&lambda * &dt));
+        let cached = CACHE.with(|c| c.borrow().get(&key).map(|x| x.0.clone()));
+        let eps_lo = match cached {
+            Some(x) => x,
+            None => {
+                let Ok(x) = f64_oracle::residual_lower_bound(&p, values) else {
+                    return Ok(None);
+                };
+                cache(key, (x.clone(), gamma.clone()));
+                x
+            }
+        };
+        return Ok(Some((eps_lo, gamma, p.steps, lambda)));
+    }
+    let e = read_problem(problem)?;
+    if shape != e.n.as_slice() {
+        return Err(format!("shape {shape:?} vs grid {:?}", e.n));
+    }
+    let count: usize = e.n.iter().product();
+    if count > 4096 || e.steps.is_some_and(|k| k > 2000) {
+        return Ok(None); // out of the brute-force budget (not reached by the mutations above)
+    }
     let cached = CACHE.with(|c| c.borrow().get(&key).cloned());
     let (eps_lo, gamma) = match cached {
         Some(x) => x,
         None => {
-            let x = lower_bounds(&e, &values)?;
-            CACHE.with(|c| {
-                let mut c = c.borrow_mut();
-                if c.len() > 4096 {
-                    c.clear();
-                }
-                c.insert(key, x.clone());
-            });
+            let x = lower_bounds(&e, values)?;
+            cache(key, x.clone());
             x
         }
     };
+    Ok(Some((eps_lo, gamma, e.steps, e.lambda)))
+}
+
+fn cache(key: String, x: (Q, RI)) {
+    CACHE.with(|c| {
+        let mut c = c.borrow_mut();
+        if c.len() > 4096 {
+            c.clear();
+        }
+        c.insert(key, x);
+    });
+}
+
+fn brute_force(text: &[u8], dir: &Path, checks: &[CheckReport]) -> Result<(), String> {
+    let cert: Value = serde_json::from_slice(text).map_err(|e| format!("JSON: {e}"))?;
+    if cert["schema"] != "hjrl/cert/v1" || cert["problem"]["schema"] != "hjrl/problem/v1" {
+        return Err("schema".into());
+    }
+    let path = cert["value"]["path"].as_str().ok_or("value.path")?;
+    let bytes = std::fs::read(dir.join(path)).map_err(|e| format!("value file: {e}"))?;
+    let (shape, values) = read_npy(&bytes)?;
+    let Some((eps_lo, gamma, steps, lambda)) = lower_bound_of(&cert["problem"], &shape, &values)?
+    else {
+        return Ok(()); // out of both oracles' scope or budget (module docs)
+    };
+    let e = Horizon { steps, lambda };
     let op_gamma = gamma;
     let claims = &cert["claims"];
     let res = dec_at(&claims["bellman_residual"], "claims.bellman_residual")?;
