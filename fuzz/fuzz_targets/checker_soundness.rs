@@ -28,9 +28,9 @@
 //!   independently of the checker. Linear systems on clamped grids without disturbances go
 //!   through the exact-rational brute force below; the nonlinear systems, periodic axes and
 //!   games (sin, cos and wraps are not rational) through `f64_oracle`, the operator in f64
-//!   with a stated slack of 1e-9 (1 + max|V| + max|TV|) taken off its residual (that
-//!   module's docs say why the slack covers its rounding), and gamma from the rational
-//!   enclosure below. The certificate is re-read from its bytes with
+//!   with a slack computed per problem taken off its residual (1e-9 (1 + max|V| + max|TV|)
+//!   plus the feet's error times the interpolant's Lipschitz bound, summed over the steps;
+//!   that module's docs), and gamma from the rational enclosure below. The certificate is re-read from its bytes with
 //!   `serde_json::Value` and a decimal parser written here (no `hjrl::format` type), the
 //!   value file with a `.npy` decoder written here, and the operator is recomputed by brute
 //!   force in exact rational arithmetic (num-rational): exact foot points, clamping, cells and

@@ -93,22 +93,8 @@ fn draw_slice(
     let (nx, ny, nz) = (shape[0], shape[1], shape[2]);
     let at = |i: usize, j: usize| values[(i * ny + j) * nz + k];
     let plane: Vec<f64> = (0..nx * ny).map(|f| at(f / ny, f % ny)).collect();
-    let (hx, hy) = (
-        (extent.1 - extent.0) / (nx - 1) as f64,
-        (extent.3 - extent.2) / (ny - 1) as f64,
-    );
     // the zero level of the slice: its cells with vertices of both signs
-    let mut contour = Vec::new();
-    for (i, j) in (0..nx - 1).flat_map(|i| (0..ny - 1).map(move |j| (i, j))) {
-        let neg = [(0, 0), (1, 0), (0, 1), (1, 1)]
-            .iter()
-            .filter(|(a, b)| at(i + a, j + b) < 0.0)
-            .count();
-        if neg > 0 && neg < 4 {
-            let x = extent.0 + (i as f64 + 0.5) * hx;
-            contour.push((x, extent.2 + (j as f64 + 0.5) * hy));
-        }
-    }
+    let contour = plot::zero_contour((nx, ny), extent, at);
     let value_png = format!("value_slice{k}.png");
     plot::heatmap(
         &out.join(&value_png),

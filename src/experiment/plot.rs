@@ -58,6 +58,40 @@ fn diverging(v: f64, lo: f64, hi: f64) -> RGBColor {
     }
 }
 
+/// The zero level of a plane of `n.0 x n.1` node values (row-major, `at(i, j)`) drawn as the
+/// centers of its cells whose four vertices have both signs (< 0 and >= 0), in the plot's
+/// coordinates `extent` = (x_lo, x_hi, y_lo, y_hi).
+pub fn zero_contour(
+    n: (usize, usize),
+    extent: (f64, f64, f64, f64),
+    at: impl Fn(usize, usize) -> f64,
+) -> Vec<(f64, f64)> {
+    let (nx, ny) = n;
+    if nx < 2 || ny < 2 {
+        return Vec::new();
+    }
+    let (hx, hy) = (
+        (extent.1 - extent.0) / (nx - 1) as f64,
+        (extent.3 - extent.2) / (ny - 1) as f64,
+    );
+    (0..nx - 1)
+        .flat_map(|i| (0..ny - 1).map(move |j| (i, j)))
+        .filter(|&(i, j)| {
+            let neg = [(0, 0), (1, 0), (0, 1), (1, 1)]
+                .iter()
+                .filter(|(a, b)| at(i + a, j + b) < 0.0)
+                .count();
+            neg > 0 && neg < 4
+        })
+        .map(|(i, j)| {
+            (
+                extent.0 + (i as f64 + 0.5) * hx,
+                extent.2 + (j as f64 + 0.5) * hy,
+            )
+        })
+        .collect()
+}
+
 /// A heatmap of a 2D grid (values[i * ny + j] at x_i, y_j) with a colour bar; `marks` are
 /// points drawn in black on top (e.g. a zero-level contour).
 #[allow(clippy::too_many_arguments)]

@@ -317,28 +317,7 @@ Pictures: reach_value.png, travel_value.png, travel_sharp_value.png, travel_hist
     );
     write_cert::write_atomic(&o.out.join("stage1.md"), md.as_bytes())?;
     // pictures
-    let mut contour = Vec::new();
-    let (hx, hy) = (
-        (extent.1 - extent.0) / (nx - 1) as f64,
-        (extent.3 - extent.2) / (ny - 1) as f64,
-    );
-    for i in 0..nx - 1 {
-        for j in 0..ny - 1 {
-            let c = [
-                i * ny + j,
-                (i + 1) * ny + j,
-                i * ny + j + 1,
-                (i + 1) * ny + j + 1,
-            ];
-            let neg = c.iter().filter(|&&k| reach.values[k] < 0.0).count();
-            if neg > 0 && neg < 4 {
-                contour.push((
-                    extent.0 + (i as f64 + 0.5) * hx,
-                    extent.2 + (j as f64 + 0.5) * hy,
-                ));
-            }
-        }
-    }
+    let contour = plot::zero_contour((nx, ny), extent, |i, j| reach.values[i * ny + j]);
     let labels = ("x1 (position)", "x2 (velocity)");
     plot::heatmap(
         &o.out.join("reach_value.png"),

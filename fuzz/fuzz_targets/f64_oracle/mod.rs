@@ -1,13 +1,21 @@
 //! The soundness oracle for the bases the exact-rational brute force cannot take (sin, cos,
 //! periodic wraps, games): the operator recomputed here in f64, from the certificate's JSON
 //! (`serde_json::Value`, no `hjrl` type), independently of `src/solve` and `src/verify`:
-//! Euler feet or the exact flow by 200 RK4 sub-steps (no closed form), clamped or wrapped
-//! multilinear interpolation, opt_u opp_d, the travel or reach cost, the finite-horizon
-//! recursion. Its residual is then an approximation, not a bound: the stated slack
-//! `SLACK (1 + max |V| + max |target|)` covers its rounding (about 1e-13 relative for these
-//! sizes: feet to 1e-15, RK4's truncation below 1e-13 for dt <= 1 and speeds <= 3, the
-//! interpolant continuous at cell faces and the seam, min and max 1-Lipschitz, errors summed
-//! over at most 2000 steps). The lower bound returned is the approximation minus the slack.
+//! Euler feet or the exact flow by RK4 (no closed form), clamped or wrapped multilinear
+//! interpolation, opt_u opp_d, the travel or reach cost, the finite-horizon recursion. Its
+//! residual is an approximation, not a bound; the lower bound returned is it minus a slack
+//! computed per problem:
+//!
+//! - **foot error** delta: for the exact flow, RK4 with 200 and with 400 sub-steps, the 400
+//!   one used and 2 |y_200 - y_400|_inf taken as its error (Richardson: RK4's error falls
+//!   16-fold when the sub-step halves, so the 400 one's error is about |y_200 - y_400| / 15);
+//!   plus 1e-14 (1 + |y|_inf) of rounding for both steps;
+//! - a foot moved by delta moves the interpolant of a grid W by at most
+//!   dim (delta / h_min) 2 max|W| (in index units the multilinear interpolant is Lipschitz in
+//!   each coordinate with the largest vertex difference of a cell, <= 2 max|W|; clamping and
+//!   the wrap are 1-Lipschitz; opt and opp are 1-Lipschitz; gamma <= 1), once per step of the
+//!   recursion (K steps, 1 for the residual of an infinite horizon);
+//! - and `SLACK (1 + max|V| + max|target|)` for the arithmetic of the sums.
 
 use num_rational::BigRational as Q;
 use num_traits::Zero;
@@ -204,17 +212,32 @@ impl Problem {
         }
     }
 
-    /// The foot point: Euler, or the exact flow by 200 RK4 sub-steps.
-    fn foot(&self, x: &[f64], u: &[f64], d: &[f64]) -> Vec<f64> {
+    /// The foot point and a bound on its error (module docs): Euler, or the exact flow by RK4.
+    fn foot(&self, x: &[f64], u: &[f64], d: &[f64]) -> (Vec<f64>, f64) {
+        let big = |y: &[f64]| y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if !self.exact {
+            let f = self.field(x, u, d);
+            let y: Vec<f64> = x.iter().zip(&f).map(|(a, b)| a + self.dt * b).collect();
+            let round = 1e-14 * (1.0 + big(&y));
+            return (y, round);
+        }
+        let (coarse, fine) = (self.rk4(x, u, d, 200), self.rk4(x, u, d, 400));
+        let diff = coarse
+            .iter()
+            .zip(&fine)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        let err = 2.0 * diff + 1e-14 * (1.0 + big(&fine));
+        (fine, err)
+    }
+
+    /// `subs` RK4 steps over dt with the input held.
+    fn rk4(&self, x: &[f64], u: &[f64], d: &[f64], subs: u32) -> Vec<f64> {
         let add = |a: &[f64], b: &[f64], s: f64| -> Vec<f64> {
             a.iter().zip(b).map(|(a, b)| a + s * b).collect()
         };
-        if !self.exact {
-            return add(x, &self.field(x, u, d), self.dt);
-        }
-        let h = self.dt / 200.0;
+        let h = self.dt / f64::from(subs);
         let mut z = x.to_vec();
-        for _ in 0..200 {
+        for _ in 0..subs {
             let k1 = self.field(&z, u, d);
             let k2 = self.field(&add(&z, &k1, h / 2.0), u, d);
             let k3 = self.field(&add(&z, &k2, h / 2.0), u, d);
@@ -273,6 +296,8 @@ impl Problem {
 struct Op {
     stencils: Vec<Vec<Vec<(usize, f64)>>>,
     cost: Vec<f64>,
+    /// the largest foot error (module docs)
+    delta: f64,
     /// e^{-lambda dt} in f64 (the operator's discount; the claims are compared with the
     /// rational enclosure of the caller)
     gamma: f64,
@@ -295,6 +320,7 @@ fn build(p: &Problem) -> Result<Op, String> {
         (1.0 - gamma) / p.lambda
     };
     let (mut stencils, mut cost) = (Vec::with_capacity(count), Vec::with_capacity(count));
+    let mut delta = 0.0f64;
     for flat in 0..count {
         let x: Vec<f64> = (0..dim)
             .map(|k| p.lo[k] + ((flat / strides[k]) % p.n[k]) as f64 * p.spacing(k))
@@ -308,7 +334,9 @@ fn build(p: &Problem) -> Result<Op, String> {
         let mut per_pair = Vec::new();
         for u in &p.controls {
             for d in &p.disturbances {
-                per_pair.push(p.stencil(&p.foot(&x, u, d), &strides));
+                let (y, err) = p.foot(&x, u, d);
+                delta = delta.max(err);
+                per_pair.push(p.stencil(&y, &strides));
             }
         }
         stencils.push(per_pair);
@@ -316,6 +344,7 @@ fn build(p: &Problem) -> Result<Op, String> {
     Ok(Op {
         stencils,
         cost,
+        delta,
         gamma,
     })
 }
@@ -358,8 +387,14 @@ pub fn residual_lower_bound(p: &Problem, values: &[f64]) -> Result<Q, String> {
         return Err("values out of the oracle's scope".into());
     }
     let op = build(p)?;
+    let big = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    // the sum over the steps of max|W| of each grid the interpolant is applied to
+    let mut interpolated = 0.0;
     let target = match p.steps {
-        None => apply(p, &op, values),
+        None => {
+            interpolated = big(values);
+            apply(p, &op, values)
+        }
         Some(k) => {
             let mut cur = if p.travel {
                 vec![0.0; count]
@@ -367,13 +402,17 @@ pub fn residual_lower_bound(p: &Problem, values: &[f64]) -> Result<Q, String> {
                 op.cost.clone()
             };
             for _ in 0..k {
+                interpolated += big(&cur);
                 cur = apply(p, &op, &cur);
             }
             cur
         }
     };
-    let big = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-    let slack = SLACK * (1.0 + big(values) + big(&target));
+    let h_min = (0..p.n.len())
+        .map(|k| p.spacing(k))
+        .fold(f64::INFINITY, f64::min);
+    let feet = p.n.len() as f64 * (op.delta / h_min) * 2.0 * interpolated;
+    let slack = SLACK * (1.0 + big(values) + big(&target)) + feet;
     let eps = values
         .iter()
         .zip(&target)

@@ -153,7 +153,8 @@ pub struct ProblemModel {
     pub axes: Vec<AxisModel>,
     /// Product of the axes' node counts (<= the node limit).
     pub node_count: usize,
-    /// Foot points: Euler or the exact flow (then A is nilpotent, checked here).
+    /// Foot points: Euler or the exact flow (a linear system's A is then nilpotent, checked
+    /// here; Dubins and Air3D have closed forms).
     pub step: Step,
     /// The reach-cost sign gate of the travel continuation (finite horizon, travel cost).
     pub sign_gate: SignGate,

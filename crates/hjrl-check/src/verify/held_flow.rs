@@ -292,6 +292,11 @@ mod tests {
         let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
         v["discretization"] = serde_json::json!({"step": "exact"});
         v["dt"] = serde_json::json!("0.2");
+        // the w = 0 branches of S and C too
+        v["controls"]["actions"] = serde_json::json!([["-1"], ["0"], ["0.7"]]);
+        if v.get("disturbances").is_some() {
+            v["disturbances"]["actions"] = serde_json::json!([["0"], ["1"]]);
+        }
         for ax in v["grid"]["axes"].as_array_mut().unwrap() {
             ax["nodes"] = serde_json::json!(9);
         }

@@ -368,8 +368,8 @@ pub fn lipschitz_f(p: &ProblemModel) -> BigRational {
 /// A proved Lipschitz constant of the step map x -> y(x, u, d) in the inf-norm: ||M||_inf for
 /// linear systems, 1 + dt L_f for a step of a nonlinear one. Euler: the mean value theorem
 /// row by row, |y_k(x) - y_k(x')| <= |x_k - x'_k| + dt |f_k(x) - f_k(x')|. Exact flow
-/// (`held_flow`): the row sums of |dy_k/dx_j| are, for Dubins, 1 + v |int_0^dt sin or cos|
-/// <= 1 + v dt; for Air3D's x and y rows |cos(u dt)| + |sin(u dt)| + v_p |int_0^dt ...| <=
+/// (`held_flow`): the row sums of |dy_k/dx_j| are, for Dubins, 1 + v |S sin th + C cos th|
+/// <= 1 + v |S + i C| = 1 + v |int_0^dt e^{ius} ds| <= 1 + v dt; for Air3D's x and y rows |cos(u dt)| + |sin(u dt)| + v_p |int_0^dt ...| <=
 /// 1 + |u| dt + v_p dt (|sin a| <= |a|), and 1 in psi's row: 1 + dt L_f in both.
 pub fn step_norm(p: &ProblemModel) -> BigRational {
     match step_map(p) {
