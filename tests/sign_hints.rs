@@ -183,6 +183,11 @@ fn a_mutated_hint_is_rejected_or_only_weakens_the_proof() {
         let mut m = h.clone();
         m.tokens[u] = INSIDE;
         rejected("undecided relabelled inside", sign_hint::encode(&m));
+        // a covered leaf (token 4) exists only for the unicycle systems: the shape check
+        // refuses it here, whatever its record
+        let mut m = h.clone();
+        m.tokens[u] = sign_hint::COVERED;
+        rejected("covered leaf in a linear hint", sign_hint::encode(&m));
     }
     // weakening: the inside leaf made undecided (its record removed) decides one cell less
     // than the claimed min_sign_inside_cells that `hjrl prove` wrote: the claim fails

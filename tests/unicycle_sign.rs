@@ -7,7 +7,7 @@
 //! the open target before its witness ends, an outside cell must stay out of it on [0, T].
 
 use crate::util::*;
-use hjrl::format::sign_hint::{self, INSIDE, OUTSIDE};
+use hjrl::format::sign_hint::{self, COVERED, COVERED_OUTSIDE, INSIDE, OUTSIDE, UNDECIDED};
 use serde_json::{json, Value};
 use std::path::Path;
 
@@ -75,8 +75,25 @@ fn adversary(kind: usize, j: usize, lo: f64, hi: f64, rng: &mut Rng) -> f64 {
 }
 
 /// Solves `doc` and checks its decided cells by simulation; returns (inside, outside) cells
-/// and the decided cells on the seam of a periodic heading (node n - 1 to node 0).
-fn check_by_simulation(dir: &Path, name: &str, doc: &Value) -> (usize, usize, usize) {
+/// and the decided cells on the seam of a periodic heading (node n - 1 to node 0); sets
+/// `covered` to the cells proved by feedback (token 4).
+fn check_by_simulation(
+    dir: &Path,
+    name: &str,
+    doc: &Value,
+    covered_out: &mut usize,
+) -> (usize, usize, usize) {
+    simulate(dir, name, doc, covered_out, false)
+}
+
+/// [`check_by_simulation`], of the covered cells only when `only_covered`.
+fn simulate(
+    dir: &Path,
+    name: &str,
+    doc: &Value,
+    covered_out: &mut usize,
+    only_covered: bool,
+) -> (usize, usize, usize) {
     let problem = dir.join(format!("{name}.json"));
     write_json(&problem, doc);
     let cert = solve(&problem, dir, name, &["--max-sign-mismatches", "1000000"]);
@@ -130,45 +147,82 @@ fn check_by_simulation(dir: &Path, name: &str, doc: &Value) -> (usize, usize, us
         .collect();
     let cells: Vec<usize> = geom.iter().map(|g| g.2).collect();
     assert_eq!(h.cells as usize, cells.iter().product::<usize>());
-    let (mut t, mut w) = (0usize, 0usize);
+    let records = cell_records(&h);
     let mut rng = Rng(7);
     let (mut inside, mut outside) = (0, 0);
     let heading_periodic = axes[2].get("boundary").is_some_and(|b| b == "periodic");
     let mut seam_decided = 0usize;
     let sub = 20; // RK4 steps per scheme step
-    for flat in 0..h.cells as usize {
-        let tok = h.tokens[t];
-        t += 1;
-        assert!(tok != sign_hint::SPLIT, "the unicycle default depth is 0");
-        if tok != INSIDE && tok != OUTSIDE {
+    let flat_of = |idx: [usize; 3]| (idx[0] * cells[1] + idx[1]) * cells[2] + idx[2];
+    // the cells holding a state (within 1e-7 index units of it), the heading wrapped
+    let cells_at = |x: [f64; 3]| -> Vec<usize> {
+        let per_axis: Vec<Vec<usize>> = (0..3)
+            .map(|k| {
+                let t = (x[k] - geom[k].0) / geom[k].1;
+                let mut v: Vec<usize> = [t - 1e-7, t + 1e-7]
+                    .iter()
+                    .filter_map(|&e| {
+                        let j = e.floor() as i64;
+                        let n = cells[k] as i64;
+                        if k == 2 && heading_periodic {
+                            Some(j.rem_euclid(n) as usize)
+                        } else {
+                            (0..n).contains(&j).then_some(j as usize)
+                        }
+                    })
+                    .collect();
+                v.dedup();
+                v
+            })
+            .collect();
+        let mut out = Vec::new();
+        for &a in &per_axis[0] {
+            for &b in &per_axis[1] {
+                for &c in &per_axis[2] {
+                    out.push(flat_of([a, b, c]));
+                }
+            }
+        }
+        out
+    };
+    let steps_k = horizon.map(|t| (t / dt).round() as usize);
+    let covered = records
+        .iter()
+        .filter(|r| matches!(r.0, COVERED | COVERED_OUTSIDE))
+        .count();
+    for (flat, (tok, n, seq)) in records.iter().enumerate() {
+        let tok = *tok;
+        let is_covered = matches!(tok, COVERED | COVERED_OUTSIDE);
+        let decided = is_covered || matches!(tok, INSIDE | OUTSIDE);
+        if !decided || (only_covered && !is_covered) {
             continue;
         }
-        let len = h.words[w] as usize;
-        let seq: Vec<usize> = h.words[w + 1..w + 1 + len]
-            .iter()
-            .flat_map(|&run| std::iter::repeat_n((run >> 16) as usize, (run & 0xffff) as usize))
-            .collect();
-        w += 1 + len;
         let idx = [
             flat / (cells[1] * cells[2]),
             flat / cells[2] % cells[1],
             flat % cells[2],
         ];
         seam_decided += usize::from(idx[2] + 1 == cells[2] && heading_periodic);
-        let is_inside = tok == INSIDE;
+        let is_inside = matches!(tok, INSIDE | COVERED);
         // who follows the witness: inside the reaching player (reach: u, avoid: d)
         let hinted_is_u = is_inside != avoid;
-        let steps = if is_inside {
-            seq.len()
-        } else {
-            (horizon.unwrap() / dt).round() as usize
-        };
         if is_inside {
             inside += 1;
         } else {
             outside += 1;
-            assert_eq!(seq.len(), steps);
+            if tok == OUTSIDE {
+                assert_eq!(Some(seq.len()), steps_k);
+            }
         }
+        // the kinds a covered leaf of this verdict may continue with
+        let (link, next_ok): (u8, &[u8]) = if is_inside {
+            (COVERED, &[INSIDE, COVERED])
+        } else {
+            (COVERED_OUTSIDE, &[OUTSIDE, COVERED_OUTSIDE])
+        };
+        // an inside cell's strategy: its witness, or a covered cell's prefix and then the
+        // strategy of a decided cell holding the state (the feedback the proof rests on)
+        let budget = n.unwrap_or(seq.len());
         for sample in 0..10 {
             let x0: [f64; 3] = std::array::from_fn(|k| {
                 let frac = if sample < 8 {
@@ -181,20 +235,44 @@ fn check_by_simulation(dir: &Path, name: &str, doc: &Value) -> (usize, usize, us
             for kind in 0..4 {
                 let mut x = x0;
                 let mut min_dist = (x[0] * x[0] + x[1] * x[1]).sqrt();
-                for (k, j) in (0..steps).flat_map(|k| (0..4).map(move |j| (k, j))) {
-                    let hinted = seq.get(k).copied().unwrap_or(0);
-                    let (lo, hi) = if hinted_is_u { d_box } else { u_box };
-                    let other = adversary(kind, 4 * k + j, lo, hi, &mut rng);
-                    let (u, d) = if hinted_is_u {
-                        (u_rates[hinted], other)
-                    } else {
-                        (other, d_rates[hinted])
-                    };
-                    for _ in 0..sub / 4 {
-                        x = sys.rk4(x, u, d, dt / sub as f64);
-                        min_dist = min_dist.min((x[0] * x[0] + x[1] * x[1]).sqrt());
+                let (mut current, mut k) = (flat, 0usize);
+                let total = if is_inside { budget } else { steps_k.unwrap() };
+                loop {
+                    let (ctok, _, cseq) = &records[current];
+                    for &hinted in cseq.iter() {
+                        if !is_inside && k == total {
+                            break;
+                        }
+                        for j in 0..4 {
+                            let (lo, hi) = if hinted_is_u { d_box } else { u_box };
+                            let other = adversary(kind, 4 * k + j, lo, hi, &mut rng);
+                            let (u, d) = if hinted_is_u {
+                                (u_rates[hinted], other)
+                            } else {
+                                (other, d_rates[hinted])
+                            };
+                            for _ in 0..sub / 4 {
+                                x = sys.rk4(x, u, d, dt / sub as f64);
+                                min_dist = min_dist.min((x[0] * x[0] + x[1] * x[1]).sqrt());
+                            }
+                        }
+                        k += 1;
                     }
+                    if *ctok != link || (!is_inside && k == total) {
+                        break;
+                    }
+                    let next = cells_at(x)
+                        .into_iter()
+                        .find(|&c| next_ok.contains(&records[c].0));
+                    current = next.unwrap_or_else(|| panic!("{name}: cell {idx:?} covered (token {tok}), sample {x0:?} under adversary {kind} reaches {x:?} after {k} steps, in no cell of the same verdict"));
                 }
+                if !is_inside {
+                    assert_eq!(k, total, "{name}: cell {idx:?}: the strategy ends before T");
+                }
+                assert!(
+                    k <= total,
+                    "{name}: cell {idx:?}: {k} steps, more than the {total} it claims"
+                );
                 if is_inside {
                     assert!(min_dist < r + 1e-7, "{name}: cell {idx:?} proved inside, sample {x0:?} under adversary {kind} stays at distance {min_dist}");
                 } else {
@@ -203,8 +281,38 @@ fn check_by_simulation(dir: &Path, name: &str, doc: &Value) -> (usize, usize, us
             }
         }
     }
-    assert_eq!((t, w), (h.tokens.len(), h.words.len()));
+    eprintln!("{name}: {inside} inside ({covered} covered), {outside} outside");
+    *covered_out = covered;
     (inside, outside, seam_decided)
+}
+
+/// Every level-0 cell's token, a covered cell's n, and its witness or prefix, one action
+/// per step (the default unicycle depth is 0: no splits).
+fn cell_records(h: &sign_hint::SignHint) -> Vec<(u8, Option<usize>, Vec<usize>)> {
+    let mut w = 0usize;
+    let out = h
+        .tokens
+        .iter()
+        .map(|&tok| {
+            assert!(tok != sign_hint::SPLIT, "the unicycle default depth is 0");
+            if !matches!(tok, INSIDE | OUTSIDE | COVERED | COVERED_OUTSIDE) {
+                return (tok, None, Vec::new());
+            }
+            let n = (tok == COVERED).then(|| {
+                w += 1;
+                h.words[w - 1] as usize
+            });
+            let len = h.words[w] as usize;
+            let seq = h.words[w + 1..w + 1 + len]
+                .iter()
+                .flat_map(|&run| std::iter::repeat_n((run >> 16) as usize, (run & 0xffff) as usize))
+                .collect();
+            w += 1 + len;
+            (tok, n, seq)
+        })
+        .collect();
+    assert_eq!((h.tokens.len() as u64, w), (h.cells, h.words.len()));
+    out
 }
 
 fn shrunk(name: &str, nodes: [u64; 3]) -> Value {
@@ -220,6 +328,10 @@ fn shrunk(name: &str, nodes: [u64; 3]) -> Value {
     doc
 }
 
+/// The Air3D grid of the covered-leaf tests (fine enough that the passes cover cells: 10
+/// of them at depth 0).
+const COVER_NODES: [u64; 3] = [27, 21, 25];
+
 #[test]
 fn air3d_sign_proofs_hold_under_sampled_inputs() {
     let dir = tempdir();
@@ -227,7 +339,7 @@ fn air3d_sign_proofs_hold_under_sampled_inputs() {
     for mode in ["avoid", "reach"] {
         let mut doc = shrunk("air3d", [14, 11, 13]);
         doc["mode"] = json!(mode);
-        let (i, o, seam) = check_by_simulation(dir.path(), &format!("air-{mode}"), &doc);
+        let (i, o, seam) = check_by_simulation(dir.path(), &format!("air-{mode}"), &doc, &mut 0);
         assert!(i > 0 && o > 0, "{mode}: inside {i}, outside {o}");
         // the periodic heading's seam cells are classified too (and were simulated)
         assert!(seam > 0, "{mode}: no seam cell decided");
@@ -258,10 +370,138 @@ fn dubins_sign_proofs_hold_under_sampled_inputs() {
         ));
     }
     for (name, doc) in cases {
-        let (i, o, _) = check_by_simulation(dir.path(), name, &doc);
+        let (i, o, _) = check_by_simulation(dir.path(), name, &doc, &mut 0);
         assert!(i > 0, "{name}: no inside cell");
         if name != "dub-inf" {
             assert!(o > 0, "{name}: no outside cell");
         }
     }
+}
+
+/// The hint of per-cell records (depth 0), the inverse of [`cell_records`].
+fn encode_records(h: &sign_hint::SignHint, records: &[(u8, Option<usize>, Vec<usize>)]) -> Vec<u8> {
+    let mut m = sign_hint::SignHint {
+        dim: h.dim,
+        cells: h.cells,
+        ..Default::default()
+    };
+    for (tok, n, seq) in records {
+        m.tokens.push(*tok);
+        if *tok == UNDECIDED {
+            continue;
+        }
+        if let Some(n) = n {
+            m.words.push(*n as u32);
+        }
+        let runs = hjrl::verify::sign::runs_of(seq).unwrap();
+        m.words.push(runs.len() as u32);
+        m.words.extend(runs);
+    }
+    sign_hint::encode(&m)
+}
+
+/// Covered leaves hold in simulation and are checked as given: a smaller n, a prefix of 0
+/// steps, an n below the prefix or beyond the horizon, and the inside leaves they rest on
+/// made undecided are each rejected; the untouched hint verifies.
+#[test]
+fn air3d_covered_leaves_are_checked_as_given() {
+    let dir = tempdir();
+    // the feedback strategies hold in simulation (the prefix, then the strategy of a cell
+    // holding the state)
+    let mut covered = 0;
+    simulate(
+        dir.path(),
+        "air",
+        &shrunk("air3d", COVER_NODES),
+        &mut covered,
+        true,
+    );
+    assert!(covered > 0, "no covered cell to test");
+    let cert = dir.path().join("air.cert.json");
+    let c = read_json(&cert);
+    let hint = dir
+        .path()
+        .join(c["hints"]["sign"]["path"].as_str().unwrap());
+    let good = std::fs::read(&hint).unwrap();
+    let h = sign_hint::parse(&good).unwrap();
+    let records = cell_records(&h);
+    let covered = records
+        .iter()
+        .position(|r| r.0 == COVERED && r.1.unwrap() > r.2.len())
+        .expect("a covered cell that relies on leaves of at least one step");
+    let verify = |bytes: &[u8]| {
+        std::fs::write(&hint, bytes).unwrap();
+        let mut j = c.clone();
+        j["hints"]["sign"]["sha256"] = json!(hjrl::format::sha256_hex(bytes));
+        write_json(&cert, &j);
+        let o = run(hjrl_verify().arg(&cert));
+        (code(&o), text(&o))
+    };
+    let (ok, out) = verify(&good);
+    assert_eq!(ok, 0, "{out}");
+    let rejected = |name: &str, recs: &[(u8, Option<usize>, Vec<usize>)], why: &str| {
+        let (code, out) = verify(&encode_records(&h, recs));
+        assert_eq!(code, 1, "{name}: {out}");
+        assert!(
+            out.contains("hints.sign is rejected") && out.contains(why),
+            "{name}: {out}"
+        );
+    };
+    let (_, n, prefix) = records[covered].clone();
+    let n = n.unwrap();
+    let mut m = records.clone();
+    m[covered].1 = Some(n - 1);
+    rejected("n one less", &m, "covered proof does not hold");
+    let mut m = records.clone();
+    m[covered].1 = Some(prefix.len() - 1);
+    rejected("n below the prefix", &m, "covered piece");
+    let mut m = records.clone();
+    m[covered].1 = Some(100_000);
+    rejected("n beyond the horizon", &m, "covered piece");
+    let mut m = records.clone();
+    m[covered].2.clear();
+    rejected("empty prefix", &m, "covered piece");
+    // the open-loop inside cells undecided: nothing is left to cover with
+    let m: Vec<_> = records
+        .iter()
+        .map(|r| {
+            if r.0 == INSIDE {
+                (UNDECIDED, None, Vec::new())
+            } else {
+                r.clone()
+            }
+        })
+        .collect();
+    rejected("no inside leaves", &m, "covered proof does not hold");
+    let escape = records
+        .iter()
+        .position(|r| r.0 == COVERED_OUTSIDE)
+        .expect("a covered outside cell");
+    let mut m = records.clone();
+    m[escape].2.clear();
+    rejected("empty escape prefix", &m, "covered outside piece");
+    let mut m = records.clone();
+    m[escape].2 = vec![0; 100_000];
+    rejected(
+        "escape prefix beyond the horizon",
+        &m,
+        "witness of 100000 steps",
+    );
+    // the open-loop outside cells undecided: nothing is left to land in
+    let m: Vec<_> = records
+        .iter()
+        .map(|r| {
+            if r.0 == OUTSIDE {
+                (UNDECIDED, None, Vec::new())
+            } else {
+                r.clone()
+            }
+        })
+        .collect();
+    rejected(
+        "no outside leaves",
+        &m,
+        "covered outside proof does not hold",
+    );
+    assert_eq!(verify(&good).0, 0);
 }

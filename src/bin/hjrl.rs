@@ -712,7 +712,13 @@ fn run_prove(
                     proved.sign_tokens,
                     proved.sign_words,
                     proved.seconds
-                )
+                );
+                if proved.cover_passes > 0 {
+                    println!(
+                        "covered: {} undecided pieces by feedback proofs ({} passes)",
+                        proved.sign_covered, proved.cover_passes
+                    );
+                }
             }
             None if proved.sign_searched => println!(
                 "proved: no sign hint (the classification does not apply to this problem), {:.3} s",

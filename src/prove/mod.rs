@@ -6,6 +6,7 @@
 //! (proofs-notes/sign_hints.md, proofs-notes/box_hints.md).
 
 pub mod boxes;
+pub mod cover;
 pub mod greedy;
 pub mod network;
 pub mod shard;
@@ -35,6 +36,9 @@ pub struct Proved {
     pub sign_words: usize,
     /// the inside and outside areas the hint decides, in grid cells (exact decimals)
     pub sign_cells: Option<[Dec; 2]>,
+    /// unicycle systems: the undecided pieces the feedback passes covered, and the passes
+    pub sign_covered: usize,
+    pub cover_passes: usize,
     /// network values: per box hint written, its role, what its search proved and found
     pub boxes: Vec<BoxProved>,
     /// `--tighten`: the claims set to what the checker proved (name, old value, new value)
@@ -51,6 +55,8 @@ impl Proved {
             sign_tokens: 0,
             sign_words: 0,
             sign_cells: None,
+            sign_covered: 0,
+            cover_passes: 0,
             boxes: Vec::new(),
             tightened: Vec::new(),
             seconds: 0.0,
@@ -114,8 +120,8 @@ pub fn decided_cells(hint: &sign_hint::SignHint, n: usize, cap: u32) -> [Dec; 2]
         } else {
             let unit = 1u64 << bits.saturating_sub(n.saturating_mul(level));
             match tok {
-                sign_hint::INSIDE => area[0] += unit,
-                sign_hint::OUTSIDE => area[1] += unit,
+                sign_hint::INSIDE | sign_hint::COVERED => area[0] += unit,
+                sign_hint::OUTSIDE | sign_hint::COVERED_OUTSIDE => area[1] += unit,
                 _ => {}
             }
         }
@@ -265,7 +271,10 @@ fn prove_sign(
     out: &mut Proved,
 ) -> Result<(), ProveError> {
     match find_sign(loaded, m, depth, 0..usize::MAX) {
-        Some(hint) => install_sign(cert_path, loaded.problem.dim, &hint, cert, out),
+        Some((hint, passes, covered)) => {
+            (out.cover_passes, out.sign_covered) = (passes, covered);
+            install_sign(cert_path, loaded.problem.dim, &hint, cert, out)
+        }
         None => {
             if let Some(h) = cert.hints.as_mut() {
                 h.sign = None;
@@ -275,13 +284,16 @@ fn prove_sign(
     }
 }
 
-/// The sign proofs of the cells `cells` (`None`: the classification does not apply).
+/// The sign proofs of the cells `cells` (`None`: the classification does not apply), with
+/// the cover passes run and the pieces they covered. A unicycle system's covered pieces
+/// look up pieces of any cell, so they are searched only when `cells` holds every cell (a
+/// shard's slice keeps its open-loop proofs).
 fn find_sign(
     loaded: &integrity::Loaded,
     m: &IntervalModel,
     depth: Option<u32>,
     cells: std::ops::Range<usize>,
-) -> Option<sign_hint::SignHint> {
+) -> Option<(sign_hint::SignHint, usize, usize)> {
     let p = &loaded.problem;
     let depth = depth.unwrap_or_else(|| default_depth(p));
     let prover = match &loaded.network {
@@ -291,7 +303,15 @@ fn find_sign(
         }
         None => sign::SignProver::new(p, m, &loaded.values, depth, None),
     };
-    prover.ok().map(|c| c.prove_cells(m, cells))
+    let whole = cells.start == 0 && cells.end >= m.cell_count();
+    prover.ok().map(|c| {
+        let hint = c.prove_cells(m, cells);
+        if whole {
+            c.cover(m, hint)
+        } else {
+            (hint, 0, 0)
+        }
+    })
 }
 
 /// Writes the sign hint beside the certificate, names it in `hints.sign` and, when the

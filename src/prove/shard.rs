@@ -6,8 +6,10 @@
 //! certificate's problem and value and cover every slice once, concatenates the slices in
 //! order into the hint files and names them in the certificate, as `hjrl prove` does.
 //!
-//! Each sign cell's proofs are found alone, so the merged sign hint is byte for byte the
-//! unsharded one; the box searches run per slice (their own heap and budget share), so the
+//! Each sign cell's open-loop proofs are found alone, so the merged sign hint is byte for
+//! byte the unsharded one, except for the unicycle systems, whose unsharded prove then adds
+//! covered (feedback) leaves that look up other cells' leaves (`prove::cover`), which a
+//! slice cannot; the box searches run per slice (their own heap and budget share), so the
 //! merged partitions differ from an unsharded search but are complete hints all the same.
 //! Nothing here is trusted: a wrong merge can only make a claim fail in `hjrl-verify`.
 
@@ -109,7 +111,7 @@ pub fn prove_slice(
     };
     if sign_searched {
         let cells = shard.range(m.cell_count());
-        if let Some(h) = find_sign(&loaded, &m, opts.sign_depth, cells.clone()) {
+        if let Some((h, _, _)) = find_sign(&loaded, &m, opts.sign_depth, cells.clone()) {
             part("hints.sign", "sign", cells, sign_hint::encode(&h))?;
         }
     }

@@ -150,6 +150,16 @@ impl SignProver {
         h
     }
 
+    /// `hint` (every cell's) with the undecided pieces of a unicycle system covered where
+    /// the feedback passes can ([`super::cover::cover`]): the hint, the passes, the pieces
+    /// covered. Unchanged for the other systems.
+    pub fn cover(&self, m: &IntervalModel, hint: SignHint) -> (SignHint, usize, usize) {
+        match &self.guide {
+            Some(g) => super::cover::cover(&self.c, g, m, hint),
+            None => (hint, 0, 0),
+        }
+    }
+
     fn prove_piece(
         &self,
         idx: &[usize],

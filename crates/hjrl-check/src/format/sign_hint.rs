@@ -5,8 +5,14 @@
 //! u64 tokens T; u64 witness words W; T token bytes; zero padding to a multiple of 4; W u32
 //! words. Per cell in C order, its piece tree in preorder, one token per piece:
 //! 0 undecided, 1 inside, 2 outside, 3 split (its 2^n children follow, child bit k = upper
-//! half on axis k). A leaf that carries a witness (reach mode: inside; avoid mode: outside)
-//! owns the next witness record: a word r, then r runs `(action << 16) | steps` (steps >= 1).
+//! half on axis k), 4 covered (unicycle systems: inside by a prefix of the reaching player's
+//! actions after which every reachable state lies in pieces proved inside), 5 covered
+//! outside (unicycle systems, finite horizon: outside by a prefix of the avoiding player's
+//! actions that keeps out of the target, after which every reachable state lies in pieces
+//! proved outside). A leaf that carries a witness (reach mode: inside; avoid mode: outside;
+//! unicycle systems: inside, outside and both covered kinds) owns the next witness record: a
+//! word r, then r runs `(action << 16) | steps` (steps >= 1); a covered leaf's record starts
+//! with one more word, n, the steps within which it reaches the target.
 
 /// The file's first bytes.
 pub const MAGIC: &[u8; 8] = b"HJRLSGN1";
@@ -18,6 +24,8 @@ pub const UNDECIDED: u8 = 0;
 pub const INSIDE: u8 = 1;
 pub const OUTSIDE: u8 = 2;
 pub const SPLIT: u8 = 3;
+pub const COVERED: u8 = 4;
+pub const COVERED_OUTSIDE: u8 = 5;
 
 /// A parsed sign hint: the token and witness streams, not yet checked against a problem.
 #[derive(Clone, Debug, PartialEq, Eq, Default)]
@@ -65,8 +73,8 @@ pub fn parse(b: &[u8]) -> Result<SignHint, String> {
         return Err("the padding after the tokens must be zero".into());
     }
     let tokens = b[HEADER..HEADER + t].to_vec();
-    if let Some(bad) = tokens.iter().position(|&x| x > SPLIT) {
-        return Err(format!("token {bad} is {}, not 0..=3", tokens[bad]));
+    if let Some(bad) = tokens.iter().position(|&x| x > COVERED_OUTSIDE) {
+        return Err(format!("token {bad} is {}, not 0..=5", tokens[bad]));
     }
     let words = b[words_at..]
         .chunks_exact(4)
@@ -140,8 +148,8 @@ mod tests {
         bad[0] = b'X';
         assert!(parse(&bad).is_err(), "magic");
         let mut bad = b.clone();
-        bad[HEADER] = 4;
-        assert!(parse(&bad).unwrap_err().contains("not 0..=3"));
+        bad[HEADER] = 6;
+        assert!(parse(&bad).unwrap_err().contains("not 0..=5"));
         let mut bad = b.clone();
         bad[HEADER + 6] = 1;
         assert!(parse(&bad).unwrap_err().contains("padding"));

@@ -218,7 +218,8 @@ fn unicycle_bytes(s: &SignSize) -> u64 {
 
 /// A unicycle system's work: building the fans (BINS x K x SUBSTEPS entries of a few
 /// interval operations) and, per piece, K slabs of SLAB_TRIES directions and 64 inside
-/// directions, each a bounded number of window look-ups per unit.
+/// directions, each a bounded number of window look-ups per unit, and the look-ups of a
+/// covered piece (at most COVER_TOKENS tokens).
 fn unicycle_work(s: &SignSize, tokens: u64) -> u64 {
     use crate::verify::sign::unicycle_limits as l;
     if s.unicycle_units == 0 {
@@ -239,7 +240,9 @@ fn unicycle_work(s: &SignSize, tokens: u64) -> u64 {
         s.unicycle_units,
         lookups + 20,
     ])
-    .saturating_add(mul(&[64, s.unicycle_units, lookups + 20]));
+    .saturating_add(mul(&[64, s.unicycle_units, lookups + 20]))
+    // a covered piece's look-ups: at most COVER_TOKENS tokens, a few interval operations each
+    .saturating_add(mul(&[u(crate::verify::sign::COVER_TOKENS), 8]));
     fans.saturating_add(tokens.saturating_mul(per_piece))
 }
 

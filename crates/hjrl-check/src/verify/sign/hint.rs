@@ -4,7 +4,9 @@
 
 use super::walk::Walk;
 use super::*;
-use crate::format::sign_hint::{SignHint, INSIDE, OUTSIDE, SPLIT, UNDECIDED};
+use crate::format::sign_hint::{
+    SignHint, COVERED, COVERED_OUTSIDE, INSIDE, OUTSIDE, SPLIT, UNDECIDED,
+};
 
 /// A rejected hint: the level-0 cell (flat, C order) and why.
 #[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -39,7 +41,7 @@ impl HintIndex {
 }
 
 /// The number of steps of a witness record (checked: `None` if it overflows).
-fn step_count(runs: &[u32]) -> Option<usize> {
+pub(super) fn step_count(runs: &[u32]) -> Option<usize> {
     runs.iter()
         .try_fold(0usize, |s, &r| s.checked_add((r & 0xffff) as usize))
 }
@@ -51,21 +53,42 @@ fn actions(runs: &[u32]) -> impl Iterator<Item = usize> + '_ {
 }
 
 /// A cursor over one cell's hint.
-struct Cursor<'a> {
-    hint: CellHint<'a>,
-    t: usize,
-    w: usize,
+pub(super) struct Cursor<'a> {
+    pub(super) hint: CellHint<'a>,
+    pub(super) t: usize,
+    pub(super) w: usize,
 }
 
 impl<'a> Cursor<'a> {
-    fn token(&mut self) -> Result<u8, String> {
+    pub(super) fn token(&mut self) -> Result<u8, String> {
         let tok = self.hint.tokens.get(self.t).copied();
         self.t += 1;
         tok.ok_or_else(|| "the tokens end inside the cell's tree".into())
     }
 
+    /// A covered leaf's record: its steps to the target n, then its prefix's runs.
+    pub(super) fn covered(&mut self) -> Result<(usize, &'a [u32]), String> {
+        let n = self
+            .hint
+            .words
+            .get(self.w)
+            .map(|&n| n as usize)
+            .ok_or("the witness words end before this covered leaf's record")?;
+        self.w += 1;
+        Ok((n, self.witness()?))
+    }
+
+    /// The record of a leaf with `tok` (a covered leaf's n, `None` for the others).
+    pub(super) fn record(&mut self, tok: u8) -> Result<(Option<usize>, &'a [u32]), String> {
+        if tok == COVERED {
+            let (n, runs) = self.covered()?;
+            return Ok((Some(n), runs));
+        }
+        Ok((None, self.witness()?))
+    }
+
     /// The next witness record's runs.
-    fn witness(&mut self) -> Result<&'a [u32], String> {
+    pub(super) fn witness(&mut self) -> Result<&'a [u32], String> {
         let words = self.hint.words;
         let r = words
             .get(self.w)
@@ -89,7 +112,7 @@ impl Classifier {
     /// player's witness).
     pub fn carries_witness(&self, token: u8) -> bool {
         if self.uni.is_some() {
-            return token == INSIDE || token == OUTSIDE;
+            return matches!(token, INSIDE | OUTSIDE | COVERED | COVERED_OUTSIDE);
         }
         match self.avoid {
             Some(_) => token == OUTSIDE,
@@ -155,11 +178,22 @@ impl Classifier {
                     continue;
                 }
                 depth = depth.max(level);
+                if (tok == COVERED || tok == COVERED_OUTSIDE) && self.uni.is_none() {
+                    return Err(err(format!(
+                        "a covered piece (token {tok}) in a hint of a system without unicycle proofs"
+                    )));
+                }
                 if self.carries_witness(tok) {
-                    let runs = cur.witness().map_err(err)?;
+                    let (n, runs) = cur.record(tok).map_err(err)?;
                     let steps = step_count(runs).unwrap_or(usize::MAX);
                     if steps > step_cap {
                         return Err(err(format!("a witness of {steps} steps, more than the {step_cap} this problem allows")));
+                    }
+                    if tok == COVERED_OUTSIDE && (steps == 0 || steps > self.steps) {
+                        return Err(err(format!("a covered outside piece whose prefix has {steps} steps (at least 1 and at most the horizon's {} needed)", self.steps)));
+                    }
+                    if let Some(n) = n.filter(|&n| steps == 0 || n < steps || n > step_cap) {
+                        return Err(err(format!("a covered piece whose prefix has {steps} steps and which claims to reach the target within {n} (the prefix needs at least 1 step and at most n, n at most {step_cap})")));
                     }
                 }
             }
@@ -227,9 +261,19 @@ impl Classifier {
         let (c, scale) = self.box_center(w.idx, level, local);
         let at = || format!("level {level}, piece {local:?}");
         if let (Some(uni), true) = (&self.uni, tok != UNDECIDED) {
-            let runs = cur.witness()?;
+            let (n, runs) = cur.record(tok)?;
             let piece = self.unicycle_piece(&c, scale);
-            let v = if tok == INSIDE {
+            let v = if let Some(n) = n {
+                if !self.covered_holds(uni, &piece, runs, n, w.all) {
+                    return Err(format!("{}: the covered proof does not hold", at()));
+                }
+                Verdict::Inside
+            } else if tok == COVERED_OUTSIDE {
+                if !self.covered_outside_holds(uni, &piece, runs, w.all) {
+                    return Err(format!("{}: the covered outside proof does not hold", at()));
+                }
+                Verdict::Outside
+            } else if tok == INSIDE {
                 if !uni.inside(&piece, actions(runs)) {
                     return Err(format!("{}: the inside proof does not hold", at()));
                 }
@@ -256,7 +300,7 @@ impl Classifier {
                 }
                 Verdict::Inside
             }
-            _ => {
+            OUTSIDE => {
                 let ok = match &self.avoid {
                     Some(_) => {
                         let runs = cur.witness()?;
@@ -274,6 +318,7 @@ impl Classifier {
                 }
                 Verdict::Outside
             }
+            _ => return Err(format!("{}: token {tok} needs unicycle proofs", at())),
         };
         self.record(w, v, level, local, res, seen);
         Ok(())

@@ -37,6 +37,7 @@ use num_rational::BigRational;
 use rayon::prelude::*;
 
 mod avoid;
+mod cover;
 mod hint;
 mod inside;
 mod outside;
@@ -44,6 +45,7 @@ mod unicycle;
 mod walk;
 
 use avoid::{build_avoid, Avoid};
+pub use cover::{COVER_CELLS, COVER_TOKENS};
 pub use hint::{CellHint, HintError, HintIndex};
 use inside::corner_offsets;
 pub use inside::runs_of;
@@ -165,6 +167,11 @@ pub struct Classifier {
     half: Vec<Ival>,
     lo: Vec<Ival>,
     h: Vec<Ival>,
+    /// cells per axis, which axes are periodic, and which periodic axes hold the whole circle
+    /// (period >= 2 pi, `cover::holds_circle`): the covered pieces' look-ups
+    cell_shape: Vec<usize>,
+    periodic: Vec<bool>,
+    circle: Vec<bool>,
     outside: Option<Outside>,
     /// `avoid`: the two machines with roles flipped (module docs of `checks/sign.rs`)
     avoid: Option<Avoid>,
@@ -231,6 +238,16 @@ fn run_tables(
         })
         .collect();
     (pow, drift)
+}
+
+/// Per axis: periodic with a period that holds the whole circle ([`cover::holds_circle`]).
+fn circles(m: &IntervalModel) -> Vec<bool> {
+    (0..m.dim)
+        .map(|k| {
+            let nodes = BigRational::from_integer(BigInt::from(m.shape[k]));
+            m.periodic[k] && cover::holds_circle(&(&m.h_exact[k] * nodes))
+        })
+        .collect()
 }
 
 fn norm_sq_d(coords: &[usize], x: &[Ival]) -> Ival {
@@ -328,6 +345,9 @@ impl Classifier {
             half,
             lo: m.lo.clone(),
             h: m.h.clone(),
+            cell_shape: m.cell_shape(),
+            periodic: m.periodic.clone(),
+            circle: circles(m),
             avoid: if p.mode == Mode::Avoid {
                 outside.as_ref().map(|o| build_avoid(&flow, p, o))
             } else {
@@ -376,6 +396,9 @@ impl Classifier {
             half: m.h.iter().map(|&h| h / two).collect(),
             lo: m.lo.clone(),
             h: m.h.clone(),
+            cell_shape: m.cell_shape(),
+            periodic: m.periodic.clone(),
+            circle: circles(m),
             outside: None,
             avoid: None,
             flow,

@@ -43,6 +43,9 @@ pub const FAN_STEPS: usize = 500;
 /// Direction offsets (in bins, from the slab's center direction) an outside slab tries.
 pub const SLAB_TRIES: [i64; 5] = [0, -8, 8, -24, 24];
 
+/// Parts the frame's heading change is cut into by [`Unicycles::reach_boxes`].
+pub const FRAME_SPLITS: usize = 16;
+
 /// The players: the control u and the disturbance d.
 pub const CONTROL: usize = 0;
 pub const DISTURBANCE: usize = 1;
@@ -259,6 +262,9 @@ struct Unit {
     /// per action of its player: the turn rate, the displacement of one step from heading
     /// 0, and a box holding the displacement of every part [0, tau] of a step
     rates: Vec<Ival>,
+    /// the ends of its rate box (a boxed rate's heading change over [0, t] is in
+    /// [lo t, hi t])
+    rate_box: (Ival, Ival),
     step: Vec<[Ival; 2]>,
     part: Vec<[Ival; 2]>,
     /// the tables of its rate as a bounded input (`None` where no proof needs them)
@@ -527,6 +533,7 @@ impl Unicycles {
                     from_state,
                     player,
                     rates: set,
+                    rate_box: (lo, hi),
                     step,
                     part,
                     fan: needs_fan.then(|| Fan::build(speed, lo, hi, dt, fan_steps, w)),
@@ -668,19 +675,110 @@ impl Unicycles {
 
     /// One cone direction of [`Unicycles::inside_at`].
     fn cone_holds(&self, pc: &Piece, player: usize, tracks: &[Track], k: usize, j: usize) -> bool {
-        let b = j * (BINS / CONE_DIRS);
-        let Some(&d) = self.dirs.get(b) else {
-            return false;
-        };
+        self.support_at(pc, player, tracks, k, j * (BINS / CONE_DIRS))
+            .is_some_and(|total| ival::certainly_lt(total, self.cone_radius))
+    }
+
+    /// An upper bound (its `sup`) of the support of the piece's set S(t_k) in the fixed
+    /// frame in the direction of bin `b` (`tracks`: the hinted player's units after k steps,
+    /// the other player any measurable input); `None` beyond the fan tables.
+    fn support_at(
+        &self,
+        pc: &Piece,
+        player: usize,
+        tracks: &[Track],
+        k: usize,
+        b: usize,
+    ) -> Option<Ival> {
+        let d = *self.dirs.get(b)?;
         let mut total = pc.position_support(d);
         for (u, t) in self.units.iter().zip(tracks) {
             let hinted = (u.player == player).then_some((t, 0));
-            match self.unit_support(u, pc, b, k, hinted, false) {
-                Some(s) => total += s,
-                None => return false,
+            total += self.unit_support(u, pc, b, k, hinted, false)?;
+        }
+        Some(total)
+    }
+
+    /// Boxes (x, y, heading; the heading unwrapped) that together hold every state the piece
+    /// can be in at step k = |seq| >= 1 when the reaching player plays `seq` and the other
+    /// any measurable input (proofs-notes/sign.md, "Covered pieces"). In the fixed frame the
+    /// position p lies between the supports of S(t_k) in the four axis directions. The
+    /// state's frame is the fixed frame turned by phi, the heading change of the units not
+    /// seen from the state (Air3D's evader: r = R(-psi_e) (p_p - p_e)): the hinted sum, or
+    /// [lo t_k, hi t_k] for a boxed rate, cut into [`FRAME_SPLITS`] equal parts, one box each:
+    /// position R(-phi) p, heading the piece's plus the offsets of the units seen from the
+    /// state minus phi. `None` when a step or an action is out of range.
+    pub fn reach_boxes(
+        &self,
+        pc: &Piece,
+        seq: impl Iterator<Item = usize>,
+    ) -> Option<Vec<[Ival; 3]>> {
+        let player = self.hinted[0];
+        let (tracks, k) = self.tracks_after(player, seq)?;
+        if k == 0 || k > self.max_steps {
+            return None;
+        }
+        self.boxes_after(pc, player, &tracks, k)
+    }
+
+    /// The boxes of [`Unicycles::reach_boxes`] at step k >= 1, `player`'s units at `tracks`.
+    fn boxes_after(
+        &self,
+        pc: &Piece,
+        player: usize,
+        tracks: &[Track],
+        k: usize,
+    ) -> Option<Vec<[Ival; 3]>> {
+        let quarter = BINS / 4;
+        let mut sup = [ival::ZERO; 4];
+        for (i, s) in sup.iter_mut().enumerate() {
+            *s = self.support_at(pc, player, tracks, k, i * quarter)?;
+        }
+        // x in [-sup(-x), sup x], y in [-sup(-y), sup y]
+        let x = ival::hull(ival::ZERO - sup[2], sup[0]);
+        let y = ival::hull(ival::ZERO - sup[3], sup[1]);
+        let t = ival::point_u64(u64::try_from(k).ok()?)? * self.dt;
+        let (mut frame, mut heading, mut boxed_frame) = (ival::ZERO, pc.heading, false);
+        for (u, tr) in self.units.iter().zip(tracks) {
+            let offset = if u.player == player {
+                tr.c
+            } else {
+                ival::hull(u.rate_box.0 * t, u.rate_box.1 * t)
+            };
+            if u.from_state {
+                heading += offset;
+            } else {
+                frame += offset;
+                boxed_frame |= u.player != player;
             }
         }
-        ival::certainly_lt(total, self.cone_radius)
+        let splits = if boxed_frame { FRAME_SPLITS as u64 } else { 1 };
+        let width =
+            (ival::point(frame.sup())? - ival::point(frame.inf())?) / ival::point_u64(splits)?;
+        let at = |j: u64| {
+            ival::point_u64(j)
+                .unwrap_or(ival::ENTIRE)
+                .mul_add(width, ival::point(frame.inf()).unwrap_or(ival::ENTIRE))
+        };
+        let boxes = (0..splits)
+            .map(|i| {
+                // the parts' hulls hold inf + j (sup - inf) / splits for j = i, i + 1: together
+                // they cover the frame's interval
+                let phi = if splits == 1 {
+                    frame
+                } else {
+                    ival::hull(at(i), at(i + 1))
+                };
+                let (s, c) = ival::sin_cos(phi);
+                // R(-phi) (x, y)
+                [
+                    c.mul_add(x, s * y),
+                    c.mul_add(y, ival::ZERO - s * x),
+                    heading - phi,
+                ]
+            })
+            .collect();
+        Some(boxes)
     }
 
     /// Inside: the reaching player's witness `seq` ends with the whole piece in the open
@@ -764,15 +862,22 @@ impl Unicycles {
     /// Outside: the avoiding player's witness `seq` (K steps) keeps every state of the piece
     /// out of the open target on all of [0, T], against every measurable input of the other.
     pub fn outside(&self, pc: &Piece, seq: &[usize]) -> bool {
+        seq.len() == self.steps && self.keeps_out(pc, seq).is_some()
+    }
+
+    /// The avoiding player's `seq` (1 <= |seq| <= K) keeps every state of the piece out of
+    /// the open target on [0, |seq| dt] against every measurable input of the other player
+    /// (one direction per slab, as [`Unicycles::outside`]); its units' tracks after `seq`.
+    fn keeps_out(&self, pc: &Piece, seq: &[usize]) -> Option<Vec<Track>> {
         let player = self.hinted[1];
-        if self.steps == 0 || seq.len() != self.steps {
-            return false;
+        if self.steps == 0 || seq.is_empty() || seq.len() > self.steps {
+            return None;
         }
         let mut tracks = vec![Track::START; self.units.len()];
         let mut last: Option<usize> = None;
         for (k, &a) in seq.iter().enumerate() {
             if a >= self.actions[player] {
-                return false;
+                return None;
             }
             let works = |b: usize| {
                 self.slab_lower(pc, player, &tracks, k, a, b)
@@ -786,13 +891,18 @@ impl Unicycles {
                     .map(|off| usize::try_from((b0 + off).rem_euclid(BINS as i64)).unwrap_or(0))
                     .find(|&b| works(b))
             });
-            if found.is_none() {
-                return false;
-            }
-            last = found;
+            last = Some(found?);
             self.advance(&mut tracks, player, a);
         }
-        true
+        Some(tracks)
+    }
+
+    /// The boxes of [`Unicycles::reach_boxes`] for the avoiding player's prefix `seq`, when
+    /// it keeps the piece out of the open target on [0, |seq| dt]
+    /// ([`Unicycles::keeps_out`]); `None` when it does not.
+    pub fn escape_boxes(&self, pc: &Piece, seq: &[usize]) -> Option<Vec<[Ival; 3]>> {
+        let tracks = self.keeps_out(pc, seq)?;
+        self.boxes_after(pc, self.hinted[1], &tracks, seq.len())
     }
 }
 

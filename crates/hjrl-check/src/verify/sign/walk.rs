@@ -89,6 +89,8 @@ pub(super) struct Walk<'a> {
     bound: &'a PieceBound<'a>,
     /// the area unit (and the deepest level a piece may have)
     pub(super) depth: u32,
+    /// the whole hint, where covered pieces look up the pieces that cover them
+    pub(super) all: (&'a SignHint, &'a HintIndex),
 }
 
 /// What a decided piece requires of the value: the one definition both the check and its
@@ -246,6 +248,7 @@ impl Classifier {
         verts: &'a [usize],
         bound: &'a PieceBound<'a>,
         depth: u32,
+        all: (&'a SignHint, &'a HintIndex),
     ) -> Walk<'a> {
         Walk {
             cost,
@@ -254,6 +257,7 @@ impl Classifier {
             verts,
             bound,
             depth,
+            all,
         }
     }
 
@@ -273,7 +277,7 @@ impl Classifier {
             .into_par_iter()
             .map(|flat| {
                 let (idx, verts) = self.cell_at(cell_shape, m, flat);
-                let w = self.walk(cost, zeta, &idx, &verts, bound, depth);
+                let w = self.walk(cost, zeta, &idx, &verts, bound, depth, (h, ix));
                 self.check_cell(&w, ix.cell(h, flat))
             })
             .collect()

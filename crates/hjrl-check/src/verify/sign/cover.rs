@@ -1,0 +1,355 @@
+//! Covered pieces of the unicycle systems (proofs-notes/sign.md, "Covered pieces"): a piece is
+//! inside when, after a prefix of b >= 1 actions of the reaching player, every state it can
+//! be in lies in pieces that the hint proves inside within n - b steps. The reaching player
+//! then looks at the state at t_b and plays the proof of a piece holding it: a strategy that
+//! reads the state at step times. The n of every inside leaf (a witness's step count, a
+//! covered leaf's stated n) strictly falls along every look-up, so the proofs are well
+//! founded without any order among the cells. A piece is outside (finite horizon) when a
+//! prefix of the avoiding player keeps it out of the target up to t_b and every state it can
+//! then be in lies in pieces proved outside: by induction on the time kept out (each link
+//! adds b dt >= dt), every such piece keeps out on [0, T].
+
+use super::hint::{step_count, Cursor};
+use super::unicycle::{Piece, Unicycles};
+use super::*;
+use crate::format::sign_hint::{SignHint, COVERED, COVERED_OUTSIDE, INSIDE, OUTSIDE, SPLIT};
+
+/// Most level-0 cells the reachable box of one covered piece may meet (else its proof fails).
+pub const COVER_CELLS: usize = 64;
+/// Most tokens the look-ups of one covered piece may read, over all its boxes (else its
+/// proof fails).
+pub const COVER_TOKENS: usize = 16384;
+
+/// A rational upper bound of pi: pi rounded up at the 29th decimal (checked against Machin's
+/// formula in exact rationals by this module's tests).
+pub const PI_UPPER: &str = "3.14159265358979323846264338328";
+
+/// Whether a periodic axis of period `p` (exact) holds the whole circle: p >= 2 pi, proved by
+/// p >= 2 [`PI_UPPER`]. Then every heading has a representative in [lo, lo + 2 pi), inside
+/// the axis' cells [lo, lo + p).
+pub fn holds_circle(p: &BigRational) -> bool {
+    let pi = crate::format::decimal::Dec::literal(PI_UPPER).to_rational();
+    *p >= pi * BigRational::from_integer(BigInt::from(2))
+}
+
+/// The cells one axis of a box meets: per cell j (0 <= j < cells), the ends of the box's
+/// interval in index units (node i at i) it is compared with.
+type AxisCells = Vec<(i64, (f64, f64))>;
+
+/// What the look-ups of one covered piece have used and found.
+struct Lookup {
+    /// what the leaves met must be: outside (covered outside), else inside (covered)
+    outside: bool,
+    /// per axis, the ends of the box's interval on the current cell
+    ends: Vec<(f64, f64)>,
+    tokens: usize,
+    /// the largest steps of the leaves met
+    steps: usize,
+}
+
+/// An integer as a point interval (ENTIRE when it is not exactly representable).
+fn int_ival(j: i64) -> Ival {
+    let exact = j.unsigned_abs() < 1 << 52;
+    let x = ival::point_u64(j.unsigned_abs()).filter(|_| exact);
+    match x {
+        Some(x) if j < 0 => ival::ZERO - x,
+        Some(x) => x,
+        None => ival::ENTIRE,
+    }
+}
+
+/// The cells j in [0, cells) that the interval `t` (index units) meets, each with t's
+/// ends: cell j = [j, j + 1] meets [a, b] when j + 1 >= a and j <= b.
+fn meeting(t: Ival, cells: i64) -> AxisCells {
+    let floor = |x: f64| {
+        ival::point(x)
+            .and_then(|p| num_traits::ToPrimitive::to_i64(&ival::floor(p).inf()))
+            .filter(|v| v.unsigned_abs() < 1 << 52)
+    };
+    let (Some(fa), Some(fb)) = (floor(t.inf()), floor(t.sup())) else {
+        return Vec::new();
+    };
+    // fa = floor(a) <= a, equal when a is an integer
+    let first = if int_ival(fa).inf() >= t.inf() {
+        fa - 1
+    } else {
+        fa
+    };
+    (first.max(0)..=fb.min(cells - 1))
+        .map(|j| (j, (t.inf(), t.sup())))
+        .collect()
+}
+
+impl Classifier {
+    /// A covered leaf's proof (`runs`: its prefix of b steps, `n`: its steps to the target):
+    /// 1 <= b <= n <= K - 1 (the inside witnesses' bound), and the boxes of
+    /// [`Unicycles::reach_boxes`] are covered by inside leaves of at most n - b steps
+    /// ([`Classifier::cover_steps`]).
+    pub fn covered_holds(
+        &self,
+        uni: &Unicycles,
+        piece: &Piece,
+        runs: &[u32],
+        n: usize,
+        all: (&SignHint, &HintIndex),
+    ) -> bool {
+        let Some(b) = step_count(runs) else {
+            return false;
+        };
+        if b == 0 || n < b || n > self.max_steps {
+            return false;
+        }
+        let seq = runs
+            .iter()
+            .flat_map(|&r| std::iter::repeat_n((r >> 16) as usize, (r & 0xffff) as usize));
+        uni.reach_boxes(piece, seq)
+            .and_then(|boxes| self.cover_steps(&boxes, all))
+            .is_some_and(|s| s <= n - b)
+    }
+
+    /// A covered outside leaf's proof (`runs`: the avoiding player's prefix of b steps):
+    /// 1 <= b <= K, the prefix keeps the piece out of the open target on [0, b dt]
+    /// ([`Unicycles::escape_boxes`]), and every leaf of `all` that meets one of the boxes
+    /// reachable at b dt is outside or covered outside ([`Classifier::cover_outside`]).
+    pub fn covered_outside_holds(
+        &self,
+        uni: &Unicycles,
+        piece: &Piece,
+        runs: &[u32],
+        all: (&SignHint, &HintIndex),
+    ) -> bool {
+        let seq: Vec<usize> = runs
+            .iter()
+            .flat_map(|&r| std::iter::repeat_n((r >> 16) as usize, (r & 0xffff) as usize))
+            .collect();
+        if seq.is_empty() || seq.len() > self.steps {
+            return false;
+        }
+        uni.escape_boxes(piece, &seq)
+            .is_some_and(|boxes| self.cover_outside(&boxes, all))
+    }
+
+    /// Whether every leaf of `all` whose closed box meets one of the closed `boxes` is
+    /// outside or covered outside, under the limits of [`Classifier::cover_steps`].
+    pub fn cover_outside(&self, boxes: &[[Ival; 3]], all: (&SignHint, &HintIndex)) -> bool {
+        let mut tokens = 0;
+        for bx in boxes {
+            match self.box_cover(bx, all, tokens, true) {
+                Some((_, t)) => tokens = t,
+                None => return false,
+            }
+        }
+        true
+    }
+
+    /// The largest steps to the target (an inside leaf's witness steps, a covered leaf's n)
+    /// among the leaves of `all` whose closed boxes meet one of the closed `boxes` (state
+    /// coordinates), when every one of them is proved inside; `None` when one is not, when the
+    /// box leaves the grid on a clamped axis or wraps a whole period, or when it meets more
+    /// than [`COVER_CELLS`] cells or its look-ups read more than [`COVER_TOKENS`] tokens.
+    /// Every point of the box lies in some leaf that meets it (the leaves of a cell's tree
+    /// tile the cell, the cells tile the grid). The comparisons are exact: the leaves' ends
+    /// are dyadic rationals, the box's ends outward-rounded enclosures.
+    pub fn cover_steps(&self, boxes: &[[Ival; 3]], all: (&SignHint, &HintIndex)) -> Option<usize> {
+        let mut tokens = 0;
+        let mut steps = 0;
+        for bx in boxes {
+            let (s, t) = self.box_cover(bx, all, tokens, false)?;
+            (steps, tokens) = (steps.max(s), t);
+        }
+        Some(steps)
+    }
+
+    /// [`Classifier::cover_steps`] (or, with `outside`, [`Classifier::cover_outside`]) for
+    /// one box, `tokens` read before it; the steps and the tokens read after it.
+    fn box_cover(
+        &self,
+        bx: &[Ival],
+        all: (&SignHint, &HintIndex),
+        tokens: usize,
+        outside: bool,
+    ) -> Option<(usize, usize)> {
+        let mut axes = Vec::with_capacity(self.n);
+        let mut cells = 1usize;
+        for k in 0..self.n {
+            let a = self.axis_cells(k, *bx.get(k)?)?;
+            cells = cells.checked_mul(a.len()).filter(|&c| c <= COVER_CELLS)?;
+            axes.push(a);
+        }
+        let mut look = Lookup {
+            outside,
+            ends: vec![(0.0, 0.0); self.n],
+            tokens,
+            steps: 0,
+        };
+        for combo in 0..cells {
+            let (mut flat, mut rest, mut j) = (0usize, combo, vec![0i64; self.n]);
+            for k in (0..self.n).rev() {
+                let (jk, ends) = axes[k][rest % axes[k].len()];
+                (j[k], look.ends[k]) = (jk, ends);
+                rest /= axes[k].len();
+            }
+            for (k, &jk) in j.iter().enumerate() {
+                flat = flat * self.cell_shape[k] + usize::try_from(jk).ok()?;
+            }
+            let mut cur = Cursor {
+                hint: all.1.cell(all.0, flat),
+                t: 0,
+                w: 0,
+            };
+            self.look_up(&mut cur, &mut look, &j, 0, &vec![0; self.n])?;
+        }
+        Some((look.steps, look.tokens))
+    }
+
+    /// The cells axis k of a box meets (`x`: the box's interval on the axis). A clamped axis:
+    /// the interval in index units must lie in [0, cells]. A periodic axis (the heading, of a
+    /// period P >= 2 pi proved at construction): every heading theta of `x` has the
+    /// representative theta - 2 pi m in [lo, lo + 2 pi), within [lo, lo + P), for
+    /// m = floor((theta - lo) / 2 pi), which must lie in -3..=3; each m's interval
+    /// x - 2 pi m in index units gives the cells it meets in [0, cells).
+    fn axis_cells(&self, k: usize, x: Ival) -> Option<AxisCells> {
+        let cells = i64::try_from(self.cell_shape[k]).ok()?;
+        let index = |x: Ival| (x - self.lo[k]) / self.h[k];
+        if !self.periodic[k] {
+            let t = index(x);
+            // the grid's nodes are 0..=cells in index units
+            if t.is_empty() || t.inf() < 0.0 || int_ival(cells).inf() < t.sup() {
+                return None;
+            }
+            return Some(meeting(t, cells));
+        }
+        if !self.circle.get(k).copied().unwrap_or(false) {
+            return None;
+        }
+        let two_pi = ival::PI * ival::point(2.0)?;
+        let turns = (x - self.lo[k]) / two_pi;
+        if turns.is_empty() || turns.inf() < -3.0 || turns.sup() >= 4.0 {
+            return None;
+        }
+        let mut out = Vec::new();
+        for m in -3..=3 {
+            let t = index(x - int_ival(m) * two_pi);
+            if t.sup() >= 0.0 && t.inf() <= int_ival(cells).sup() {
+                out.extend(meeting(t, cells));
+            }
+        }
+        Some(out)
+    }
+
+    /// One cell's tree below the piece (`level`, `local`) of cell `j`: every leaf that meets
+    /// the box (`look.ends`) must be inside (with `look.outside`: outside); `None` when one is
+    /// not or the tokens run out.
+    fn look_up(
+        &self,
+        cur: &mut Cursor<'_>,
+        look: &mut Lookup,
+        j: &[i64],
+        level: u32,
+        local: &[u64],
+    ) -> Option<()> {
+        look.tokens += 1;
+        if look.tokens > COVER_TOKENS {
+            return None;
+        }
+        let tok = cur.token().ok()?;
+        if tok == SPLIT {
+            for child in 0..(1u64 << self.n) {
+                let l: Vec<u64> = (0..self.n)
+                    .map(|k| 2 * local[k] + (child >> k & 1))
+                    .collect();
+                self.look_up(cur, look, j, level + 1, &l)?;
+            }
+            return Some(());
+        }
+        let record = if self.carries_witness(tok) {
+            Some(cur.record(tok).ok()?)
+        } else {
+            None
+        };
+        let size = ival::point_u64(1u64 << level)?;
+        let meets = (0..self.n).all(|k| {
+            let at = |i: u64| int_ival(j[k]) + ival::point_u64(i).unwrap_or(ival::ENTIRE) / size;
+            let (lo, hi) = (at(local[k]), at(local[k] + 1));
+            let (a, b) = look.ends[k];
+            hi.sup() >= a && lo.inf() <= b
+        });
+        if !meets {
+            return Some(());
+        }
+        let steps = match (look.outside, tok, record) {
+            (false, INSIDE, Some((None, runs))) => step_count(runs)?,
+            (false, COVERED, Some((Some(n), _))) => n,
+            (true, OUTSIDE | COVERED_OUTSIDE, _) => 0,
+            _ => return None,
+        };
+        look.steps = look.steps.max(steps);
+        Some(())
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::float_arithmetic)]
+mod tests {
+    use super::*;
+
+    /// pi from Machin's formula, pi = 16 atan(1/5) - 4 atan(1/239), with the alternating
+    /// series cut after `terms` terms: (lower, upper) bounds (the partial sums of an
+    /// alternating series with decreasing terms bracket its sum).
+    fn machin(terms: u32) -> (BigRational, BigRational) {
+        let atan = |x: i64| {
+            let x = BigRational::new(BigInt::from(1), BigInt::from(x));
+            let mut sums = (BigRational::from_integer(BigInt::from(0)), x.clone());
+            let mut p = x.clone();
+            let mut s = BigRational::from_integer(BigInt::from(0));
+            for k in 0..terms {
+                let term = &p / BigRational::from_integer(BigInt::from(2 * k + 1));
+                s = if k % 2 == 0 { s + term } else { s - term };
+                p = &p * &x * &x;
+                if k + 2 == terms {
+                    sums.0 = s.clone();
+                }
+            }
+            sums.1 = s.clone();
+            // the last two partial sums bracket atan(x)
+            if sums.0 < sums.1 {
+                sums
+            } else {
+                (sums.1, sums.0)
+            }
+        };
+        let (a_lo, a_hi) = atan(5);
+        let (b_lo, b_hi) = atan(239);
+        let c = |k: i64| BigRational::from_integer(BigInt::from(k));
+        (c(16) * a_lo - c(4) * b_hi, c(16) * a_hi - c(4) * b_lo)
+    }
+
+    #[test]
+    fn pi_upper_is_above_pi_and_within_1e_minus_29() {
+        let (lo, hi) = machin(30);
+        let bound = crate::format::decimal::Dec::literal(PI_UPPER).to_rational();
+        assert!(hi < bound, "the bound is above pi");
+        let gap = BigRational::new(BigInt::from(1), BigInt::from(10).pow(29));
+        assert!(bound - lo < gap, "and tight");
+    }
+
+    #[test]
+    fn the_preset_period_holds_the_circle_and_a_short_one_does_not() {
+        let dec = |s: &'static str| crate::format::decimal::Dec::literal(s).to_rational();
+        assert!(holds_circle(&dec("6.28318530717958647693")));
+        assert!(!holds_circle(&dec("6.283185307179586")));
+        assert!(!holds_circle(&dec("6.28318530717958647692")));
+    }
+
+    #[test]
+    fn meeting_takes_the_cells_of_closed_intervals() {
+        let iv = |a: f64, b: f64| ival::hull(ival::point(a).unwrap(), ival::point(b).unwrap());
+        let js = |t: Ival| meeting(t, 10).iter().map(|c| c.0).collect::<Vec<_>>();
+        assert_eq!(js(iv(2.5, 3.5)), vec![2, 3]);
+        // an integer end meets the cell below it too
+        assert_eq!(js(iv(3.0, 3.5)), vec![2, 3]);
+        assert_eq!(js(iv(0.0, 0.5)), vec![0]);
+        assert_eq!(js(iv(9.5, 10.0)), vec![9]);
+        assert_eq!(js(iv(-1.5, 0.5)), vec![0]);
+    }
+}

@@ -1,0 +1,291 @@
+//! UNTRUSTED: covered pieces for the unicycle systems' sign hint. After the open-loop search,
+//! every undecided leaf tries short prefixes of the reaching player's actions; when every
+//! state the prefix can reach lies in leaves already proved inside
+//! (`Classifier::cover_steps`), the leaf becomes covered (token 4) with n = b + their largest
+//! steps; likewise prefixes of the avoiding player that keep out and land in leaves proved
+//! outside (`Classifier::cover_outside`) make it covered outside (token 5). Passes repeat on the hint they produced (each pass reads the previous pass's hint,
+//! so a pass is deterministic and parallel) until one adds nothing. Every promotion is tested
+//! with the checker's `covered_holds`, so the hint still passes `hjrl-verify`.
+
+use super::unicycle::Guide;
+use crate::format::sign_hint::{SignHint, COVERED, COVERED_OUTSIDE, SPLIT, UNDECIDED};
+use crate::verify::interval_model::IntervalModel;
+use crate::verify::ival;
+use crate::verify::sign::{runs_of, Classifier, HintIndex, UnicyclePiece, Unicycles};
+use rayon::prelude::*;
+
+/// Prefix lengths tried (steps).
+const PREFIXES: [usize; 4] = [1, 2, 4, 8];
+/// Most passes.
+pub const MAX_PASSES: usize = 64;
+/// After the first pass only cells within this many cells of a change are tried again (a
+/// prefix of at most 8 steps moves a state a few cells at the presets' speeds).
+const NEAR_CELLS: usize = 4;
+
+/// One leaf or split of a cell's tree, in preorder.
+#[derive(Clone)]
+struct Item {
+    token: u8,
+    level: u32,
+    local: Vec<u64>,
+    /// its witness record words, as in the hint
+    record: Vec<u32>,
+}
+
+/// A cell's tree as items (`None`: the slice does not parse, which a hint the prover wrote
+/// never does).
+fn items_of(c: &Classifier, tokens: &[u8], words: &[u32]) -> Option<Vec<Item>> {
+    let (mut t, mut w) = (0usize, 0usize);
+    let mut out = Vec::new();
+    let mut stack = vec![(0u32, vec![0u64; c.n])];
+    while let Some((level, local)) = stack.pop() {
+        let token = *tokens.get(t)?;
+        t += 1;
+        let mut record = Vec::new();
+        if token == SPLIT {
+            for child in (0..(1u64 << c.n)).rev() {
+                let l = (0..c.n).map(|k| 2 * local[k] + (child >> k & 1)).collect();
+                stack.push((level + 1, l));
+            }
+        } else if c.carries_witness(token) {
+            let extra = usize::from(token == COVERED);
+            let r = *words.get(w + extra)? as usize;
+            record = words.get(w..w + extra + 1 + r)?.to_vec();
+            w += record.len();
+        }
+        out.push(Item {
+            token,
+            level,
+            local,
+            record,
+        });
+    }
+    (t == tokens.len() && w == words.len()).then_some(out)
+}
+
+/// The hint of `cells` (in C order).
+fn hint_of(dim: u32, cells: &[Vec<Item>]) -> SignHint {
+    let mut h = SignHint {
+        dim,
+        cells: cells.len() as u64,
+        ..SignHint::default()
+    };
+    for items in cells {
+        for it in items {
+            h.tokens.push(it.token);
+            h.words.extend_from_slice(&it.record);
+        }
+    }
+    h
+}
+
+/// The token and record of the first prefix that covers one undecided leaf, if any: the
+/// likelier verdict first (by the value at the piece's center).
+fn try_leaf(
+    c: &Classifier,
+    uni: &Unicycles,
+    guide: &Guide,
+    idx: &[usize],
+    it: &Item,
+    all: (&SignHint, &HintIndex),
+) -> Option<(u8, Vec<u32>)> {
+    let (center, scale) = c.piece_box(idx, it.level, &it.local);
+    let piece = c.unicycle_piece(&center, scale);
+    let mid: [f64; 3] = std::array::from_fn(|k| ival::mid(center[k]));
+    let outside_first = guide.value_at(&mid) >= 0.0;
+    let outside_proofs = uni.limits().0 > 0;
+    for outside in [outside_first, !outside_first] {
+        if outside && !outside_proofs {
+            continue;
+        }
+        let found = if outside {
+            try_outside(c, uni, guide, &piece, &mid, all)
+        } else {
+            try_inside(c, uni, guide, &piece, &mid, all)
+        };
+        if found.is_some() {
+            return found;
+        }
+    }
+    None
+}
+
+/// The candidate prefixes of `player`, `b` steps: the greedy sequence's first b actions
+/// (`lower`: lowering the value), then each constant action.
+fn prefixes(guide: &Guide, mid: &[f64; 3], player: usize, lower: bool) -> Vec<Vec<usize>> {
+    let longest = PREFIXES[PREFIXES.len() - 1];
+    let greedy = guide.sequence(mid, player, lower, longest);
+    let mut out = Vec::new();
+    for &b in &PREFIXES {
+        out.extend(greedy.get(..b).map(<[usize]>::to_vec));
+        out.extend((0..guide.actions(player)).map(|a| vec![a; b]));
+    }
+    out
+}
+
+/// A covered record (token 4): the reaching player's prefix after which the leaves met are
+/// inside, n = b + their largest steps.
+fn try_inside(
+    c: &Classifier,
+    uni: &Unicycles,
+    guide: &Guide,
+    piece: &UnicyclePiece,
+    mid: &[f64; 3],
+    all: (&SignHint, &HintIndex),
+) -> Option<(u8, Vec<u32>)> {
+    let (player, _) = uni.witness_player(false);
+    for seq in prefixes(guide, mid, player, true) {
+        let Some(boxes) = uni.reach_boxes(piece, seq.iter().copied()) else {
+            continue;
+        };
+        let Some(s) = c.cover_steps(&boxes, all) else {
+            continue;
+        };
+        let runs = runs_of(&seq)?;
+        let n = seq.len() + s;
+        if c.covered_holds(uni, piece, &runs, n, all) {
+            let mut record = vec![u32::try_from(n).ok()?, u32::try_from(runs.len()).ok()?];
+            record.extend(runs);
+            return Some((COVERED, record));
+        }
+    }
+    None
+}
+
+/// A covered outside record (token 5): the avoiding player's prefix that keeps out, after
+/// which the leaves met are outside.
+fn try_outside(
+    c: &Classifier,
+    uni: &Unicycles,
+    guide: &Guide,
+    piece: &UnicyclePiece,
+    mid: &[f64; 3],
+    all: (&SignHint, &HintIndex),
+) -> Option<(u8, Vec<u32>)> {
+    let (player, _) = uni.witness_player(true);
+    for seq in prefixes(guide, mid, player, false) {
+        let Some(boxes) = uni.escape_boxes(piece, &seq) else {
+            continue;
+        };
+        if !c.cover_outside(&boxes, all) {
+            continue;
+        }
+        let runs = runs_of(&seq)?;
+        if c.covered_outside_holds(uni, piece, &runs, all) {
+            let mut record = vec![u32::try_from(runs.len()).ok()?];
+            record.extend(runs);
+            return Some((COVERED_OUTSIDE, record));
+        }
+    }
+    None
+}
+
+/// `hint` with its undecided leaves covered where the passes can (at most [`MAX_PASSES`]);
+/// the passes run and the leaves covered are returned too. `hint` unchanged when `c` has no
+/// unicycle proofs or the hint does not index.
+pub fn cover(
+    c: &Classifier,
+    guide: &Guide,
+    m: &IntervalModel,
+    hint: SignHint,
+) -> (SignHint, usize, usize) {
+    let Some(uni) = c.unicycle() else {
+        return (hint, 0, 0);
+    };
+    let total = m.cell_count();
+    let Ok(ix) = c.index_hint(&hint, total) else {
+        return (hint, 0, 0);
+    };
+    let parsed: Option<Vec<Vec<Item>>> = (0..total)
+        .into_par_iter()
+        .map(|flat| {
+            let ch = ix.cell(&hint, flat);
+            items_of(c, ch.tokens, ch.words)
+        })
+        .collect();
+    let Some(mut cells) = parsed else {
+        return (hint, 0, 0);
+    };
+    let (mut hint, mut ix) = (hint, ix);
+    let (mut passes, mut covered) = (0, 0);
+    let shape = m.cell_shape();
+    // the cells whose undecided leaves a pass tries: all at first, then those near a change
+    let mut near = vec![true; total];
+    while passes < MAX_PASSES {
+        passes += 1;
+        let changes: Vec<(usize, usize, (u8, Vec<u32>))> = (0..total)
+            .into_par_iter()
+            .filter(|&flat| near[flat])
+            .flat_map_iter(|flat| {
+                let idx = cell_index(&shape, flat);
+                let all = (&hint, &ix);
+                cells[flat]
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, it)| it.token == UNDECIDED)
+                    .filter_map(|(i, it)| Some((flat, i, try_leaf(c, uni, guide, &idx, it, all)?)))
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        if changes.is_empty() {
+            break;
+        }
+        covered += changes.len();
+        let mut changed = vec![false; total];
+        for &(flat, _, _) in &changes {
+            changed[flat] = true;
+        }
+        near = dilate(&shape, &m.periodic, changed, NEAR_CELLS);
+        for (flat, i, (token, record)) in changes {
+            cells[flat][i].token = token;
+            cells[flat][i].record = record;
+        }
+        hint = hint_of(hint.dim, &cells);
+        match c.index_hint(&hint, total) {
+            Ok(next) => ix = next,
+            Err(_) => break,
+        }
+    }
+    (hint, passes, covered)
+}
+
+/// Cells within `r` cells (on every axis; around a periodic one) of a marked cell.
+fn dilate(shape: &[usize], periodic: &[bool], mut marked: Vec<bool>, r: usize) -> Vec<bool> {
+    let strides: Vec<usize> = (0..shape.len())
+        .map(|k| shape[k + 1..].iter().product())
+        .collect();
+    for k in 0..shape.len() {
+        let (n, st) = (shape[k], strides[k]);
+        let before = marked.clone();
+        for flat in 0..marked.len() {
+            if !before[flat] {
+                continue;
+            }
+            let i = flat / st % n;
+            for d in 1..=r.min(n) {
+                for j in [i as i64 + d as i64, i as i64 - d as i64] {
+                    let j = if periodic[k] {
+                        j.rem_euclid(n as i64)
+                    } else if (0..n as i64).contains(&j) {
+                        j
+                    } else {
+                        continue;
+                    };
+                    marked[flat - i * st + j as usize * st] = true;
+                }
+            }
+        }
+    }
+    marked
+}
+
+/// The multi-index of level-0 cell `flat` (C order).
+fn cell_index(shape: &[usize], flat: usize) -> Vec<usize> {
+    let mut idx = vec![0usize; shape.len()];
+    let mut r = flat;
+    for k in (0..shape.len()).rev() {
+        idx[k] = r % shape[k];
+        r /= shape[k];
+    }
+    idx
+}
