@@ -9,7 +9,7 @@
 //! then be in lies in pieces proved outside: by induction on the time kept out (each link
 //! adds b dt >= dt), every such piece keeps out on [0, T].
 
-use super::hint::{step_count, Cursor};
+use super::hint::{actions, step_count, Cursor};
 use super::unicycle::{Piece, Unicycles};
 use super::*;
 use crate::format::sign_hint::{SignHint, COVERED, COVERED_OUTSIDE, INSIDE, OUTSIDE, SPLIT};
@@ -99,10 +99,7 @@ impl Classifier {
         if b == 0 || n < b || n > self.max_steps {
             return false;
         }
-        let seq = runs
-            .iter()
-            .flat_map(|&r| std::iter::repeat_n((r >> 16) as usize, (r & 0xffff) as usize));
-        uni.reach_boxes(piece, seq)
+        uni.reach_boxes(piece, actions(runs))
             .and_then(|boxes| self.cover_steps(&boxes, all))
             .is_some_and(|s| s <= n - b)
     }
@@ -118,10 +115,7 @@ impl Classifier {
         runs: &[u32],
         all: (&SignHint, &HintIndex),
     ) -> bool {
-        let seq: Vec<usize> = runs
-            .iter()
-            .flat_map(|&r| std::iter::repeat_n((r >> 16) as usize, (r & 0xffff) as usize))
-            .collect();
+        let seq: Vec<usize> = actions(runs).collect();
         if seq.is_empty() || seq.len() > self.steps {
             return false;
         }

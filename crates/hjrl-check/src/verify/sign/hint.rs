@@ -47,7 +47,7 @@ pub(super) fn step_count(runs: &[u32]) -> Option<usize> {
 }
 
 /// The witness runs expanded into one action per step.
-fn actions(runs: &[u32]) -> impl Iterator<Item = usize> + '_ {
+pub(super) fn actions(runs: &[u32]) -> impl Iterator<Item = usize> + '_ {
     runs.iter()
         .flat_map(|&r| std::iter::repeat_n((r >> 16) as usize, (r & 0xffff) as usize))
 }
