@@ -47,6 +47,20 @@ fn linear_problem(n: usize, nodes: u64, actions: usize, horizon: Value, rotate: 
     })
 }
 
+/// The Air3D preset as a discounted travel-cost game (lambda 1, infinite horizon: a value a
+/// network can have), on a grid of `nodes`.
+pub(crate) fn air3d_discounted(nodes: &[u64]) -> Value {
+    let mut p = read_json(&preset("air3d"));
+    p["lambda"] = json!("1");
+    p["horizon"] = json!("infinite");
+    p["cost"] = json!({"kind": "travel", "alpha": "1", "radius": "5", "coords": [0, 1]});
+    p["solver"] = json!({"tolerance": "1e-6", "max_iterations": 400});
+    for (k, &n) in nodes.iter().enumerate() {
+        p["grid"]["axes"][k]["nodes"] = json!(n);
+    }
+    p
+}
+
 /// Writes `problem` and solves it: the certificate.
 fn grid_cert(dir: &Path, problem: &Value, name: &str) -> PathBuf {
     let p = dir.join(format!("{name}.problem.json"));
@@ -157,8 +171,13 @@ fn a_false_value_of_every_claim_never_verifies() {
     };
     let inf = di_problem(11, "1.5", "1", json!("infinite"));
     let fin = di_problem(11, "1.5", "1", json!({"finite": "0.5"}));
+    let game = air3d_discounted(&[11, 9, 10]);
     let kinds: Vec<(&str, PathBuf)> = vec![
         ("grid infinite", grid_cert(d, &inf, "gi")),
+        (
+            "network of the Air3D game (nonlinear, periodic heading)",
+            network_cert(d, &game, &[3, 8, 1], "ng", &[]),
+        ),
         ("grid finite", grid_cert(d, &fin, "gf")),
         (
             "network infinite",

@@ -568,17 +568,107 @@ fn network_lipschitz_and_hjb_rows() {
     assert!(text(&o).contains("--lipschitz-method"), "{}", text(&o));
 }
 
-/// A network certificate whose problem has a periodic axis (or a nonlinear system, or a
-/// game: one predicate, `verify::network_supported`) is refused with exit 2 by the checker
-/// and by `hjrl prove` alike, naming the field, instead of being bounded as if it were
-/// clamped (or panicking on a missing linear step map).
+/// A shrunk Dubins preset and the Air3D preset as a discounted travel-cost game (a
+/// stationary value), with dt 0.1 so that next states cross the heading's seam.
+fn unicycle_problems(dir: &Path) -> Vec<(&'static str, std::path::PathBuf)> {
+    let mut dubins = read_json(&preset("dubins3d"));
+    for (k, n) in [9, 9, 8].iter().enumerate() {
+        dubins["grid"]["axes"][k]["nodes"] = serde_json::json!(n);
+    }
+    dubins["dt"] = serde_json::json!("0.1");
+    let mut game = crate::audit::air3d_discounted(&[9, 8, 8]);
+    game["dt"] = serde_json::json!("0.1");
+    [("dubins", dubins), ("air3d-game", game)]
+        .into_iter()
+        .map(|(name, p)| {
+            let path = dir.join(format!("{name}.problem.json"));
+            write_json(&path, &p);
+            (name, path)
+        })
+        .collect()
+}
+
+/// Networks of the nonlinear systems (issue 18): `hjrl train` learns Dubins (periodic
+/// heading) and the Air3D game (the TD target's max over the pursuer inside the evader's
+/// optimum), `hjrl prove --tighten` finds every network proof, and the checker verifies the
+/// result; a Bellman residual claim of half the sampled residual is refuted.
+#[test]
+fn networks_of_nonlinear_systems_and_games_verify() {
+    let dir = tempdir();
+    let small = [
+        "--tighten",
+        "--residual-budget",
+        "10000",
+        "--lipschitz-cells",
+        "4",
+        "--lipschitz-budget",
+        "4000",
+        "--hjb-cells",
+        "4",
+        "--hjb-budget",
+        "10000",
+    ];
+    for (name, problem) in unicycle_problems(dir.path()) {
+        let cert = dir.path().join(format!("{name}.cert.json"));
+        let o = run(hjrl()
+            .arg("train")
+            .arg(&problem)
+            .arg("-o")
+            .arg(&cert)
+            .arg("--config")
+            .arg(tiny_config(dir.path()))
+            .args(["--quiet", "--no-prove"]));
+        assert_eq!(code(&o), 0, "{name}: {}", text(&o));
+        prove_with(&cert, &small);
+        let json = dir.path().join(format!("{name}.report.json"));
+        let o = run(hjrl_verify().arg(&cert).arg("--json").arg(&json));
+        let t = text(&o);
+        assert_eq!(code(&o), 0, "{name}: {t}");
+        let rep = read_json(&json);
+        let residual = rep["checks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["name"] == "bellman_residual")
+            .unwrap()
+            .clone();
+        assert_eq!(residual["status"], "pass", "{name}: {residual}");
+        // half the residual sampled at states of the ROI (in f64) is a false claim
+        let mut c = read_json(&cert);
+        let sampled = c["solver"]["sampled_residual"].as_f64().unwrap();
+        assert!(sampled > 0.0, "{name}: {c}");
+        c["claims"]["bellman_residual"] = serde_json::json!(format!("{:e}", 0.5 * sampled));
+        write_json(&cert, &c);
+        let o = run(hjrl_verify().arg(&cert));
+        assert_eq!(code(&o), 1, "{name}: {}", text(&o));
+        assert!(
+            text(&o).contains("bellman_residual       FAIL"),
+            "{}",
+            text(&o)
+        );
+    }
+}
+
+/// A network certificate of a nonlinear system with the exact held-input step (no Taylor
+/// model of that flow: one predicate, `verify::network_supported`) is refused with exit 2 by
+/// the checker and by `hjrl prove` alike, naming the field; `hjrl train` refuses the
+/// problem too.
 #[test]
 fn network_values_of_unsupported_problems_are_refused_everywhere() {
     let dir = tempdir();
-    let npz = siren_npz(dir.path());
-    let cert = export(dir.path(), &npz, "net", &[]);
+    let (_, problem) = unicycle_problems(dir.path()).remove(0);
+    let cert = dir.path().join("exact.cert.json");
+    let o = run(hjrl()
+        .arg("train")
+        .arg(&problem)
+        .arg("-o")
+        .arg(&cert)
+        .arg("--config")
+        .arg(tiny_config(dir.path()))
+        .args(["--quiet", "--no-prove"]));
+    assert_eq!(code(&o), 0, "{}", text(&o));
     let mut c = read_json(&cert);
-    c["problem"]["grid"]["axes"][0]["boundary"] = serde_json::json!("periodic");
+    c["problem"]["discretization"] = serde_json::json!({"step": "exact"});
     write_json(&cert, &c);
     for o in [
         run(hjrl_verify().arg(&cert)),
@@ -587,8 +677,19 @@ fn network_values_of_unsupported_problems_are_refused_everywhere() {
         let t = text(&o);
         assert_eq!(code(&o), 2, "{t}");
         assert!(
-            t.contains("problem.system") && t.contains("linear systems"),
+            t.contains("discretization.step") && t.contains("Euler step only"),
             "{t}"
         );
     }
+    let mut p = read_json(&problem);
+    p["discretization"] = serde_json::json!({"step": "exact"});
+    write_json(&problem, &p);
+    let o = run(hjrl()
+        .arg("train")
+        .arg(&problem)
+        .arg("-o")
+        .arg(dir.path().join("refused.cert.json"))
+        .arg("--quiet"));
+    assert_eq!(code(&o), 2, "{}", text(&o));
+    assert!(text(&o).contains("discretization.step"), "{}", text(&o));
 }

@@ -24,7 +24,7 @@ pub struct NetClaims {
 }
 
 /// max over `states` of ||grad W(x)||_1 and of the HJB residual
-/// |lambda W(x) - opt_u { h(x) + grad W(x) . f(x, u) }| (f64).
+/// |lambda W(x) - opt_u opp_d { h(x) + grad W(x) . f(x, u, d) }| (f64).
 pub fn sampled_gradient_terms(task: &Task, net: &super::eval::Net, states: &[f64]) -> (f64, f64) {
     let d = task.dim;
     let mut fx = vec![0.0; d];
@@ -32,37 +32,27 @@ pub fn sampled_gradient_terms(task: &Task, net: &super::eval::Net, states: &[f64
     for x in states.chunks_exact(d) {
         let (v, g) = net.value_grad(x);
         lip = lip.max(g.iter().map(|v| v.abs()).sum());
-        let mut best = 0.0;
-        for (a, u) in task.actions.iter().enumerate() {
-            task.field(x, u, &mut fx);
-            let c = task.h(x) + g.iter().zip(&fx).map(|(a, b)| a * b).sum::<f64>();
-            if a == 0 || task.better(c, best) {
-                best = c;
-            }
-        }
+        let best = task.game(|a| {
+            task.field(x, a, &mut fx);
+            task.h(x) + g.iter().zip(&fx).map(|(a, b)| a * b).sum::<f64>()
+        });
         hjb = hjb.max((task.lambda * v - best).abs());
     }
     (lip, hjb)
 }
 
-/// max over `states` of |W(x) - opt_u { w h(x) + gamma W(clamp(x + dt f(x, u))) }| (f64).
+/// max over `states` of |W(x) - opt_u opp_d { w h(x) + gamma W(y(x, u, d)) }| (f64), y the
+/// clamped or wrapped Euler step.
 pub fn sampled_residual(task: &Task, net: &super::eval::Net, states: &[f64]) -> f64 {
     let d = task.dim;
     let mut fx = vec![0.0; d];
     let mut y = vec![0.0; d];
     let mut worst: f64 = 0.0;
     for x in states.chunks_exact(d) {
-        let mut best = 0.0;
-        for (a, u) in task.actions.iter().enumerate() {
-            task.field(x, u, &mut fx);
-            for k in 0..d {
-                y[k] = (x[k] + task.dt * fx[k]).clamp(task.lo[k], task.hi[k]);
-            }
-            let c = task.w * task.h(x) + task.gamma * net.value(&y);
-            if a == 0 || task.better(c, best) {
-                best = c;
-            }
-        }
+        let best = task.game(|a| {
+            task.step(x, a, &mut fx, &mut y);
+            task.w * task.h(x) + task.gamma * net.value(&y)
+        });
         worst = worst.max((net.value(x) - best).abs());
     }
     worst

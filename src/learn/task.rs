@@ -7,14 +7,26 @@ use num_traits::ToPrimitive;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+/// The dynamics, in f64.
+#[derive(Clone, Debug)]
+pub enum TaskSystem {
+    /// f = A x + B u (row-major A: dim x dim, B: dim x m)
+    Linear { a: Vec<f64>, b: Vec<f64>, m: usize },
+    /// f = (v cos th, v sin th, u)
+    Dubins { v: f64 },
+    /// f = (-v_e + v_p cos psi + u y, v_p sin psi - u x, d - u)
+    Air3d { ve: f64, vp: f64 },
+}
+
 /// The problem data the loop needs, in f64.
 #[derive(Clone, Debug)]
 pub struct Task {
     pub dim: usize,
-    pub a: Vec<f64>,
-    pub b: Vec<f64>,
-    pub m: usize,
-    pub actions: Vec<Vec<f64>>,
+    pub system: TaskSystem,
+    /// the (control, disturbance) pairs, a = u * nd + d (an empty disturbance without a game)
+    pub pairs: Vec<(Vec<f64>, Vec<f64>)>,
+    /// disturbances per control (1 without a game)
+    pub nd: usize,
     pub dt: f64,
     pub lambda: f64,
     pub gamma: f64,
@@ -24,6 +36,8 @@ pub struct Task {
     pub coords: Vec<usize>,
     pub lo: Vec<f64>,
     pub hi: Vec<f64>,
+    /// the period of each periodic axis (next states are wrapped into [lo, lo + P))
+    pub period: Vec<Option<f64>>,
     pub avoid: bool,
     /// z = scale x + offset: the ROI mapped to [-1, 1]
     pub in_scale: Vec<f64>,
@@ -43,25 +57,38 @@ impl Task {
         if p.horizon != HorizonModel::Infinite {
             bail!("horizon: the TD trainer learns the stationary (infinite-horizon) value");
         }
-        let Some((a, b)) = p.linear() else {
-            bail!("system.kind: the TD trainer learns linear systems only (nonlinear systems are solved on grids; issue 18)");
-        };
-        if p.is_game() || p.any_periodic() {
-            bail!("the TD trainer does not learn games or periodic axes yet (they are solved on grids)");
+        use crate::format::problem_model::SystemModel;
+        if p.step == crate::format::problem_v1::Step::Exact && p.linear().is_none() {
+            bail!("discretization.step: the TD trainer takes the Euler step for dubins3d and air3d (the network checks do too)");
         }
+        let system = match &p.system {
+            SystemModel::Linear { a, b, .. } => TaskSystem::Linear {
+                a: a.iter().flatten().map(f).collect(),
+                b: b.iter().flatten().map(f).collect(),
+                m: p.control_dim,
+            },
+            SystemModel::Dubins3d { speed } => TaskSystem::Dubins { v: f(speed) },
+            SystemModel::Air3d {
+                evader_speed,
+                pursuer_speed,
+            } => TaskSystem::Air3d {
+                ve: f(evader_speed),
+                vp: f(pursuer_speed),
+            },
+        };
+        let floats = |v: &[num_rational::BigRational]| v.iter().map(f).collect::<Vec<f64>>();
+        let pairs: Vec<(Vec<f64>, Vec<f64>)> = crate::verify::system::pairs(p)
+            .into_iter()
+            .map(|(u, d)| (floats(u), floats(d)))
+            .collect();
         let lo: Vec<f64> = p.axes.iter().map(|x| f(&x.lo)).collect();
         let hi: Vec<f64> = p.axes.iter().map(|x| f(&x.hi)).collect();
         let (gamma, w) = crate::solve::discount(p);
         Ok(Task {
             dim: p.dim,
-            a: a.iter().flatten().map(f).collect(),
-            b: b.iter().flatten().map(f).collect(),
-            m: p.control_dim,
-            actions: p
-                .actions
-                .iter()
-                .map(|u| u.iter().map(f).collect())
-                .collect(),
+            system,
+            nd: pairs.len() / p.actions.len().max(1),
+            pairs,
             dt: f(&p.dt),
             lambda: f(&p.lambda),
             gamma,
@@ -75,19 +102,75 @@ impl Task {
                 .zip(&hi)
                 .map(|(l, h)| -(h + l) / (h - l))
                 .collect(),
+            period: p
+                .axes
+                .iter()
+                .map(|ax| ax.periodic().then(|| f(&(&ax.hi - &ax.lo))))
+                .collect(),
             lo,
             hi,
             avoid: p.mode == Mode::Avoid,
         })
     }
 
-    /// f(x, u) = A x + B u.
-    pub fn field(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
-        for (i, o) in out.iter_mut().enumerate().take(self.dim) {
-            let ax: f64 = (0..self.dim).map(|j| self.a[i * self.dim + j] * x[j]).sum();
-            let bu: f64 = (0..self.m).map(|j| self.b[i * self.m + j] * u[j]).sum();
-            *o = ax + bu;
+    /// f(x, u_a, d_a) for the pair `a`.
+    pub fn field(&self, x: &[f64], a: usize, out: &mut [f64]) {
+        let (u, d) = (&self.pairs[a].0, &self.pairs[a].1);
+        let first = |v: &[f64]| v.first().copied().unwrap_or(0.0);
+        match &self.system {
+            TaskSystem::Linear { a, b, m } => {
+                for (i, o) in out.iter_mut().enumerate().take(self.dim) {
+                    let ax: f64 = (0..self.dim).map(|j| a[i * self.dim + j] * x[j]).sum();
+                    let bu: f64 = (0..*m).map(|j| b[i * m + j] * u[j]).sum();
+                    *o = ax + bu;
+                }
+            }
+            TaskSystem::Dubins { v } => {
+                out[0] = v * x[2].cos();
+                out[1] = v * x[2].sin();
+                out[2] = first(u);
+            }
+            TaskSystem::Air3d { ve, vp } => {
+                let w = first(u);
+                out[0] = -ve + vp * x[2].cos() + w * x[1];
+                out[1] = vp * x[2].sin() - w * x[0];
+                out[2] = first(d) - w;
+            }
         }
+    }
+
+    /// The Euler step x + dt f(x, u_a, d_a), clamped to the ROI on clamped axes and wrapped
+    /// into [lo, lo + P) on periodic ones (as the grid's feet are).
+    pub fn step(&self, x: &[f64], a: usize, fx: &mut [f64], y: &mut [f64]) {
+        self.field(x, a, fx);
+        for k in 0..self.dim {
+            let v = x[k] + self.dt * fx[k];
+            y[k] = match self.period[k] {
+                Some(p) => self.lo[k] + (v - self.lo[k]).rem_euclid(p),
+                None => v.clamp(self.lo[k], self.hi[k]),
+            };
+        }
+    }
+
+    /// opt_u opp_d cost(a) over the pairs (reach: min over controls of the max over
+    /// disturbances; avoid the reverse).
+    pub fn game(&self, mut cost: impl FnMut(usize) -> f64) -> f64 {
+        let nd = self.nd.max(1);
+        let mut best = 0.0;
+        for (ui, first) in (0..self.pairs.len()).step_by(nd).enumerate() {
+            let mut inner = 0.0;
+            for a in first..(first + nd).min(self.pairs.len()) {
+                let c = cost(a);
+                // the disturbance plays the opposite optimum
+                if a == first || self.better(inner, c) {
+                    inner = c;
+                }
+            }
+            if ui == 0 || self.better(inner, best) {
+                best = inner;
+            }
+        }
+        best
     }
 
     /// h(x) = alpha min(0, ||x_D|| - r).
@@ -96,6 +179,7 @@ impl Task {
         self.alpha * (n - self.radius).min(0.0)
     }
 
+    /// Whether `c` is better than `best` for the controls (lower for reach, higher for avoid).
     pub(super) fn better(&self, c: f64, best: f64) -> bool {
         if self.avoid {
             c > best

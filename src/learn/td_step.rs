@@ -33,7 +33,7 @@ pub(super) fn td_step(
     x: &[f64],
 ) -> StepLosses {
     let it = s.iteration + 1;
-    let (d, na) = (task.dim, task.actions.len());
+    let d = task.dim;
     let n = x.len() / d;
     let mut z = Vec::with_capacity(n * d);
     for xi in x.chunks_exact(d) {
@@ -44,14 +44,7 @@ pub(super) fn td_step(
     let mut targets = vec![0.0f32; n];
     for (i, t) in targets.iter_mut().enumerate() {
         let wh = task.w * task.h(&x[i * d..(i + 1) * d]);
-        let mut best = 0.0;
-        for a in 0..na {
-            let c = wh + task.gamma * f64::from(wt[a * n + i]);
-            if a == 0 || task.better(c, best) {
-                best = c;
-            }
-        }
-        *t = best as f32;
+        *t = task.game(|a| wh + task.gamma * f64::from(wt[a * n + i])) as f32;
     }
     // the loss, its gradient, and W and grad_z W at the HJB prefix, from one forward pass
     let step = passes.td_gradient(&s.net, &z, &targets, HJB_SAMPLES);
@@ -105,18 +98,16 @@ impl Replay {
     }
 }
 
-/// The network inputs of the clamped Euler step x + dt f(x, u) of every state `x` (row-major)
-/// and every action, actions stacked (`[actions * n, dim]`).
+/// The network inputs of the Euler step x + dt f(x, u, d) (clamped, or wrapped on periodic
+/// axes) of every state `x` (row-major) and every (control, disturbance) pair, pairs stacked
+/// (`[pairs * n, dim]`).
 fn next_states(task: &Task, x: &[f64]) -> Vec<f32> {
     let d = task.dim;
-    let mut next = Vec::with_capacity(task.actions.len() * x.len());
+    let mut next = Vec::with_capacity(task.pairs.len() * x.len());
     let (mut fx, mut y) = (vec![0.0; d], vec![0.0; d]);
-    for u in &task.actions {
+    for a in 0..task.pairs.len() {
         for xi in x.chunks_exact(d) {
-            task.field(xi, u, &mut fx);
-            for k in 0..d {
-                y[k] = (xi[k] + task.dt * fx[k]).clamp(task.lo[k], task.hi[k]);
-            }
+            task.step(xi, a, &mut fx, &mut y);
             task.map_in(&y, &mut next);
         }
     }
@@ -124,7 +115,7 @@ fn next_states(task: &Task, x: &[f64]) -> Vec<f32> {
 }
 
 /// mean over the states of `values` (a prefix of the batch `x`) of
-/// (lambda W - opt_u { h + grad W . f })^2, from W and grad_z W there.
+/// (lambda W - opt_u opp_d { h + grad W . f })^2, from W and grad_z W there.
 fn hjb_monitor(task: &Task, x: &[f64], values: &[f32], grad_z: &[f32]) -> f64 {
     let d = task.dim;
     let n = values.len();
@@ -132,18 +123,15 @@ fn hjb_monitor(task: &Task, x: &[f64], values: &[f32], grad_z: &[f32]) -> f64 {
     let mut acc = 0.0;
     for i in 0..n {
         let xi = &x[i * d..(i + 1) * d];
-        let mut best = 0.0;
-        for (a, u) in task.actions.iter().enumerate() {
-            task.field(xi, u, &mut fx);
+        let h = task.h(xi);
+        let best = task.game(|a| {
+            task.field(xi, a, &mut fx);
             // grad_x W = grad_z W * scale (z = scale x + offset)
             let dot: f64 = (0..d)
                 .map(|k| f64::from(grad_z[i * d + k]) * task.in_scale[k] * fx[k])
                 .sum();
-            let c = task.h(xi) + dot;
-            if a == 0 || task.better(c, best) {
-                best = c;
-            }
-        }
+            h + dot
+        });
         let r = task.lambda * f64::from(values[i]) - best;
         acc += r * r;
     }

@@ -376,17 +376,19 @@ fn sign_size(
     }
 }
 
-/// Whether network values of this problem can be checked: linear systems on clamped grids
-/// without disturbances only (the Taylor-model next-state map of nonlinear systems, games
-/// and periodic inputs is not implemented yet). Every path that bounds a network over a
-/// problem (the checker, `hjrl prove`, `hjrl import onnx`) asks this first.
+/// Whether network values of this problem can be checked: every system with the Euler step,
+/// and linear systems with the exact step too (the Taylor models of the next state use the
+/// exact flow's matrices); clamped and periodic axes, with or without a game. The closed-form
+/// flow of the nonlinear systems (`discretization.step: "exact"`) has no Taylor model here.
+/// Every path that bounds a network over a problem (the checker, `hjrl prove`, `hjrl import
+/// onnx`) asks this first.
 pub fn network_supported(p: &crate::format::problem_model::ProblemModel) -> Result<(), InputError> {
-    if system::is_linear(p) && !p.is_game() && !p.any_periodic() {
+    if system::is_linear(p) || p.step == crate::format::problem_v1::Step::Euler {
         return Ok(());
     }
     Err(InputError::invalid(
-        "problem.system",
-        "network values are checked for linear systems on clamped grids without disturbances only (the Taylor-model next-state map of nonlinear systems, games and periodic inputs is not implemented yet)",
+        "discretization.step",
+        "network values of dubins3d and air3d are checked with the Euler step only (the exact held-input flow of the nonlinear systems has no Taylor model in the network checks yet)",
     ))
 }
 
@@ -449,7 +451,10 @@ fn admit_network(
     let widths = net.widths();
     let eval = budget::network_eval(&widths);
     let n = m.dim as u64;
-    let actions = m.actions.len() as u64;
+    // one network evaluation per next-state variant of every (control, disturbance) pair
+    let pairs = m.shift.len() as u64;
+    let variants = 1u64 << m.periodic.iter().filter(|&&p| p).count().min(8);
+    let actions = pairs.saturating_mul(variants);
     let widest = widths.iter().copied().max().unwrap_or(0) as u64;
     fn ok(
         h: &Option<Result<crate::format::box_hint::BoxHint, String>>,

@@ -283,7 +283,7 @@ pub fn histogram_bins(
 pub fn check_network(claim: Option<&Dec>, r: &NetworkResidual) -> CheckReport {
     let o = &r.out;
     let how = format!(
-        "sup over the ROI of |W(x) - (TW)(x)| <= {} (T with next states clamped to the ROI), attained on the box {}; {}; |W - TW| >= {} at the center of {}",
+        "sup over the ROI of |W(x) - (TW)(x)| <= {} (T with next states clamped to the ROI, or wrapped around its periodic axes), attained on the box {}; {}; |W - TW| >= {} at the center of {}",
         print_upper(o.sup),
         box_text(&r.roi, &o.worst),
         partition_text(&r.roi, o, "the Lipschitz bound"),

@@ -40,7 +40,7 @@ pub fn check_network(m: &IntervalModel, eps_hi: f64, residual_passed: bool) -> C
         m,
         eps_hi,
         residual_passed,
-        "sup over the ROI of |W - V*| <= {} where V* is the unique bounded fixed point of T on functions of the ROI, next states clamped to it (Banach)",
+        "sup over the ROI of |W - V*| <= {} where V* is the unique bounded fixed point of T on functions of the ROI, next states clamped to it or wrapped around its periodic axes (Banach)",
     )
 }
 

@@ -48,7 +48,7 @@ pub fn compute_slice(
 pub fn check(claim: Option<&Dec>, r: &HjbResidual) -> CheckReport {
     let o = &r.out;
     let how = format!(
-        "sup over the ROI of |lambda W - opt_u (h + grad W . f)| <= {}, attained on the box {}; {}; >= {} at the center of {}",
+        "sup over the ROI of |lambda W - opt_u opp_d (h + grad W . f)| <= {} (opp_d over the disturbances of a game), attained on the box {}; {}; >= {} at the center of {}",
         print_upper(o.sup),
         box_text(&r.roi, &o.worst),
         partition_text(&r.roi, o, ""),

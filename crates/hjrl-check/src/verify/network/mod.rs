@@ -19,6 +19,7 @@ pub mod fp;
 pub mod gradient;
 pub mod hjb;
 pub mod lip_lp;
+pub mod next_state;
 pub mod partition;
 pub mod residual;
 pub mod taylor;

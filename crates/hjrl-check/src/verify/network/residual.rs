@@ -9,24 +9,21 @@
 #![allow(clippy::float_arithmetic, clippy::neg_cmp_op_on_partial_ord)]
 
 use super::forward::NetEval;
+use super::next_state::Dynamics;
 use super::partition::{Bounder, BoxBound};
 use super::taylor::{ITm, Layout};
 use crate::format::network::NetworkModel;
 use crate::format::problem_model::ProblemModel;
 use crate::format::problem_v1::{CostKind, Mode};
-use crate::verify::exact::enclose;
-use crate::verify::interval_model::{step_map, IntervalModel};
+use crate::verify::interval_model::IntervalModel;
 use crate::verify::ival::{self, Ival};
 
 /// The operator of the problem, enclosed, and the network.
 pub struct BoxResidual {
     pub n: usize,
     pub net: NetEval,
-    /// next state y = M x + N u per action: M and (N u)
-    m: Vec<Vec<Ival>>,
-    nu: Vec<Vec<Ival>>,
-    lo: Vec<Ival>,
-    hi: Vec<Ival>,
+    /// the next states of every (control, disturbance) pair
+    pub(super) dynamics: Dynamics,
     gamma: Ival,
     w: Ival,
     alpha: Ival,
@@ -41,37 +38,10 @@ pub struct BoxResidual {
 impl BoxResidual {
     pub fn new(p: &ProblemModel, im: &IntervalModel, net: &NetworkModel) -> BoxResidual {
         let n = p.dim;
-        // network values are admitted for linear systems only (verify::prepare)
-        let (mq, nq) = step_map(p).unwrap_or_default();
-        let m: Vec<Vec<Ival>> = mq
-            .iter()
-            .map(|row| row.iter().map(enclose).collect())
-            .collect();
-        let nenc: Vec<Vec<Ival>> = nq
-            .iter()
-            .map(|row| row.iter().map(enclose).collect())
-            .collect();
-        let nu = im
-            .actions
-            .iter()
-            .map(|u| {
-                (0..n)
-                    .map(|i| {
-                        nenc[i]
-                            .iter()
-                            .zip(u)
-                            .fold(ival::ZERO, |s, (&a, &b)| a.mul_add(b, s))
-                    })
-                    .collect()
-            })
-            .collect();
         BoxResidual {
             n,
             net: NetEval::new(net, n),
-            m,
-            nu,
-            lo: im.lo.clone(),
-            hi: im.hi.clone(),
+            dynamics: Dynamics::new(p, im),
             gamma: im.gamma,
             w: im.w,
             alpha: im.alpha,
@@ -85,30 +55,6 @@ impl BoxResidual {
 
     fn lay(&self) -> Layout {
         self.net.lay
-    }
-
-    /// Models of the clamped next state under action `u`.
-    fn y_models(&self, u: usize, x: &[ITm]) -> Vec<ITm> {
-        let lay = self.lay();
-        (0..self.n)
-            .map(|i| {
-                let mut t = ITm::constant(lay, self.nu[u][i]);
-                for (j, xj) in x.iter().enumerate() {
-                    t = ITm::lin_comb(ival::ONE, &t, self.m[i][j], xj);
-                }
-                let (lo, hi) = (self.lo[i], self.hi[i]);
-                let r = t.range(lay);
-                if ival::certainly_le(lo, r) && ival::certainly_le(r, hi) {
-                    t
-                } else if ival::certainly_le(hi, r) {
-                    ITm::constant(lay, hi)
-                } else if ival::certainly_le(r, lo) {
-                    ITm::constant(lay, lo)
-                } else {
-                    t.relax(lay, |v| ival::min(ival::max(v, lo), hi), &[lo, hi])
-                }
-            })
-            .collect()
     }
 
     /// A model of the running cost h over the box.
@@ -166,35 +112,41 @@ impl BoxResidual {
     /// Bounds W - T W over the box with center `xc` and half widths `r`.
     ///
     /// Guarantee: for every x with |x_i - xc_i| <= r_i, |W(x) - (T W)(x)| <= upper, and
-    /// |W(xc) - (T W)(xc)| >= lower; W(x) lies in `value`. Proof: R_u = W - w h - gamma
-    /// W(y_u) has a model for each action (the models of W(x), h and W(y_u) over the same
-    /// box coordinates, combined); W - T W = max_u R_u (reach: T takes the min over u of
-    /// w h + gamma W(y_u)) or min_u R_u (avoid); the max (min) of enclosures encloses it.
+    /// |W(xc) - (T W)(xc)| >= lower; W(x) lies in `value`. Proof: R_a = W - w h - gamma
+    /// W(y_a) has a model for each (control, disturbance) pair a (the models of W(x), h and
+    /// of W at the next state's variants over the same box coordinates, the variants joined
+    /// by `ITm::hull_of`); W - T W = W - opt_u opp_d (w h + gamma W(y_a)) = opp_u opt_d R_a
+    /// ([`game_of`]), and the min and max of enclosures enclose it.
     pub fn bound_box(&self, xc: &[f64], r: &[f64]) -> BoxBound {
         let lay = self.lay();
         let x = super::taylor::box_coordinates(lay, xc, r);
+        let nexts: Vec<_> = (0..self.dynamics.pairs())
+            .map(|a| self.dynamics.next(lay, a, &x))
+            .collect();
         let mut inputs = vec![x.clone()];
-        inputs.extend((0..self.nu.len()).map(|u| self.y_models(u, &x)));
-        let mut ws = self.net.eval_many(&inputs).into_iter();
-        let wx = ws
-            .next()
-            .unwrap_or_else(|| ITm::constant(lay, ival::ENTIRE));
+        for nx in &nexts {
+            inputs.extend(nx.variants.iter().cloned());
+        }
+        let ws = self.net.eval_many(&inputs);
+        let entire = ITm::constant(lay, ival::ENTIRE);
+        let wx = ws.first().cloned().unwrap_or_else(|| entire.clone());
         let h = self.cost_model(xc, r);
         let base = ITm::lin_comb(ival::ONE, &wx, ival::ZERO - self.w, &h);
-        let mut range: Option<Ival> = None;
-        let mut center: Option<Ival> = None;
-        for wy in ws {
-            let ru = ITm::lin_comb(ival::ONE, &base, ival::ZERO - self.gamma, &wy);
-            let (rr, rc) = (ru.range(lay), ru.at_center());
-            let pick = |a: Ival, b: Ival| match self.mode {
-                Mode::Reach => ival::max(a, b),
-                Mode::Avoid => ival::min(a, b),
-            };
-            range = Some(range.map_or(rr, |a| pick(a, rr)));
-            center = Some(center.map_or(rc, |a| pick(a, rc)));
-        }
-        let range = range.unwrap_or(ival::ENTIRE);
-        let center = center.unwrap_or(ival::ENTIRE);
+        let mut at = 1;
+        let per_pair: Vec<(Ival, Ival)> = nexts
+            .iter()
+            .map(|nx| {
+                let k = nx.variants.len();
+                let wy = ws
+                    .get(at..at + k)
+                    .and_then(|v| ITm::hull_of(lay, v))
+                    .unwrap_or_else(|| entire.clone());
+                at += k;
+                let ra = ITm::lin_comb(ival::ONE, &base, ival::ZERO - self.gamma, &wy);
+                (ra.range(lay), ra.at_center())
+            })
+            .collect();
+        let (range, center) = game_of(self.mode, self.dynamics.nd(), &per_pair);
         BoxBound {
             upper: ival::mag(range),
             lower: ival::mig(center),
@@ -203,35 +155,60 @@ impl BoxResidual {
     }
 }
 
+/// opp_u opt_d of enclosures per pair a = u * nd + d, for a quantity Q - G_a whose operator
+/// takes opt_u opp_d G_a (reach: opt = min, opp = max; avoid the reverse), as (range, value
+/// at the center) pairs. Q - min_u max_d G = max_u min_d (Q - G) (and the reverse), and the
+/// min and max of enclosures enclose the min and max of the reals in them. ENTIRE for no
+/// pairs.
+pub(super) fn game_of(mode: Mode, nd: usize, per_pair: &[(Ival, Ival)]) -> (Ival, Ival) {
+    type Pick = fn(Ival, Ival) -> Ival;
+    let (outer, inner): (Pick, Pick) = match mode {
+        Mode::Reach => (ival::max, ival::min),
+        Mode::Avoid => (ival::min, ival::max),
+    };
+    let fold = |f: Pick, it: &mut dyn Iterator<Item = (Ival, Ival)>| {
+        let first = it.next()?;
+        Some(it.fold(first, |(a, b), (c, d)| (f(a, c), f(b, d))))
+    };
+    let mut per_u = per_pair
+        .chunks(nd.max(1))
+        .filter_map(|ch| fold(inner, &mut ch.iter().copied()));
+    fold(outer, &mut per_u).unwrap_or((ival::ENTIRE, ival::ENTIRE))
+}
+
 impl BoxResidual {
     /// A second bound on the residual over the box xc +- r from local Lipschitz constants
     /// (proofs-notes/network_residual.md, "Lipschitz fallback").
     ///
     /// Guarantee: for every x in the box, |W(x) - (T W)(x)| <= the result. Proof: with
-    /// rho = max_i r_i and y_u = clamp(M x + N u), |R(x) - R(c)| <= |W(x) - W(c)| + max_u
-    /// (w |h(x) - h(c)| + gamma |W(y_u(x)) - W(y_u(c))|) (the min or max over actions is
-    /// 1-Lipschitz in the sup norm of its arguments) <= (L_B + w L_h + gamma ||M||_inf
-    /// max_u L_{Y_u}) rho, where L_B and L_{Y_u} bound ||grad W||_1 on the box and on a box
-    /// containing every clamped next state (convex, so it contains the segment between two of
-    /// them), clamping is 1-Lipschitz per coordinate, and L_h = alpha sqrt(|D|) (travel) or
-    /// sqrt(|D|) (reach) bounds the cost's constant for the inf-norm. |R(c)| is bounded by
-    /// the box bound of the radius-0 box at c.
+    /// rho = max_i r_i and y_a the clamped and wrapped next state of pair a, |R(x) - R(c)| <=
+    /// |W(x) - W(c)| + max_a (w |h(x) - h(c)| + gamma |W(y_a(x)) - W(y_a(c))|) (the nested
+    /// min and max over pairs is 1-Lipschitz in the sup norm of its arguments) <= (L_B + w
+    /// L_h + gamma L_step max_a L_{Y_a}) rho, where L_B and L_{Y_a} bound ||grad W||_1 on the
+    /// box and on a box containing every next state of the box (convex, so it contains the
+    /// segment between two of them), L_step is the step map's proved inf-norm Lipschitz
+    /// constant (`Dynamics::step_lipschitz`), clamping is 1-Lipschitz per coordinate and a
+    /// wrap by one fixed multiple of the period an isometry; a box whose next states cross a
+    /// seam of a periodic axis has no such bound (the result is infinite). L_h = alpha
+    /// sqrt(|D|) (travel) or sqrt(|D|) (reach) bounds the cost's constant for the inf-norm.
+    /// |R(c)| is bounded by the box bound of the radius-0 box at c.
     pub fn lipschitz_bound(&self, xc: &[f64], r: &[f64]) -> f64 {
         let n = self.n;
+        let lay = self.lay();
         let pt = |v: f64| ival::point(v).unwrap_or(ival::ENTIRE);
         let rho = r.iter().fold(ival::ZERO, |m, &v| ival::max(m, pt(v)));
         let lb = self.grad.model_norm(&self.grad.models(xc, r)).sup();
+        let x = super::taylor::box_coordinates(lay, xc, r);
         let mut ly = ival::ZERO;
-        for nu in &self.nu {
-            // the box of the clamped next states, as center +- radius
+        for a in 0..self.dynamics.pairs() {
+            let next = self.dynamics.next(lay, a, &x);
+            let (true, [models]) = (next.seamless, next.variants.as_slice()) else {
+                return f64::INFINITY;
+            };
+            // the box of the next states, as center +- radius
             let (mut yc, mut ry) = (vec![0.0; n], vec![0.0; n]);
-            for i in 0..n {
-                let mut y = nu[i];
-                for j in 0..n {
-                    let xj = (pt(xc[j]) - pt(r[j])).convex_hull(pt(xc[j]) + pt(r[j]));
-                    y = self.m[i][j].mul_add(xj, y);
-                }
-                let y = ival::min(ival::max(y, self.lo[i]), self.hi[i]);
+            for (i, t) in models.iter().enumerate() {
+                let y = t.range(lay);
                 let c = ival::mid(y);
                 yc[i] = c;
                 ry[i] = ival::max(pt(c) - pt(y.inf()), pt(y.sup()) - pt(c)).sup();
@@ -239,9 +216,7 @@ impl BoxResidual {
             let l = self.grad.model_norm(&self.grad.models(&yc, &ry));
             ly = ival::max(ly, pt(l.sup()));
         }
-        let mnorm = self.m.iter().fold(ival::ZERO, |acc, row| {
-            ival::max(acc, row.iter().fold(ival::ZERO, |s, &v| s + ival::abs(v)))
-        });
+        let mnorm = self.dynamics.step_lipschitz();
         let d = ival::point_u64(self.coords.len() as u64).unwrap_or(ival::ENTIRE);
         let lh = match self.cost {
             CostKind::Travel => ival::abs(self.alpha) * ival::sqrt(d),
@@ -295,6 +270,18 @@ pub(crate) mod tests {
 
     /// A SIREN 2-h-h-1 with Sitzmann-style weights from a seed (w0 = 30 in the hidden layers).
     pub(crate) fn siren(seed: u64, h: usize, out_gain: f64) -> NetworkModel {
+        siren_n(seed, 2, h, out_gain, &[0.4, 0.4], &[0.0, 0.0])
+    }
+
+    /// [`siren`] with `inputs` inputs and input map z = scale x + offset.
+    pub(crate) fn siren_n(
+        seed: u64,
+        inputs: usize,
+        h: usize,
+        out_gain: f64,
+        scale: &[f64],
+        offset: &[f64],
+    ) -> NetworkModel {
         let mut s = seed
             .wrapping_mul(2862933555777941757)
             .wrapping_add(3037000493);
@@ -304,7 +291,7 @@ pub(crate) mod tests {
                 .wrapping_add(1442695040888963407);
             ((s >> 11) as f64) / ((1u64 << 53) as f64) * 2.0 - 1.0
         };
-        let sizes = [2, h, h, 1];
+        let sizes = [inputs, h, h, 1];
         let layers = (0..3)
             .map(|i| {
                 let (a, b) = (sizes[i], sizes[i + 1]);
@@ -332,8 +319,8 @@ pub(crate) mod tests {
             })
             .collect();
         NetworkModel {
-            input_scale: vec![q(0.4), q(0.4)],
-            input_offset: vec![q(0.0), q(0.0)],
+            input_scale: scale.iter().map(|&v| q(v)).collect(),
+            input_offset: offset.iter().map(|&v| q(v)).collect(),
             layers,
             output_scale: q(1.0),
             output_offset: q(0.0),
@@ -474,5 +461,95 @@ pub(crate) mod tests {
         );
         assert!(a.sup >= a.lower && a.sup.is_finite());
         assert_eq!(a.per_cell.len(), 400);
+    }
+
+    /// W(y) of a network in plain f64 (any input count).
+    fn value_f64(net: &NetworkModel, y: &[f64]) -> f64 {
+        use num_traits::ToPrimitive;
+        let f = |v: &BigRational| v.to_f64().unwrap();
+        let mut z: Vec<f64> = (0..y.len())
+            .map(|k| f(&net.input_scale[k]) * y[k] + f(&net.input_offset[k]))
+            .collect();
+        for l in &net.layers {
+            let w0 = f(&l.frequency);
+            z = (0..l.rows)
+                .map(|i| {
+                    let acc = l.bias[i]
+                        + (0..l.cols)
+                            .map(|j| l.weight[i * l.cols + j] * z[j])
+                            .sum::<f64>();
+                    if l.activation == Activation::Sine {
+                        (w0 * acc).sin()
+                    } else {
+                        acc
+                    }
+                })
+                .collect();
+        }
+        f(&net.output_scale) * z[0] + f(&net.output_offset)
+    }
+
+    /// The discounted travel-cost Air3D game (avoid: the evader maximizes, the pursuer
+    /// minimizes) and Dubins (reach), both with dt 0.1 so that next states cross the seam.
+    fn unicycle(air: bool) -> ProblemModel {
+        use crate::verify::network::next_state::tests::preset;
+        preset(if air { "air3d" } else { "dubins3d" }, |v| {
+            v["dt"] = serde_json::json!("0.1");
+            if air {
+                v["lambda"] = serde_json::json!("1");
+                v["horizon"] = serde_json::json!("infinite");
+                v["cost"] = serde_json::json!({"kind": "travel", "alpha": "1", "radius": "5", "coords": [0, 1]});
+            }
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// Dubins and the Air3D game: on random boxes (across the heading's seam, near the
+        /// clamped edges, at the target's rim) the residual at sampled points, computed in
+        /// f64 with the nested optimum over controls and disturbances and the wrapped step,
+        /// lies within the proved box bound and the Lipschitz bound.
+        #[test]
+        fn game_box_bounds_contain_sampled_residuals(
+            seed in 0u64..1000,
+            air in any::<bool>(),
+            s in prop::array::uniform3(prop_oneof![-1.0f64..1.0, 0.95f64..1.0, -1.0f64..-0.95]),
+            r in prop_oneof![1e-4f64..0.01, 0.01f64..0.05],
+        ) {
+            use crate::verify::network::next_state::tests::reference;
+            let p = unicycle(air);
+            let im = IntervalModel::new(&p);
+            let (lo, hi): (Vec<f64>, Vec<f64>) = (0..3).map(|k| (ival::mid(im.lo[k]), ival::mid(im.hi[k]))).unzip();
+            let scale: Vec<f64> = (0..3).map(|k| 2.0 / (hi[k] - lo[k])).collect();
+            let offset: Vec<f64> = (0..3).map(|k| -(hi[k] + lo[k]) / (hi[k] - lo[k])).collect();
+            let net = siren_n(seed, 3, 8, 1.0, &scale, &offset);
+            let op = BoxResidual::new(&p, &im, &net);
+            let xc: Vec<f64> = (0..3).map(|k| 0.5 * (lo[k] + hi[k]) + 0.5 * s[k] * (hi[k] - lo[k])).collect();
+            let rr = [r * (hi[0] - lo[0]), r * (hi[1] - lo[1]), r];
+            let b = op.bound_box(&xc, &rr);
+            let lip = op.lipschitz_bound(&xc, &rr);
+            prop_assert!(b.upper.is_finite());
+            let (gamma, w) = (ival::mid(im.gamma), ival::mid(im.w));
+            let nd = im.nd();
+            let residual = |x: &[f64]| {
+                let h = ((x[0] * x[0] + x[1] * x[1]).sqrt() - ival::mid(im.radius)).min(0.0);
+                let g: Vec<f64> = (0..im.shift.len()).map(|a| w * h + gamma * value_f64(&net, &reference(&p, a, x).1)).collect();
+                let t = g.chunks(nd).map(|c| if air { c.iter().copied().fold(f64::INFINITY, f64::min) } else { c.iter().copied().fold(f64::NEG_INFINITY, f64::max) });
+                let t = if air { t.fold(f64::NEG_INFINITY, f64::max) } else { t.fold(f64::INFINITY, f64::min) };
+                value_f64(&net, x) - t
+            };
+            for i in 0..5 {
+                for j in 0..5 {
+                    for k in 0..5 {
+                        let d = [f64::from(i) / 2.0 - 1.0, f64::from(j) / 2.0 - 1.0, f64::from(k) / 2.0 - 1.0];
+                        let x: Vec<f64> = (0..3).map(|q| xc[q] + rr[q] * d[q]).collect();
+                        let rx = residual(&x).abs();
+                        prop_assert!(rx <= b.upper + 1e-9, "|R({x:?})| = {rx} > {}", b.upper);
+                        prop_assert!(rx <= lip + 1e-9, "|R({x:?})| = {rx} > Lipschitz bound {lip}");
+                    }
+                }
+            }
+            prop_assert!(b.lower <= residual(&xc).abs() + 1e-9);
+        }
     }
 }

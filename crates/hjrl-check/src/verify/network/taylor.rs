@@ -467,6 +467,65 @@ impl ITm {
     }
 }
 
+impl ITm {
+    /// Models of sin(t) and cos(t) for a model t (second-order Taylor expansion about a
+    /// point c near t's constant term; proofs-notes/network_residual.md, "sin and cos of a
+    /// state").
+    ///
+    /// Guarantee: if `self` is a model of t on the box, the results are models of sin t and
+    /// cos t. Proof: with tau = t - c (a model with the constant term shifted by the exact c)
+    /// and |tau| <= rho on the box, sin(c + tau) = S + C tau - S tau^2 / 2 + R and cos(c +
+    /// tau) = C - S tau - C tau^2 / 2 + R', |R|, |R'| <= rho^3 / 6 (Lagrange: the third
+    /// derivatives are bounded by 1); S and C enclose sin c and cos c (MPFR), tau^2 is the
+    /// product model, and the remainders join the constant term. When rho > 1 (or is not
+    /// finite) both models are the constant [-1, 1].
+    pub fn sin_cos(&self, lay: Layout) -> (ITm, ITm) {
+        let unit = ival::from_bounds(-1.0, 1.0).unwrap_or(ival::ENTIRE);
+        let crude = || (ITm::constant(lay, unit), ITm::constant(lay, unit));
+        let Some(c) = ival::point(ival::mid(self.coef[0])) else {
+            return crude();
+        };
+        let mut tau = self.clone();
+        tau.coef[0] = self.coef[0] - c;
+        let rho = ival::mag(tau.range(lay));
+        if !(rho <= 1.0) {
+            return crude();
+        }
+        let r = ival::point(rho).unwrap_or(ival::ENTIRE);
+        let six = ival::point(6.0).unwrap_or(ival::ENTIRE);
+        let r3 = (r * r * r / six).sup();
+        let rem = ival::from_bounds(-r3, r3).unwrap_or(ival::ENTIRE);
+        let (s, co) = ival::sin_cos(c);
+        let half = ival::point(0.5).unwrap_or(ival::ENTIRE);
+        let tau2 = tau.mul(&tau, lay);
+        let mut sin = ITm::lin_comb(co, &tau, ival::ZERO - s * half, &tau2);
+        sin.coef[0] += s + rem;
+        let mut cos = ITm::lin_comb(ival::ZERO - s, &tau, ival::ZERO - co * half, &tau2);
+        cos.coef[0] += co + rem;
+        (sin, cos)
+    }
+
+    /// A model of a function that equals, at each point of the box, the function of one of
+    /// `models` (possibly a different one at each point); `None` for no models.
+    ///
+    /// Guarantee: if M_k is a model of g_k for every k and f(d) = g_{k(d)}(d), the result is a
+    /// model of f. Proof: g_k(d) lies in P_k(d) + [-e_k, e_k], inside P_0(d) + D_k with D_k
+    /// the range of the model (P_k - P_0, radius e_k) (interval subtraction contains every
+    /// difference). The result keeps M_0's polynomial and radius and adds the hull of 0 and
+    /// D_k to its constant term for every k >= 1; each hull contains 0, so the sum contains
+    /// every single D_k.
+    pub fn hull_of(lay: Layout, models: &[ITm]) -> Option<ITm> {
+        let (first, rest) = models.split_first()?;
+        let mut out = first.clone();
+        for m in rest {
+            let mut diff = ITm::lin_comb(ival::ONE, m, ival::ZERO - ival::ONE, first);
+            diff.e = m.e;
+            out.coef[0] += ival::hull(ival::ZERO, diff.range(lay));
+        }
+        Some(out)
+    }
+}
+
 /// The f64 models of interval models (midpoints; widths into the radii), `groups`
 /// interleaved evaluations.
 pub fn to_tms(lay: Layout, models: &[ITm], groups: usize) -> Tms {
