@@ -535,7 +535,8 @@ fn the_budget_counts_every_disturbance() {
 }
 
 /// `hjrl experiment air3d` on a shrunk preset: the certificate it writes verifies (its claims
-/// tightened to what the checker proves, `max_sign_mismatches` among them), its summary's
+/// tightened to what the checker proves, `max_sign_mismatches` among them), and so does the
+/// network it trains on the discounted game; its summary's
 /// cell counts are the report's and cover every cell (the heading's seam included), and the
 /// pictures and the cell map exist.
 #[test]
@@ -553,14 +554,34 @@ fn experiment_air3d_solves_proves_verifies_and_draws() {
     let problem = dir.path().join("air.json");
     write_json(&problem, &doc);
     let out = dir.path().join("exp");
+    let cfg = dir.path().join("tiny.json");
+    std::fs::write(
+        &cfg,
+        r#"{"hidden": [16, 16], "batch": 256, "iterations": 24, "seed": 5}"#,
+    )
+    .unwrap();
     let o = run(hjrl()
         .args(["experiment", "air3d", "--out"])
         .arg(&out)
         .arg("--problem")
-        .arg(&problem));
+        .arg(&problem)
+        .arg("--network-config")
+        .arg(&cfg));
     assert_eq!(code(&o), 0, "{}", text(&o));
     let s = read_json(&out.join("air3d.json"));
     assert_eq!(s["verdict"], "verified", "{s}");
+    // the network of the discounted game: trained, its claims tightened, verified, and
+    // compared with the discounted grid at every node
+    let net = &s["network"];
+    assert_eq!(net["verdict"], "verified", "{net}");
+    assert_eq!(
+        net["against_the_grid"]["nodes"],
+        json!(12 * 9 * 10),
+        "{net}"
+    );
+    assert!(net["proved"]["bellman_residual"].is_string(), "{net}");
+    let (c, _, t) = verify_json(&out.join("net/net.cert.json"));
+    assert_eq!(c, 0, "{t}");
     assert_eq!(
         s["cells"],
         json!([11, 8, 10]),

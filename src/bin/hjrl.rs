@@ -309,8 +309,9 @@ enum ExperimentCmd {
     },
     /// Air3D (issue 18): solved, sign proofs searched, claims tightened to what the checker
     /// proves, verified, and drawn (the value at four headings beside the cell verdicts);
-    /// DIR/air3d.json, DIR/air3d.md, DIR/cells.npy. No network yet (the trainer refuses
-    /// games).
+    /// DIR/air3d.json, DIR/air3d.md, DIR/cells.npy; then the same game as a discounted
+    /// travel-cost problem solved on the grid and learned by TD, the network proved
+    /// (`--tighten`), verified and compared with that grid (DIR/net/).
     Air3d {
         /// Output folder.
         #[arg(long)]
@@ -321,6 +322,16 @@ enum ExperimentCmd {
         /// Bisection depth of the `sign` proofs [default: `hjrl prove`'s for the problem, 0].
         #[arg(long)]
         sign_depth: Option<u32>,
+        /// The network's training settings (JSON, as `hjrl train --config`) [default:
+        /// hidden (64, 64), batch 4096, 2000 iterations, the rest as `hjrl train`'s].
+        #[arg(long)]
+        network_config: Option<PathBuf>,
+        /// Override the network's iteration count.
+        #[arg(long)]
+        network_iterations: Option<u64>,
+        /// Train no network.
+        #[arg(long)]
+        no_network: bool,
     },
     /// Stage II: the 201x201 grid and a TD-trained SIREN (the paper's budget by default),
     /// both certified and verified, compared (max/mean |W - V|), drawn (the three heatmaps,
@@ -950,17 +961,28 @@ fn main() -> ExitCode {
                     out,
                     problem,
                     sign_depth,
+                    network_config,
+                    network_iterations,
+                    no_network,
                 },
-        } => {
+        } => (|| {
+            let mut cfg = match network_config {
+                Some(p) => read_config(Some(&p))?,
+                None => hjrl::experiment::air3d::default_network_config(),
+            };
+            if let Some(n) = network_iterations {
+                cfg.iterations = n;
+            }
             let o = hjrl::experiment::air3d::Options {
                 out,
                 problem,
                 sign_depth,
+                network: (!no_network).then_some(cfg),
             };
             hjrl::experiment::air3d::run(&o)
                 .map(|md| println!("wrote {}", md.display()))
                 .map_err(Failure::Other)
-        }
+        })(),
         Cmd::Experiment {
             which:
                 ExperimentCmd::Stage2 {

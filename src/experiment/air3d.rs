@@ -2,8 +2,11 @@
 //! certificate's claims tightened to what the checker proves, verified, and drawn: the
 //! value's slices at four headings beside the checker's cell verdicts on the same slices;
 //! DIR/air3d.json and DIR/air3d.md. Any 3D problem with the heading on axis 2 may replace
-//! the preset (`--problem`, what the tests use at a small size). No network is trained:
-//! the TD trainer refuses games and periodic axes (said in the summary).
+//! the preset (`--problem`, what the tests use at a small size). Then a network: the same
+//! game made a discounted travel-cost problem (a stationary value, which a network without
+//! a time input can be) is solved on the grid and learned by TD, the network's hints are
+//! proved with `--tighten`, it is verified and compared node by node with that grid
+//! (DIR/net/).
 
 use super::plot;
 use crate::format::limits::Limits;
@@ -27,6 +30,19 @@ pub struct Options {
     pub problem: Option<PathBuf>,
     /// The sign search's depth (`None`: `hjrl prove`'s default for the problem).
     pub sign_depth: Option<u32>,
+    /// The network's training settings; `None`: no network.
+    pub network: Option<crate::learn::config::TrainConfig>,
+}
+
+/// The network settings of the experiment unless told otherwise: the paper's reduced 4D
+/// budget's shape ((64, 64), batch 4096, 2000 iterations).
+pub fn default_network_config() -> crate::learn::config::TrainConfig {
+    crate::learn::config::TrainConfig {
+        hidden: vec![64, 64],
+        batch: 4096,
+        iterations: 2000,
+        ..Default::default()
+    }
 }
 
 /// The problem the experiment runs, parsed and modelled.
@@ -198,12 +214,16 @@ pub fn run(o: &Options) -> anyhow::Result<PathBuf> {
             extent,
         )?);
     }
+    let network = match &o.network {
+        Some(cfg) => learned(&o.out.join("net"), &problem, &model, cfg)?,
+        None => json!(null),
+    };
     let summary = json!({
         "problem": problem.name, "grid": im.shape, "cells": cells.0,
         "verdict": wire.verdict, "sign": super::stage1::sign_counts(&wire),
         "seconds": {"solve": solve_s, "prove": prove_s, "verify": verify_s},
         "sign_depth": o.sign_depth.unwrap_or(crate::prove::default_depth(&model)),
-        "network": "not trained: hjrl train refuses games and periodic axes (issue 18, not yet)",
+        "network": network,
         "pictures": pictures,
     });
     write_cert::write_atomic(
@@ -213,15 +233,145 @@ pub fn run(o: &Options) -> anyhow::Result<PathBuf> {
     let md = format!(
         "# {}\n\nGrid {:?} (cells {:?}); solve {solve_s:.2} s, prove (sign proofs and `--tighten`) {prove_s:.1} s, verify {verify_s:.1} s; verdict `{:?}`.\n\n\
 Sign row: {}\n\nPictures (value slice beside the cell verdicts of the same heading): {}.\n\n\
-No network: `hjrl train` refuses games and periodic axes so far.\n",
+Network: {}\n",
         problem.name.as_deref().unwrap_or("air3d"),
         im.shape,
         cells.0,
         wire.verdict,
         super::stage1::sign_counts(&wire),
         pictures.join(", "),
+        network_line(&network),
     );
     let path = o.out.join("air3d.md");
     write_cert::write_atomic(&path, md.as_bytes())?;
     Ok(path)
+}
+
+/// The problem as a discounted travel-cost one (lambda 1, alpha 1, infinite horizon, value
+/// iteration; the same dynamics, game, target and grid). One that is already stationary
+/// with the travel cost is kept.
+fn stationary(problem: &Problem, model: &ProblemModel) -> anyhow::Result<Problem> {
+    use crate::format::problem_model::HorizonModel;
+    use crate::format::problem_v1::CostKind;
+    if model.horizon == HorizonModel::Infinite && model.cost.kind == CostKind::Travel {
+        return Ok(problem.clone());
+    }
+    let mut v = serde_json::to_value(problem)?;
+    v["name"] = json!(format!(
+        "{}-discounted",
+        problem.name.as_deref().unwrap_or("problem")
+    ));
+    v["lambda"] = json!("1");
+    v["horizon"] = json!("infinite");
+    let (radius, coords) = (v["cost"]["radius"].clone(), v["cost"]["coords"].clone());
+    v["cost"] = json!({"kind": "travel", "alpha": "1", "radius": radius, "coords": coords});
+    v["solver"] = json!({"method": "value_iteration", "tolerance": "1e-6", "max_iterations": 2000});
+    Ok(serde_json::from_value(v)?)
+}
+
+/// The network part (module docs) in `dir`: its summary.
+fn learned(
+    dir: &Path,
+    problem: &Problem,
+    model: &ProblemModel,
+    cfg: &crate::learn::config::TrainConfig,
+) -> anyhow::Result<serde_json::Value> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let problem = stationary(problem, model)?;
+    let model = ProblemModel::from_format(&problem, &Limits::default())
+        .map_err(|e| anyhow::anyhow!("the discounted problem: {e}"))?;
+    let (sol, solve_s) = timed(|| {
+        Ok(solve::solve(
+            &model,
+            &SolveOptions::from_model(&model),
+            &|_, _| {},
+        )?)
+    })?;
+    let grid = dir.join("grid.cert.json");
+    write_cert::write_certificate(&grid, &problem, &sol, &write_cert::ClaimOptions::default())?;
+    let net = dir.join("net.cert.json");
+    let (line, train_s) = timed(|| {
+        crate::learn::commands::run_train(
+            &problem,
+            &model,
+            &crate::learn::commands::TrainOptions {
+                output: net.clone(),
+                config: cfg.clone(),
+                resume: false,
+                quiet: true,
+                zero_tolerance: None,
+                max_sign_mismatches: None,
+                prove: false,
+            },
+        )
+    })?;
+    let prove_opts = crate::prove::ProveOptions {
+        tighten: true,
+        network: network_search(model.axes.iter().map(|a| a.nodes).product()),
+        ..Default::default()
+    };
+    let (_, prove_s) = timed(|| {
+        crate::prove::prove(&net, &prove_opts, &Limits::default())
+            .map_err(|e| anyhow::anyhow!("hjrl prove {}: {e}", net.display()))
+    })?;
+    let (report, verify_s) = timed(|| {
+        verify::run(&net, &verify::Options::default()).map_err(|e| anyhow::anyhow!("{e}"))
+    })?;
+    let wire = report.to_wire();
+    write_cert::write_atomic(
+        &dir.join("net.report.json"),
+        (serde_json::to_string_pretty(&wire)? + "\n").as_bytes(),
+    )?;
+    let cmp = dir.join("compare.json");
+    crate::learn::commands::run_compare(&net, &grid, Some(&cmp), None)?;
+    let c: serde_json::Value = serde_json::from_slice(&std::fs::read(&cmp)?)?;
+    let proved = |name: &str| {
+        wire.checks
+            .iter()
+            .find(|k| k.name == name)
+            .and_then(|k| k.proved.clone())
+    };
+    Ok(json!({
+        "problem": problem.name, "config": cfg, "train": line,
+        "verdict": wire.verdict,
+        "proved": {"bellman_residual": proved("bellman_residual"),
+                   "fixed_point_distance": proved("fixed_point_distance"),
+                   "lipschitz": proved("lipschitz"), "hjb_residual": proved("hjb_residual")},
+        "against_the_grid": {"max_abs_err": c["max_abs_err"], "mean_abs_err": c["mean_abs_err"],
+                             "nodes": c["nodes"]},
+        "seconds": {"grid_solve": solve_s, "train": train_s, "prove": prove_s, "verify": verify_s},
+    }))
+}
+
+/// The network searches of the experiment: 8 and 16 start cells per axis for the Lipschitz
+/// and HJB partitions (`hjrl prove`'s 16 and 64 are sized for 2D: 64^3 start cells would be
+/// 262,144 in 3D), and budgets of 40 boxes per grid node (20 for the Lipschitz search), at
+/// most `hjrl prove`'s defaults.
+fn network_search(nodes: usize) -> crate::prove::network::NetworkSearch {
+    let d = crate::prove::network::NetworkSearch::default();
+    crate::prove::network::NetworkSearch {
+        lipschitz_cells: 8,
+        hjb_cells: 16,
+        residual_budget: d.residual_budget.min(nodes.saturating_mul(40)),
+        lipschitz_budget: d.lipschitz_budget.min(nodes.saturating_mul(20)),
+        hjb_budget: d.hjb_budget.min(nodes.saturating_mul(40)),
+        ..d
+    }
+}
+
+/// The network's line of air3d.md.
+fn network_line(n: &serde_json::Value) -> String {
+    if n.is_null() {
+        return "not trained (`--no-network`).".into();
+    }
+    format!(
+        "`{}` learned by TD (`net/`): verdict `{}`; proved sup |W - TW| <= {}, sup |W - V*| <= {}; against the discounted grid: max |W - V| {}, mean {}; seconds {}.",
+        n["problem"].as_str().unwrap_or("?"),
+        n["verdict"],
+        n["proved"]["bellman_residual"],
+        n["proved"]["fixed_point_distance"],
+        n["against_the_grid"]["max_abs_err"],
+        n["against_the_grid"]["mean_abs_err"],
+        n["seconds"],
+    )
 }
