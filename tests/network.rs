@@ -588,6 +588,21 @@ fn unicycle_problems(dir: &Path) -> Vec<(&'static str, std::path::PathBuf)> {
         .collect()
 }
 
+/// `hjrl train PROBLEM` with the tiny configuration and no proofs: DIR/NAME.cert.json.
+fn train_unproved(dir: &Path, problem: &Path, name: &str) -> std::path::PathBuf {
+    let cert = dir.join(format!("{name}.cert.json"));
+    let o = run(hjrl()
+        .arg("train")
+        .arg(problem)
+        .arg("-o")
+        .arg(&cert)
+        .arg("--config")
+        .arg(tiny_config(dir))
+        .args(["--quiet", "--no-prove"]));
+    assert_eq!(code(&o), 0, "{name}: {}", text(&o));
+    cert
+}
+
 /// Networks of the nonlinear systems (issue 18): `hjrl train` learns Dubins (periodic
 /// heading) and the Air3D game (the TD target's max over the pursuer inside the evader's
 /// optimum), `hjrl prove --tighten` finds every network proof, and the checker verifies the
@@ -609,16 +624,7 @@ fn networks_of_nonlinear_systems_and_games_verify() {
         "10000",
     ];
     for (name, problem) in unicycle_problems(dir.path()) {
-        let cert = dir.path().join(format!("{name}.cert.json"));
-        let o = run(hjrl()
-            .arg("train")
-            .arg(&problem)
-            .arg("-o")
-            .arg(&cert)
-            .arg("--config")
-            .arg(tiny_config(dir.path()))
-            .args(["--quiet", "--no-prove"]));
-        assert_eq!(code(&o), 0, "{name}: {}", text(&o));
+        let cert = train_unproved(dir.path(), &problem, name);
         prove_with(&cert, &small);
         let json = dir.path().join(format!("{name}.report.json"));
         let o = run(hjrl_verify().arg(&cert).arg("--json").arg(&json));
@@ -657,16 +663,7 @@ fn networks_of_nonlinear_systems_and_games_verify() {
 fn network_values_of_unsupported_problems_are_refused_everywhere() {
     let dir = tempdir();
     let (_, problem) = unicycle_problems(dir.path()).remove(0);
-    let cert = dir.path().join("exact.cert.json");
-    let o = run(hjrl()
-        .arg("train")
-        .arg(&problem)
-        .arg("-o")
-        .arg(&cert)
-        .arg("--config")
-        .arg(tiny_config(dir.path()))
-        .args(["--quiet", "--no-prove"]));
-    assert_eq!(code(&o), 0, "{}", text(&o));
+    let cert = train_unproved(dir.path(), &problem, "exact");
     let mut c = read_json(&cert);
     c["problem"]["discretization"] = serde_json::json!({"step": "exact"});
     write_json(&cert, &c);

@@ -74,6 +74,25 @@ fn timed<T>(f: impl FnOnce() -> anyhow::Result<T>) -> anyhow::Result<(T, f64)> {
     Ok((v, t.elapsed().as_secs_f64()))
 }
 
+/// Solves `model` and writes its certificate (no proofs) to `cert`: the solution and the
+/// solve's seconds.
+fn solve_to(
+    cert: &Path,
+    problem: &Problem,
+    model: &ProblemModel,
+) -> anyhow::Result<(solve::Solution, f64)> {
+    let (sol, secs) = timed(|| {
+        Ok(solve::solve(
+            model,
+            &SolveOptions::from_model(model),
+            &|_, _| {},
+        )?)
+    })?;
+    write_cert::write_certificate(cert, problem, &sol, &write_cert::ClaimOptions::default())
+        .with_context(|| format!("cannot write {}", cert.display()))?;
+    Ok((sol, secs))
+}
+
 /// One heading slice: node k (the value) and cell k (the verdicts), the cells of the
 /// slice the report lists as mismatched.
 struct Slice<'a> {
@@ -143,16 +162,8 @@ pub fn run(o: &Options) -> anyhow::Result<PathBuf> {
     std::fs::create_dir_all(&o.out)
         .with_context(|| format!("cannot create {}", o.out.display()))?;
     let (problem, model) = load(o)?;
-    let (sol, solve_s) = timed(|| {
-        Ok(solve::solve(
-            &model,
-            &SolveOptions::from_model(&model),
-            &|_, _| {},
-        )?)
-    })?;
     let cert = o.out.join("air3d.cert.json");
-    write_cert::write_certificate(&cert, &problem, &sol, &write_cert::ClaimOptions::default())
-        .with_context(|| format!("cannot write {}", cert.display()))?;
+    let (sol, solve_s) = solve_to(&cert, &problem, &model)?;
     let prove_opts = crate::prove::ProveOptions {
         sign_depth: o.sign_depth,
         tighten: true,
@@ -280,15 +291,8 @@ fn learned(
     let problem = stationary(problem, model)?;
     let model = ProblemModel::from_format(&problem, &Limits::default())
         .map_err(|e| anyhow::anyhow!("the discounted problem: {e}"))?;
-    let (sol, solve_s) = timed(|| {
-        Ok(solve::solve(
-            &model,
-            &SolveOptions::from_model(&model),
-            &|_, _| {},
-        )?)
-    })?;
     let grid = dir.join("grid.cert.json");
-    write_cert::write_certificate(&grid, &problem, &sol, &write_cert::ClaimOptions::default())?;
+    let (_, solve_s) = solve_to(&grid, &problem, &model)?;
     let net = dir.join("net.cert.json");
     let (line, train_s) = timed(|| {
         crate::learn::commands::run_train(

@@ -146,7 +146,15 @@ impl Task {
         for k in 0..self.dim {
             let v = x[k] + self.dt * fx[k];
             y[k] = match self.period[k] {
-                Some(p) => self.lo[k] + (v - self.lo[k]).rem_euclid(p),
+                // rem_euclid may round up to p: that point is lo again
+                Some(p) => {
+                    let w = self.lo[k] + (v - self.lo[k]).rem_euclid(p);
+                    if w >= self.hi[k] {
+                        self.lo[k]
+                    } else {
+                        w
+                    }
+                }
                 None => v.clamp(self.lo[k], self.hi[k]),
             };
         }

@@ -453,7 +453,8 @@ fn admit_network(
     let n = m.dim as u64;
     // one network evaluation per next-state variant of every (control, disturbance) pair
     let pairs = m.shift.len() as u64;
-    let variants = 1u64 << m.periodic.iter().filter(|&&p| p).count().min(8);
+    let splits = m.periodic.iter().filter(|&&p| p).count();
+    let variants = 1u64 << splits.min(network::next_state::MAX_SEAM_SPLITS);
     let actions = pairs.saturating_mul(variants);
     let widest = widths.iter().copied().max().unwrap_or(0) as u64;
     fn ok(

@@ -86,7 +86,6 @@ impl Bounder for Hjb {
 mod tests {
     use super::*;
     use crate::format::cert_v1::Activation;
-    use crate::verify::network::next_state::tests::preset;
     use num_traits::ToPrimitive;
     use proptest::prelude::*;
 
@@ -138,8 +137,8 @@ mod tests {
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(48))]
         /// The HJB residual of Dubins (reach, travel cost) and of the discounted Air3D game
-        /// (avoid: max over the evader's turn of the min over the pursuer's) at sampled
-        /// points, in f64, lies within the box bound.
+        /// (avoid: max over the evader's turn of the min over the pursuer's), both with dt
+        /// 0.1, at sampled points, in f64, lies within the box bound.
         #[test]
         fn game_hjb_bounds_contain_sampled_residuals(
             seed in 0u64..1000,
@@ -147,13 +146,7 @@ mod tests {
             s in prop::array::uniform3(-1.0f64..1.0),
             r in prop_oneof![1e-4f64..0.01, 0.01f64..0.05],
         ) {
-            let p = preset(if air { "air3d" } else { "dubins3d" }, |v| {
-                if air {
-                    v["lambda"] = serde_json::json!("1");
-                    v["horizon"] = serde_json::json!("infinite");
-                    v["cost"] = serde_json::json!({"kind": "travel", "alpha": "1", "radius": "5", "coords": [0, 1]});
-                }
-            });
+            let p = crate::verify::network::residual::tests::unicycle(air);
             let im = IntervalModel::new(&p);
             let (lo, hi): (Vec<f64>, Vec<f64>) =
                 (0..3).map(|k| (ival::mid(im.lo[k]), ival::mid(im.hi[k]))).unzip();

@@ -10,8 +10,9 @@
 //!
 //! Clamped axes clamp y_k to [lo_k, hi_k] (the relaxation of `ITm::relax`); periodic axes
 //! wrap it into [lo_k, lo_k + P_k). A model whose range crosses one seam lo_k + m P_k gives
-//! two variants, min(y_k, seam) - (m - 1) P_k and max(y_k, seam) - m P_k: at every point of
-//! the box the wrapped coordinate equals one of them.
+//! two variants, min(y_k - (m - 1) P_k, hi_k) and max(y_k - m P_k, lo_k): at every point of
+//! the box the wrapped coordinate equals one of them (at most [`MAX_SEAM_SPLITS`] axes split
+//! per box; a further one takes the constant [lo_k, hi_k]).
 
 // `!(a <= b)` is deliberate: a NaN must take the safe branch.
 #![allow(clippy::float_arithmetic, clippy::neg_cmp_op_on_partial_ord)]
@@ -22,6 +23,11 @@ use crate::verify::exact::enclose;
 use crate::verify::interval_model::IntervalModel;
 use crate::verify::ival::{self, Ival};
 use crate::verify::system;
+
+/// Most periodic axes of one box whose seam splits the next state in two variants (so at
+/// most 2^MAX_SEAM_SPLITS variants per pair, what the work budget counts); a further axis
+/// crossing its seam takes the constant [lo, hi].
+pub const MAX_SEAM_SPLITS: usize = 2;
 
 /// f(x, u, d) of one system, per pair where it depends on the pair.
 enum Field {
@@ -148,11 +154,6 @@ impl Dynamics {
         self.step_norm
     }
 
-    /// The variants (at most 2 per periodic axis) that a box's next states need.
-    pub fn most_variants(&self) -> usize {
-        1usize << self.period.iter().flatten().count().min(8)
-    }
-
     /// Models of f(x, u_a, d_a) over the box, from the models `x` of its coordinates.
     ///
     /// Guarantee: if each x[i] models coordinate i, model k models f_k(x(d), u_a, d_a)
@@ -199,13 +200,20 @@ impl Dynamics {
     pub fn next(&self, lay: Layout, a: usize, x: &[ITm]) -> Next {
         let mut variants = vec![Vec::with_capacity(x.len())];
         let mut seamless = true;
+        let mut splits = 0;
         for (k, t) in self.raw(lay, a, x).into_iter().enumerate() {
             let options = match self.period[k] {
                 None => vec![self.clamp(lay, k, t)],
                 Some(p) => {
                     let w = self.wrap(lay, k, p, t);
                     seamless &= w.len() == 1 && w[0].1;
-                    w.into_iter().map(|(m, _)| m).collect()
+                    if w.len() > 1 && splits == MAX_SEAM_SPLITS {
+                        // the whole circle: one variant (bounds the product)
+                        vec![ITm::constant(lay, self.lo[k].convex_hull(self.hi[k]))]
+                    } else {
+                        splits += usize::from(w.len() > 1);
+                        w.into_iter().map(|(m, _)| m).collect()
+                    }
                 }
             };
             let mut out = Vec::with_capacity(variants.len() * options.len());
@@ -396,7 +404,7 @@ pub(crate) mod tests {
             for a in 0..dynamics.pairs() {
                 let f = dynamics.field(lay, a, &x);
                 let next = dynamics.next(lay, a, &x);
-                prop_assert!(next.seamless || next.variants.len() > 1 || next.variants[0].len() == 3);
+                prop_assert!(next.variants.iter().all(|v| v.len() == 3));
                 if next.variants.len() > 1 {
                     prop_assert!(!next.seamless);
                 }

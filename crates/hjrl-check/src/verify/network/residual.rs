@@ -491,7 +491,7 @@ pub(crate) mod tests {
 
     /// The discounted travel-cost Air3D game (avoid: the evader maximizes, the pursuer
     /// minimizes) and Dubins (reach), both with dt 0.1 so that next states cross the seam.
-    fn unicycle(air: bool) -> ProblemModel {
+    pub(crate) fn unicycle(air: bool) -> ProblemModel {
         use crate::verify::network::next_state::tests::preset;
         preset(if air { "air3d" } else { "dubins3d" }, |v| {
             v["dt"] = serde_json::json!("0.1");

@@ -469,8 +469,8 @@ impl ITm {
 
 impl ITm {
     /// Models of sin(t) and cos(t) for a model t (second-order Taylor expansion about a
-    /// point c near t's constant term; proofs-notes/network_residual.md, "sin and cos of a
-    /// state").
+    /// point c near t's constant term; proofs-notes/network_residual.md, step 5, "sin and cos of a
+    /// state coordinate").
     ///
     /// Guarantee: if `self` is a model of t on the box, the results are models of sin t and
     /// cos t. Proof: with tau = t - c (a model with the constant term shifted by the exact c)
