@@ -219,7 +219,7 @@ fn unicycle_bytes(s: &SignSize) -> u64 {
 /// A unicycle system's work: building the fans (BINS x K x SUBSTEPS entries of a few
 /// interval operations) and, per piece, K slabs of SLAB_TRIES directions and 64 inside
 /// directions, each a bounded number of window look-ups per unit, and the look-ups of a
-/// covered piece (at most COVER_TOKENS tokens).
+/// covered piece (at most COVER_TOKENS tokens and COVER_TESTS leaf-box tests).
 fn unicycle_work(s: &SignSize, tokens: u64) -> u64 {
     use crate::verify::sign::unicycle_limits as l;
     if s.unicycle_units == 0 {
@@ -241,8 +241,10 @@ fn unicycle_work(s: &SignSize, tokens: u64) -> u64 {
         lookups + 20,
     ])
     .saturating_add(mul(&[64, s.unicycle_units, lookups + 20]))
-    // a covered piece's look-ups: at most COVER_TOKENS tokens, a few interval operations each
-    .saturating_add(mul(&[u(crate::verify::sign::COVER_TOKENS), 8]));
+    // a covered piece's look-ups: at most COVER_TOKENS tokens, a few interval operations
+    // each, and COVER_TESTS leaf-box tests (2 comparisons per axis)
+    .saturating_add(mul(&[u(crate::verify::sign::COVER_TOKENS), 8]))
+    .saturating_add(mul(&[u(crate::verify::sign::COVER_TESTS), 2]));
     fans.saturating_add(tokens.saturating_mul(per_piece))
 }
 

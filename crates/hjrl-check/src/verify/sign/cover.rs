@@ -13,12 +13,20 @@ use super::hint::{actions, step_count, Cursor};
 use super::unicycle::{Piece, Unicycles};
 use super::*;
 use crate::format::sign_hint::{SignHint, COVERED, COVERED_OUTSIDE, INSIDE, OUTSIDE, SPLIT};
+use std::collections::BTreeMap;
 
 /// Most level-0 cells the reachable box of one covered piece may meet (else its proof fails).
 pub const COVER_CELLS: usize = 64;
-/// Most tokens the look-ups of one covered piece may read, over all its boxes (else its
-/// proof fails).
+/// Most tokens the look-ups of one covered piece may read, over all the cells its boxes
+/// meet, each cell read once (else its proof fails).
 pub const COVER_TOKENS: usize = 16384;
+/// Most boxes one covered piece's reachable set may be given as (the frame's splits of
+/// [`super::unicycle::FRAME_SPLITS`] fit; else its proof fails).
+pub const COVER_BOXES: usize = 16;
+/// Most leaf-box tests of one covered piece: a leaf is tested against every box that meets
+/// its cell (else its proof fails).
+pub const COVER_TESTS: usize = COVER_TOKENS * COVER_BOXES;
+const _: () = assert!(super::unicycle::FRAME_SPLITS <= COVER_BOXES);
 
 /// A rational upper bound of pi: pi rounded up at the 29th decimal (checked against Machin's
 /// formula in exact rationals by this module's tests).
@@ -36,13 +44,22 @@ pub fn holds_circle(p: &BigRational) -> bool {
 /// interval in index units (node i at i) it is compared with.
 type AxisCells = Vec<(i64, (f64, f64))>;
 
+/// The boxes that meet one cell: the cell's index per axis, and per box (per axis) the ends
+/// of the box's interval in index units.
+struct CellBoxes {
+    j: Vec<i64>,
+    ends: Vec<Vec<(f64, f64)>>,
+}
+
 /// What the look-ups of one covered piece have used and found.
 struct Lookup {
     /// what the leaves met must be: outside (covered outside), else inside (covered)
     outside: bool,
-    /// per axis, the ends of the box's interval on the current cell
-    ends: Vec<(f64, f64)>,
+    /// per box meeting the current cell (and per axis), the ends of its interval there
+    ends: Vec<Vec<(f64, f64)>>,
     tokens: usize,
+    /// leaf-box tests made
+    tests: usize,
     /// the largest steps of the leaves met
     steps: usize,
 }
@@ -126,43 +143,62 @@ impl Classifier {
     /// Whether every leaf of `all` whose closed box meets one of the closed `boxes` is
     /// outside or covered outside, under the limits of [`Classifier::cover_steps`].
     pub fn cover_outside(&self, boxes: &[[Ival; 3]], all: (&SignHint, &HintIndex)) -> bool {
-        let mut tokens = 0;
-        for bx in boxes {
-            match self.box_cover(bx, all, tokens, true) {
-                Some((_, t)) => tokens = t,
-                None => return false,
-            }
-        }
-        true
+        self.boxes_cover(boxes, all, true).is_some()
     }
 
     /// The largest steps to the target (an inside leaf's witness steps, a covered leaf's n)
     /// among the leaves of `all` whose closed boxes meet one of the closed `boxes` (state
-    /// coordinates), when every one of them is proved inside; `None` when one is not, when the
-    /// box leaves the grid on a clamped axis or wraps a whole period, or when it meets more
-    /// than [`COVER_CELLS`] cells or its look-ups read more than [`COVER_TOKENS`] tokens.
-    /// Every point of the box lies in some leaf that meets it (the leaves of a cell's tree
-    /// tile the cell, the cells tile the grid). The comparisons are exact: the leaves' ends
-    /// are dyadic rationals, the box's ends outward-rounded enclosures.
+    /// coordinates), when every one of them is proved inside; `None` when one is not, when a
+    /// box leaves the grid on a clamped axis or wraps a whole period, when a box meets more
+    /// than [`COVER_CELLS`] cells or there are more than [`COVER_BOXES`] boxes, or when the
+    /// look-ups read more than [`COVER_TOKENS`] tokens or make more than [`COVER_TESTS`]
+    /// leaf-box tests (or when there is no box, or a box meets no cell). Every point of a box lies in some leaf that meets it (the leaves of a
+    /// cell's tree tile the cell, the cells tile the grid). Each cell met is read once for
+    /// all the boxes that meet it. The comparisons are exact: the leaves' ends are dyadic
+    /// rationals, the boxes' ends outward-rounded enclosures.
     pub fn cover_steps(&self, boxes: &[[Ival; 3]], all: (&SignHint, &HintIndex)) -> Option<usize> {
-        let mut tokens = 0;
-        let mut steps = 0;
-        for bx in boxes {
-            let (s, t) = self.box_cover(bx, all, tokens, false)?;
-            (steps, tokens) = (steps.max(s), t);
-        }
-        Some(steps)
+        self.boxes_cover(boxes, all, false)
     }
 
-    /// [`Classifier::cover_steps`] (or, with `outside`, [`Classifier::cover_outside`]) for
-    /// one box, `tokens` read before it; the steps and the tokens read after it.
-    fn box_cover(
+    /// [`Classifier::cover_steps`] (or, with `outside`, [`Classifier::cover_outside`]): the
+    /// largest steps of the leaves met (0 with `outside`).
+    fn boxes_cover(
         &self,
-        bx: &[Ival],
+        boxes: &[[Ival; 3]],
         all: (&SignHint, &HintIndex),
-        tokens: usize,
         outside: bool,
-    ) -> Option<(usize, usize)> {
+    ) -> Option<usize> {
+        if boxes.is_empty() || boxes.len() > COVER_BOXES {
+            return None;
+        }
+        let mut met: BTreeMap<usize, CellBoxes> = BTreeMap::new();
+        for bx in boxes {
+            self.box_cells(bx, &mut met)?;
+        }
+
+        let mut look = Lookup {
+            outside,
+            ends: Vec::new(),
+            tokens: 0,
+            tests: 0,
+            steps: 0,
+        };
+        for (flat, cell) in met {
+            look.ends = cell.ends;
+            let mut cur = Cursor {
+                hint: all.1.cell(all.0, flat),
+                t: 0,
+                w: 0,
+            };
+            self.look_up(&mut cur, &mut look, &cell.j, 0, &vec![0; self.n])?;
+        }
+        Some(look.steps)
+    }
+
+    /// Adds the cells one box meets to `met` (flat index: the cell's index and, per combination
+    /// of the axes' cells, the box's ends there); `None` when an axis fails
+    /// ([`Classifier::axis_cells`]) or the box meets no cell or more than [`COVER_CELLS`].
+    fn box_cells(&self, bx: &[Ival], met: &mut BTreeMap<usize, CellBoxes>) -> Option<()> {
         let mut axes = Vec::with_capacity(self.n);
         let mut cells = 1usize;
         for k in 0..self.n {
@@ -170,30 +206,27 @@ impl Classifier {
             cells = cells.checked_mul(a.len()).filter(|&c| c <= COVER_CELLS)?;
             axes.push(a);
         }
-        let mut look = Lookup {
-            outside,
-            ends: vec![(0.0, 0.0); self.n],
-            tokens,
-            steps: 0,
-        };
+        // a box meets at least one cell; nothing looked at proves nothing
+        if cells == 0 {
+            return None;
+        }
         for combo in 0..cells {
-            let (mut flat, mut rest, mut j) = (0usize, combo, vec![0i64; self.n]);
+            let (mut flat, mut rest) = (0usize, combo);
+            let (mut j, mut ends) = (vec![0i64; self.n], vec![(0.0, 0.0); self.n]);
             for k in (0..self.n).rev() {
-                let (jk, ends) = axes[k][rest % axes[k].len()];
-                (j[k], look.ends[k]) = (jk, ends);
+                (j[k], ends[k]) = axes[k][rest % axes[k].len()];
                 rest /= axes[k].len();
             }
             for (k, &jk) in j.iter().enumerate() {
                 flat = flat * self.cell_shape[k] + usize::try_from(jk).ok()?;
             }
-            let mut cur = Cursor {
-                hint: all.1.cell(all.0, flat),
-                t: 0,
-                w: 0,
-            };
-            self.look_up(&mut cur, &mut look, &j, 0, &vec![0; self.n])?;
+            let cell = met.entry(flat).or_insert_with(|| CellBoxes {
+                j,
+                ends: Vec::new(),
+            });
+            cell.ends.push(ends);
         }
-        Some((look.steps, look.tokens))
+        Some(())
     }
 
     /// The cells axis k of a box meets (`x`: the box's interval on the axis). A clamped axis:
@@ -232,8 +265,8 @@ impl Classifier {
     }
 
     /// One cell's tree below the piece (`level`, `local`) of cell `j`: every leaf that meets
-    /// the box (`look.ends`) must be inside (with `look.outside`: outside); `None` when one is
-    /// not or the tokens run out.
+    /// one of the boxes (`look.ends`) must be inside (with `look.outside`: outside); `None`
+    /// when one is not or the tokens or tests run out.
     fn look_up(
         &self,
         cur: &mut Cursor<'_>,
@@ -262,11 +295,19 @@ impl Classifier {
             None
         };
         let size = ival::point_u64(1u64 << level)?;
-        let meets = (0..self.n).all(|k| {
-            let at = |i: u64| int_ival(j[k]) + ival::point_u64(i).unwrap_or(ival::ENTIRE) / size;
-            let (lo, hi) = (at(local[k]), at(local[k] + 1));
-            let (a, b) = look.ends[k];
-            hi.sup() >= a && lo.inf() <= b
+        let at =
+            |k: usize, i: u64| int_ival(j[k]) + ival::point_u64(i).unwrap_or(ival::ENTIRE) / size;
+        let leaf: Vec<(f64, f64)> = (0..self.n)
+            .map(|k| (at(k, local[k]).inf(), at(k, local[k] + 1).sup()))
+            .collect();
+        look.tests += look.ends.len();
+        if look.tests > COVER_TESTS {
+            return None;
+        }
+        let meets = look.ends.iter().any(|ends| {
+            leaf.iter()
+                .zip(ends)
+                .all(|(&(lo, hi), &(a, b))| hi >= a && lo <= b)
         });
         if !meets {
             return Some(());
@@ -333,6 +374,78 @@ mod tests {
         assert!(holds_circle(&dec("6.28318530717958647693")));
         assert!(!holds_circle(&dec("6.283185307179586")));
         assert!(!holds_circle(&dec("6.28318530717958647692")));
+    }
+
+    /// The Air3D preset's classifier, and a hint whose every cell is inside in 3 steps but
+    /// cell `X`, split once: its child 0 (the lower half on every axis) undecided, the other
+    /// children inside in 5 steps.
+    fn split_cell_hint() -> (Classifier, SignHint, HintIndex) {
+        use crate::verify::network::next_state::tests::preset;
+        let p = preset("air3d", |_| {});
+        let m = crate::verify::interval_model::IntervalModel::new(&p);
+        let c = Classifier::new(&p, &m).unwrap();
+        let total = m.cell_count();
+        let flat = (X[0] * c.cell_shape[1] + X[1]) * c.cell_shape[2] + X[2];
+        let mut h = SignHint {
+            dim: 3,
+            cells: total as u64,
+            ..SignHint::default()
+        };
+        let inside = |h: &mut SignHint, steps: u32| {
+            h.tokens.push(INSIDE);
+            h.words.extend([1, steps]);
+        };
+        for cell in 0..total {
+            if cell != flat {
+                inside(&mut h, 3);
+                continue;
+            }
+            h.tokens
+                .extend([SPLIT, crate::format::sign_hint::UNDECIDED]);
+            for _ in 1..8 {
+                inside(&mut h, 5);
+            }
+        }
+        let ix = c.index_hint(&h, total).unwrap();
+        (c, h, ix)
+    }
+
+    /// The split cell of [`split_cell_hint`].
+    const X: [usize; 3] = [10, 10, 10];
+
+    /// A small box about the state at cell coordinates `at` (cell j spans [j, j + 1]).
+    fn box_at(c: &Classifier, at: [f64; 3]) -> [Ival; 3] {
+        std::array::from_fn(|k| {
+            let x = c.lo[k] + c.h[k] * ival::point(at[k]).unwrap();
+            let r = c.h[k] * ival::point(0.01).unwrap();
+            ival::hull(x - r, x + r)
+        })
+    }
+
+    #[test]
+    fn every_box_is_looked_up_in_the_cells_it_meets() {
+        let (c, h, ix) = split_cell_hint();
+        let all = (&h, &ix);
+        let [a, b, d] = X.map(|j| j as f64);
+        let upper = box_at(&c, [a + 0.75, b + 0.75, d + 0.75]);
+        let lower = box_at(&c, [a + 0.25, b + 0.25, d + 0.25]);
+        let elsewhere = box_at(&c, [a + 5.5, b + 2.5, d + 0.5]);
+        // on the corner of four cells (one of them X): every leaf met
+        let corner = box_at(&c, [a + 1.0, b + 1.0, d + 0.75]);
+        assert_eq!(c.cover_steps(&[upper], all), Some(5));
+        assert_eq!(c.cover_steps(&[elsewhere], all), Some(3));
+        assert_eq!(c.cover_steps(&[elsewhere, upper], all), Some(5));
+        assert_eq!(c.cover_steps(&[corner], all), Some(5));
+        // a box in the undecided leaf fails the whole cover, whichever box comes first
+        assert_eq!(c.cover_steps(&[lower], all), None);
+        assert_eq!(c.cover_steps(&[upper, lower], all), None);
+        assert_eq!(c.cover_steps(&[lower, elsewhere, upper], all), None);
+        // the same cell for 16 boxes is read once: within the token limit either way
+        assert_eq!(c.cover_steps(&[upper; COVER_BOXES], all), Some(5));
+        assert_eq!(c.cover_steps(&[upper; COVER_BOXES + 1], all), None);
+        assert_eq!(c.cover_steps(&[], all), None);
+        // outside: no leaf of this hint is outside
+        assert!(!c.cover_outside(&[elsewhere], all));
     }
 
     #[test]

@@ -45,7 +45,7 @@ mod unicycle;
 mod walk;
 
 use avoid::{build_avoid, Avoid};
-pub use cover::{COVER_CELLS, COVER_TOKENS};
+pub use cover::{COVER_BOXES, COVER_CELLS, COVER_TESTS, COVER_TOKENS};
 pub use hint::{CellHint, HintError, HintIndex};
 use inside::corner_offsets;
 pub use inside::runs_of;
