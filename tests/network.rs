@@ -655,6 +655,61 @@ fn networks_of_nonlinear_systems_and_games_verify() {
     }
 }
 
+/// A claim whose search stops short of it (a 3-D Lipschitz search of 16 boxes, far from
+/// 1.25x the sampled gradient) is reported by `hjrl prove` (`short:`), left as it is and
+/// refuted by the checker; with `--raise-unreached` (what `hjrl train` does) it is set to the
+/// bound its hint proves, and the certificate verifies.
+#[test]
+fn claims_the_searches_stop_short_of_are_reported_or_raised() {
+    let dir = tempdir();
+    let (_, problem) = unicycle_problems(dir.path()).remove(0);
+    let cert = train_unproved(dir.path(), &problem, "short");
+    let small = [
+        "--residual-budget",
+        "10000",
+        "--lipschitz-cells",
+        "1",
+        "--lipschitz-budget",
+        "16",
+        "--hjb-cells",
+        "4",
+        "--hjb-budget",
+        "10000",
+    ];
+    let prove = |extra: &[&str]| {
+        let o = run(hjrl().arg("prove").arg(&cert).args(small).args(extra));
+        assert_eq!(code(&o), 0, "{}", text(&o));
+        text(&o)
+    };
+    let claim = || {
+        read_json(&cert)["claims"]["lipschitz"]
+            .as_str()
+            .unwrap()
+            .to_string()
+    };
+    let failed = |out: &str, name: &str| {
+        out.lines()
+            .any(|l| l.starts_with(name) && l.split_whitespace().nth(1) == Some("FAIL"))
+    };
+    let sampled = claim();
+    let out = prove(&[]);
+    assert!(out.contains("short: lipschitz claimed"), "{out}");
+    assert_eq!(claim(), sampled);
+    let o = run(hjrl_verify().arg(&cert));
+    assert_eq!(code(&o), 1, "{}", text(&o));
+    assert!(failed(&text(&o), "lipschitz"), "{}", text(&o));
+    let out = prove(&["--raise-unreached"]);
+    assert!(out.contains("raised: lipschitz"), "{out}");
+    let raised = claim();
+    assert!(
+        raised.parse::<f64>().unwrap() > sampled.parse::<f64>().unwrap(),
+        "{sampled} -> {raised}"
+    );
+    let o = run(hjrl_verify().arg(&cert));
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    assert!(!failed(&text(&o), "lipschitz"), "{}", text(&o));
+}
+
 /// A network certificate of a nonlinear system with the exact held-input step (no Taylor
 /// model of that flow: one predicate, `verify::network_supported`) is refused with exit 2 by
 /// the checker and by `hjrl prove` alike, naming the field; `hjrl train` refuses the

@@ -583,6 +583,12 @@ struct ProveFlags {
     /// of stopping at the claims).
     #[arg(long)]
     tighten: bool,
+    /// Network values: set each claim (`bellman_residual`, `lipschitz`, `hjb_residual`)
+    /// whose search stops at its budget or depth above it to the bound its hint proves,
+    /// without a checking run (what `hjrl train` does); without it such a claim is only
+    /// reported (`short:`), and `hjrl-verify` refutes it.
+    #[arg(long, conflicts_with = "tighten")]
+    raise_unreached: bool,
     /// Bisection depth of undecided cells in the `sign` search (default: 3 up to 3
     /// dimensions, 0 above, where each level costs 2^n children; 0 for `dubins3d` and
     /// `air3d`, whose searches cost more per piece).
@@ -633,6 +639,7 @@ impl ProveFlags {
             sign_depth: self.sign_depth,
             sign: self.sign,
             tighten: self.tighten,
+            raise_unreached: self.raise_unreached,
             network: NetworkSearch {
                 residual_cells: self.residual_cells.map(size),
                 residual_depth: self.residual_depth.unwrap_or(d.residual_depth),
@@ -747,6 +754,17 @@ fn run_prove(
                 c.old.as_deref().unwrap_or("(none)"),
                 c.new
             );
+        }
+        for c in &proved.unreached {
+            let old = c.old.as_deref().unwrap_or("(none)");
+            if proved.raised {
+                println!("raised: {} {old} -> {} (the bound its hint proves; its search stopped short of the claim)", c.name, c.new);
+            } else {
+                println!(
+                    "short: {} claimed {old}, but its search stopped at {} (hjrl-verify will refute the claim: raise the search's budget, or use --tighten)",
+                    c.name, c.new
+                );
+            }
         }
         for b in proved.boxes.iter().filter(|b| b.sup.is_nan()) {
             println!(

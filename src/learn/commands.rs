@@ -160,16 +160,30 @@ pub fn run_train(
         stats(&claims),
     )?;
     // the hints of every claim (the checker never searches for them)
+    // a claim the searches stop short of is raised to what they prove, and said so
+    let mut raised = String::new();
     if o.prove {
-        crate::prove::prove(
+        let opts = crate::prove::ProveOptions {
+            raise_unreached: true,
+            ..Default::default()
+        };
+        let proved = crate::prove::prove(
             &paths.cert,
-            &Default::default(),
+            &opts,
             &crate::format::limits::Limits::default(),
         )
         .map_err(|e| anyhow::anyhow!("hjrl prove {}: {e}", paths.cert.display()))?;
+        for c in &proved.unreached {
+            raised.push_str(&format!(
+                "\nraised: {} {} -> {} (its search stopped short of the sampled estimate's claim; the bound its hint proves)",
+                c.name,
+                c.old.as_deref().unwrap_or("(none)"),
+                c.new
+            ));
+        }
     }
     Ok(format!(
-        "trained {} iterations in {:.1} s ({}); sampled residual {:.3e}, max ||grad W||_1 {lip:.4}, HJB residual {hjb:.3e}; wrote {} ({}, {})",
+        "trained {} iterations in {:.1} s ({}); sampled residual {:.3e}, max ||grad W||_1 {lip:.4}, HJB residual {hjb:.3e}; wrote {} ({}, {}){raised}",
         summary.iterations,
         summary.seconds,
         summary.last.as_ref().map_or(

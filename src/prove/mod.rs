@@ -43,6 +43,10 @@ pub struct Proved {
     pub boxes: Vec<BoxProved>,
     /// `--tighten`: the claims set to what the checker proved (name, old value, new value)
     pub tightened: Vec<tighten::Change>,
+    /// network values: the claims whose searches stopped above them (name, the claim, the
+    /// search's bound rounded up); raised to that bound when `raised`
+    pub unreached: Vec<tighten::Change>,
+    pub raised: bool,
     pub seconds: f64,
 }
 
@@ -59,6 +63,8 @@ impl Proved {
             cover_passes: 0,
             boxes: Vec::new(),
             tightened: Vec::new(),
+            unreached: Vec::new(),
+            raised: false,
             seconds: 0.0,
         }
     }
@@ -90,6 +96,9 @@ pub struct ProveOptions {
     /// `--tighten`: search without the claims' steering, then set every upper-bound claim to
     /// what the checker proves with the hints ([`tighten`])
     pub tighten: bool,
+    /// network values: set each claim whose search stopped above it to the search's bound
+    /// (rounded up), so that the certificate claims what its hints prove (`hjrl train`)
+    pub raise_unreached: bool,
     /// the network searches
     pub network: network::NetworkSearch,
 }
@@ -226,6 +235,13 @@ pub fn prove(cert_path: &Path, opts: &ProveOptions, limits: &Limits) -> Result<P
                 net,
             };
             prove_network(&ctx, &opts.network, steer, &mut cert, &mut out)?;
+            if steer {
+                out.unreached = unreached(&cert.claims, &out.boxes);
+                out.raised = opts.raise_unreached;
+                if out.raised {
+                    raise(&mut cert.claims, &out.unreached);
+                }
+            }
         }
     }
     write_cert(cert_path, &cert)?;
@@ -235,6 +251,42 @@ pub fn prove(cert_path: &Path, opts: &ProveOptions, limits: &Limits) -> Result<P
     }
     out.seconds = start.elapsed().as_secs_f64();
     Ok(out)
+}
+
+/// The claims (residual, Lipschitz, HJB) whose box searches stopped with a bound above them:
+/// name, the claim, the search's bound rounded up to a decimal (the checker recomputes that
+/// bound from the hint, so the claim is refuted and the new value is what the hint proves).
+fn unreached(claims: &crate::format::cert_v1::Claims, boxes: &[BoxProved]) -> Vec<tighten::Change> {
+    let mut out = Vec::new();
+    for b in boxes.iter().filter(|b| b.sup.is_finite()) {
+        let (name, claim) = match b.role {
+            "hints.residual" => ("bellman_residual", &claims.bellman_residual),
+            "hints.lipschitz" => ("lipschitz", &claims.lipschitz),
+            _ => ("hjb_residual", &claims.hjb_residual),
+        };
+        let Some(c) = claim else { continue };
+        let bound = crate::solve::write_cert::dec_above(b.sup);
+        if bound.to_rational() > c.to_rational() {
+            out.push(tighten::Change {
+                name,
+                old: Some(c.to_string()),
+                new: bound.to_string(),
+            });
+        }
+    }
+    out
+}
+
+/// Sets each claim of `changes` to its new value.
+fn raise(claims: &mut crate::format::cert_v1::Claims, changes: &[tighten::Change]) {
+    for c in changes {
+        let slot = match c.name {
+            "bellman_residual" => &mut claims.bellman_residual,
+            "lipschitz" => &mut claims.lipschitz,
+            _ => &mut claims.hjb_residual,
+        };
+        *slot = Dec::parse(&c.new).ok().or(slot.take());
+    }
 }
 
 /// Writes the certificate (atomically).
@@ -454,6 +506,45 @@ fn prove_network(
 mod tests {
     use super::*;
     use crate::format::sign_hint::{SignHint, INSIDE, OUTSIDE, SPLIT, UNDECIDED};
+
+    #[test]
+    fn claims_above_their_searches_bounds_are_kept_and_others_raised() {
+        let b = |role: &'static str, sup: f64| BoxProved {
+            role,
+            path: PathBuf::new(),
+            sup,
+            lower: 0.0,
+            leaves: 1,
+            second: 0,
+            bounded: 1,
+            stop: boxes::Stop::Budget,
+            seconds: 0.0,
+        };
+        let mut claims = crate::format::cert_v1::Claims {
+            bellman_residual: Some(Dec::literal("0.5")),
+            lipschitz: Some(Dec::literal("1")),
+            ..Default::default()
+        };
+        let boxes = [
+            b("hints.residual", 0.25),
+            b("hints.lipschitz", 12.5),
+            // no claim, and a merged partition (no bound of its own)
+            b("hints.hjb_residual", 3.0),
+            b("hints.lipschitz", f64::NAN),
+        ];
+        let changes = unreached(&claims, &boxes);
+        assert_eq!(changes.len(), 1, "{changes:?}");
+        assert_eq!(changes[0].name, "lipschitz");
+        assert_eq!(changes[0].old.as_deref(), Some("1"));
+        raise(&mut claims, &changes);
+        let l = claims.lipschitz.as_ref().unwrap().to_rational();
+        assert!(
+            l > num_rational::BigRational::from_float(12.5).unwrap(),
+            "{l}"
+        );
+        assert_eq!(claims.bellman_residual, Some(Dec::literal("0.5")));
+        assert_eq!(claims.hjb_residual, None);
+    }
 
     #[test]
     fn decided_cells_counts_leaves_by_level() {
