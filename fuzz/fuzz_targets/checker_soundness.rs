@@ -1,8 +1,9 @@
 //! Soundness of `hjrl::verify::run` under arbitrary mutations of certificates that verify.
 //!
-//! Fifteen tiny base certificates (5x5 to 9x9 double integrators, a 1D linear system, integrator
+//! Sixteen tiny base certificates (5x5 to 9x9 double integrators, a 1D linear system, integrator
 //! chains of dimensions 3 to 8 on 2 or 3 nodes per axis, a Dubins car and an Air3D game with
-//! a periodic heading, that game with the exact flow as its step; infinite
+//! a periodic heading, that game with the exact flow as its step, the double integrator on a
+//! ring with the exact step; infinite
 //! horizon with irrational gamma, finite horizon with lambda = 0 where everything is rational,
 //! finite horizon with lambda > 0, the reach cost) are solved once by `hjrl::solve` and
 //! written to a per-process temporary folder. Each input picks a base and applies 1 to 6
@@ -155,6 +156,12 @@ fn base_problems() -> Vec<Value> {
     let mut exact = v[13].clone();
     exact["discretization"] = json!({"step": "exact"});
     v.push(exact);
+    // 15: the double integrator on a ring (position periodic), the exact step: linear but
+    // not brute-forceable (a wrap), so through the f64 oracle's RK4
+    let mut ring = v[0].clone();
+    ring["grid"]["axes"][0]["boundary"] = json!("periodic");
+    ring["discretization"] = json!({"step": "exact"});
+    v.push(ring);
     v
 }
 

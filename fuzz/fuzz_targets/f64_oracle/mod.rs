@@ -121,7 +121,8 @@ pub fn read(p: &Value) -> Result<Problem, String> {
     };
     let exact = match p["discretization"]["step"].as_str() {
         None | Some("euler") => false,
-        Some("exact") if a.is_empty() => true,
+        // the held-input flow of any system, linear ones included (RK4 on Ax + Bu)
+        Some("exact") => true,
         Some(s) => return Err(format!("discretization.step {s} (not in the oracle)")),
     };
     if p["discretization"]["sign_gate"]
