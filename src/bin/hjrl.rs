@@ -589,6 +589,10 @@ struct ProveFlags {
     /// reported (`short:`), and `hjrl-verify` refutes it.
     #[arg(long, conflicts_with = "tighten")]
     raise_unreached: bool,
+    /// Print a line on stderr per twentieth of the sign search's cells and per pass of its
+    /// covered (feedback) proofs, with the seconds so far.
+    #[arg(long)]
+    progress: bool,
     /// Bisection depth of undecided cells in the `sign` search (default: 3 up to 3
     /// dimensions, 0 above, where each level costs 2^n children; 0 for `dubins3d` and
     /// `air3d`, whose searches cost more per piece).
@@ -640,6 +644,7 @@ impl ProveFlags {
             sign: self.sign,
             tighten: self.tighten,
             raise_unreached: self.raise_unreached,
+            progress: self.progress,
             network: NetworkSearch {
                 residual_cells: self.residual_cells.map(size),
                 residual_depth: self.residual_depth.unwrap_or(d.residual_depth),

@@ -8,11 +8,15 @@
 //! with the checker's `covered_holds`, so the hint still passes `hjrl-verify`.
 
 use super::unicycle::Guide;
-use crate::format::sign_hint::{SignHint, COVERED, COVERED_OUTSIDE, SPLIT, UNDECIDED};
+use crate::format::sign_hint::{
+    SignHint, COVERED, COVERED_OUTSIDE, INSIDE, OUTSIDE, SPLIT, UNDECIDED,
+};
 use crate::verify::interval_model::IntervalModel;
 use crate::verify::ival;
 use crate::verify::sign::{runs_of, Classifier, HintIndex, UnicyclePiece, Unicycles};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
 
 /// Prefix lengths tried (steps).
 const PREFIXES: [usize; 4] = [1, 2, 4, 8];
@@ -79,6 +83,58 @@ fn hint_of(dim: u32, cells: &[Vec<Item>]) -> SignHint {
     h
 }
 
+/// What one pass looked at (for `--progress`): leaves tried, prefixes the f64 pre-screen
+/// kept, and those whose interval test then failed.
+#[derive(Default)]
+struct Tally {
+    leaves: AtomicUsize,
+    kept: AtomicUsize,
+    failed: AtomicUsize,
+}
+
+/// One pass's view of the hint: the previous pass's hint, indexed and parsed.
+struct View<'a> {
+    hint: &'a SignHint,
+    ix: &'a HintIndex,
+    cells: &'a [Vec<Item>],
+    tally: &'a Tally,
+}
+
+/// The token of the leaf of `cells[cell]` holding the place `frac` ([`Guide::locate`]).
+fn leaf_token(cells: &[Vec<Item>], cell: usize, frac: &[f64; 3]) -> Option<u8> {
+    cells.get(cell)?.iter().find_map(|it| {
+        let side = 1u64 << it.level.min(62);
+        let holds = (0..3).all(|k| {
+            let l = ((frac[k] * side as f64) as u64).min(side - 1);
+            it.local.get(k) == Some(&l)
+        });
+        (holds && it.token != SPLIT).then_some(it.token)
+    })
+}
+
+/// The f64 pre-screen of a prefix: the piece's center, pushed by `seq` against each constant
+/// action of the other player, ends in leaves of `view` with one of the tokens `want`. A
+/// prefix the interval test can prove passes it up to rounding (its boxes contain these ends,
+/// and a box meeting a leaf of another token fails), so a wrong answer only drops a
+/// candidate.
+fn lands_in(
+    guide: &Guide,
+    view: &View,
+    mid: &[f64; 3],
+    player: usize,
+    seq: &[usize],
+    want: [u8; 2],
+) -> bool {
+    guide.ends(mid, player, seq).is_some_and(|ends| {
+        ends.iter().all(|y| {
+            guide
+                .locate(y)
+                .and_then(|(cell, frac)| leaf_token(view.cells, cell, &frac))
+                .is_some_and(|t| want.contains(&t))
+        })
+    })
+}
+
 /// The token and record of the first prefix that covers one undecided leaf, if any: the
 /// likelier verdict first (by the value at the piece's center).
 fn try_leaf(
@@ -87,8 +143,9 @@ fn try_leaf(
     guide: &Guide,
     idx: &[usize],
     it: &Item,
-    all: (&SignHint, &HintIndex),
+    view: &View,
 ) -> Option<(u8, Vec<u32>)> {
+    view.tally.leaves.fetch_add(1, Ordering::Relaxed);
     let (center, scale) = c.piece_box(idx, it.level, &it.local);
     let piece = c.unicycle_piece(&center, scale);
     let mid: [f64; 3] = std::array::from_fn(|k| ival::mid(center[k]));
@@ -99,9 +156,9 @@ fn try_leaf(
             continue;
         }
         let found = if outside {
-            try_outside(c, uni, guide, &piece, &mid, all)
+            try_outside(c, uni, guide, &piece, &mid, view)
         } else {
-            try_inside(c, uni, guide, &piece, &mid, all)
+            try_inside(c, uni, guide, &piece, &mid, view)
         };
         if found.is_some() {
             return found;
@@ -111,83 +168,104 @@ fn try_leaf(
 }
 
 /// The candidate prefixes of `player`, `b` steps: the greedy sequence's first b actions
-/// (`lower`: lowering the value), then each constant action.
+/// (`lower`: lowering the value), then each constant action; each once.
 fn prefixes(guide: &Guide, mid: &[f64; 3], player: usize, lower: bool) -> Vec<Vec<usize>> {
     let longest = PREFIXES[PREFIXES.len() - 1];
     let greedy = guide.sequence(mid, player, lower, longest);
-    let mut out = Vec::new();
+    let mut out: Vec<Vec<usize>> = Vec::new();
     for &b in &PREFIXES {
-        out.extend(greedy.get(..b).map(<[usize]>::to_vec));
-        out.extend((0..guide.actions(player)).map(|a| vec![a; b]));
+        let greedy = greedy.get(..b).map(<[usize]>::to_vec);
+        for seq in greedy
+            .into_iter()
+            .chain((0..guide.actions(player)).map(|a| vec![a; b]))
+        {
+            if !out.contains(&seq) {
+                out.push(seq);
+            }
+        }
     }
     out
 }
 
 /// A covered record (token 4): the reaching player's prefix after which the leaves met are
-/// inside, n = b + their largest steps.
+/// inside, n = b + their largest steps. The conditions are those of the checker's
+/// `Classifier::covered_holds` (1 <= b <= n <= its step limit, the reach boxes covered with
+/// `cover_steps`), computed once.
 fn try_inside(
     c: &Classifier,
     uni: &Unicycles,
     guide: &Guide,
     piece: &UnicyclePiece,
     mid: &[f64; 3],
-    all: (&SignHint, &HintIndex),
+    view: &View,
 ) -> Option<(u8, Vec<u32>)> {
     let (player, _) = uni.witness_player(false);
     for seq in prefixes(guide, mid, player, true) {
-        let Some(boxes) = uni.reach_boxes(piece, seq.iter().copied()) else {
+        if !lands_in(guide, view, mid, player, &seq, [INSIDE, COVERED]) {
             continue;
-        };
-        let Some(s) = c.cover_steps(&boxes, all) else {
+        }
+        view.tally.kept.fetch_add(1, Ordering::Relaxed);
+        let s = uni
+            .reach_boxes(piece, seq.iter().copied())
+            .and_then(|boxes| c.cover_steps(&boxes, (view.hint, view.ix)));
+        let n = s.map(|s| seq.len() + s).filter(|&n| n <= c.step_limits().0);
+        let Some(n) = n else {
+            view.tally.failed.fetch_add(1, Ordering::Relaxed);
             continue;
         };
         let runs = runs_of(&seq)?;
-        let n = seq.len() + s;
-        if c.covered_holds(uni, piece, &runs, n, all) {
-            let mut record = vec![u32::try_from(n).ok()?, u32::try_from(runs.len()).ok()?];
-            record.extend(runs);
-            return Some((COVERED, record));
-        }
+        let mut record = vec![u32::try_from(n).ok()?, u32::try_from(runs.len()).ok()?];
+        record.extend(runs);
+        return Some((COVERED, record));
     }
     None
 }
 
 /// A covered outside record (token 5): the avoiding player's prefix that keeps out, after
-/// which the leaves met are outside.
+/// which the leaves met are outside. The conditions are those of the checker's
+/// `Classifier::covered_outside_holds` (1 <= b <= K, the escape boxes covered with
+/// `cover_outside`), computed once.
 fn try_outside(
     c: &Classifier,
     uni: &Unicycles,
     guide: &Guide,
     piece: &UnicyclePiece,
     mid: &[f64; 3],
-    all: (&SignHint, &HintIndex),
+    view: &View,
 ) -> Option<(u8, Vec<u32>)> {
     let (player, _) = uni.witness_player(true);
     for seq in prefixes(guide, mid, player, false) {
-        let Some(boxes) = uni.escape_boxes(piece, &seq) else {
+        if seq.len() > c.step_limits().1
+            || !guide.plausible(mid, player, &seq, true)
+            || !lands_in(guide, view, mid, player, &seq, [OUTSIDE, COVERED_OUTSIDE])
+        {
             continue;
-        };
-        if !c.cover_outside(&boxes, all) {
+        }
+        view.tally.kept.fetch_add(1, Ordering::Relaxed);
+        let holds = uni
+            .escape_boxes(piece, &seq)
+            .is_some_and(|boxes| c.cover_outside(&boxes, (view.hint, view.ix)));
+        if !holds {
+            view.tally.failed.fetch_add(1, Ordering::Relaxed);
             continue;
         }
         let runs = runs_of(&seq)?;
-        if c.covered_outside_holds(uni, piece, &runs, all) {
-            let mut record = vec![u32::try_from(runs.len()).ok()?];
-            record.extend(runs);
-            return Some((COVERED_OUTSIDE, record));
-        }
+        let mut record = vec![u32::try_from(runs.len()).ok()?];
+        record.extend(runs);
+        return Some((COVERED_OUTSIDE, record));
     }
     None
 }
 
 /// `hint` with its undecided leaves covered where the passes can (at most [`MAX_PASSES`]);
 /// the passes run and the leaves covered are returned too. `hint` unchanged when `c` has no
-/// unicycle proofs or the hint does not index.
+/// unicycle proofs or the hint does not index. With `progress`, a line per pass on stderr.
 pub fn cover(
     c: &Classifier,
     guide: &Guide,
     m: &IntervalModel,
     hint: SignHint,
+    progress: bool,
 ) -> (SignHint, usize, usize) {
     let Some(uni) = c.unicycle() else {
         return (hint, 0, 0);
@@ -213,20 +291,40 @@ pub fn cover(
     let mut near = vec![true; total];
     while passes < MAX_PASSES {
         passes += 1;
+        let start = Instant::now();
+        let tally = Tally::default();
+        let view = View {
+            hint: &hint,
+            ix: &ix,
+            cells: &cells,
+            tally: &tally,
+        };
         let changes: Vec<(usize, usize, (u8, Vec<u32>))> = (0..total)
             .into_par_iter()
             .filter(|&flat| near[flat])
             .flat_map_iter(|flat| {
                 let idx = cell_index(&shape, flat);
-                let all = (&hint, &ix);
-                cells[flat]
+                view.cells[flat]
                     .iter()
                     .enumerate()
                     .filter(|(_, it)| it.token == UNDECIDED)
-                    .filter_map(|(i, it)| Some((flat, i, try_leaf(c, uni, guide, &idx, it, all)?)))
+                    .filter_map(|(i, it)| {
+                        Some((flat, i, try_leaf(c, uni, guide, &idx, it, &view)?))
+                    })
                     .collect::<Vec<_>>()
             })
             .collect();
+        if progress {
+            eprintln!(
+                "sign cover pass {passes}: {} cells, {} undecided pieces tried, {} prefixes kept by the f64 pre-screen ({} failed the interval test), {} covered, {:.1} s",
+                near.iter().filter(|&&b| b).count(),
+                tally.leaves.into_inner(),
+                tally.kept.into_inner(),
+                tally.failed.into_inner(),
+                changes.len(),
+                start.elapsed().as_secs_f64()
+            );
+        }
         if changes.is_empty() {
             break;
         }

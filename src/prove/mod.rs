@@ -101,6 +101,8 @@ pub struct ProveOptions {
     pub raise_unreached: bool,
     /// the network searches
     pub network: network::NetworkSearch,
+    /// a line on stderr per stage of the sign search (`--progress`)
+    pub progress: bool,
 }
 
 /// Why proving stopped.
@@ -223,7 +225,7 @@ pub fn prove(cert_path: &Path, opts: &ProveOptions, limits: &Limits) -> Result<P
         network::residual_cells(&loaded.problem, &opts.network)?;
     }
     if out.sign_searched {
-        prove_sign(cert_path, &loaded, &m, opts.sign_depth, &mut cert, &mut out)?;
+        prove_sign(cert_path, &loaded, &m, opts, &mut cert, &mut out)?;
     }
     if let Some(net) = &loaded.network {
         if m.horizon == crate::verify::interval_model::HorizonSteps::Infinite {
@@ -318,11 +320,11 @@ fn prove_sign(
     cert_path: &Path,
     loaded: &integrity::Loaded,
     m: &IntervalModel,
-    depth: Option<u32>,
+    opts: &ProveOptions,
     cert: &mut crate::format::cert_v1::Certificate,
     out: &mut Proved,
 ) -> Result<(), ProveError> {
-    match find_sign(loaded, m, depth, 0..usize::MAX) {
+    match find_sign(loaded, m, opts, 0..usize::MAX) {
         Some((hint, passes, covered)) => {
             (out.cover_passes, out.sign_covered) = (passes, covered);
             install_sign(cert_path, loaded.problem.dim, &hint, cert, out)
@@ -343,11 +345,11 @@ fn prove_sign(
 fn find_sign(
     loaded: &integrity::Loaded,
     m: &IntervalModel,
-    depth: Option<u32>,
+    opts: &ProveOptions,
     cells: std::ops::Range<usize>,
 ) -> Option<(sign_hint::SignHint, usize, usize)> {
     let p = &loaded.problem;
-    let depth = depth.unwrap_or_else(|| default_depth(p));
+    let depth = opts.sign_depth.unwrap_or_else(|| default_depth(p));
     let prover = match &loaded.network {
         Some(net) => {
             let values = sign::network_node_values(m, net);
@@ -357,6 +359,7 @@ fn find_sign(
     };
     let whole = cells.start == 0 && cells.end >= m.cell_count();
     prover.ok().map(|c| {
+        let c = c.with_progress(opts.progress);
         let hint = c.prove_cells(m, cells);
         if whole {
             c.cover(m, hint)

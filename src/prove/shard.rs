@@ -111,7 +111,7 @@ pub fn prove_slice(
     };
     if sign_searched {
         let cells = shard.range(m.cell_count());
-        if let Some((h, _, _)) = find_sign(&loaded, &m, opts.sign_depth, cells.clone()) {
+        if let Some((h, _, _)) = find_sign(&loaded, &m, opts, cells.clone()) {
             part("hints.sign", "sign", cells, sign_hint::encode(&h))?;
         }
     }

@@ -13,6 +13,8 @@ use crate::verify::interval_model::IntervalModel;
 use crate::verify::ival::{self, Ival};
 use crate::verify::sign::{effective_depth, runs_of, Classifier, Unsupported, CORNER_DIM};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
 
 /// Switch steps the two-phase bang-bang search tries (evenly spaced).
 const TWO_PHASE_SWITCHES: usize = 32;
@@ -65,6 +67,8 @@ pub struct SignProver {
     max_steps: usize,
     depth: u32,
     n: usize,
+    /// progress lines on stderr ([`SignProver::with_progress`])
+    progress: bool,
 }
 
 impl SignProver {
@@ -107,7 +111,15 @@ impl SignProver {
             c,
             greedy,
             evasive,
+            progress: false,
         })
+    }
+
+    /// The prover printing a line on stderr per twentieth of the open-loop cells and per
+    /// cover pass (`hjrl prove --progress`).
+    pub fn with_progress(mut self, on: bool) -> SignProver {
+        self.progress = on;
+        self
     }
 
     /// Every cell's piece tree and proofs, as a hint (deterministic: cells in C order).
@@ -123,6 +135,8 @@ impl SignProver {
         let total = m.cell_count();
         let cells = cells.start.min(total)..cells.end.min(total);
         let count = cells.len();
+        let (done, start) = (AtomicUsize::new(0), Instant::now());
+        let step = count.div_ceil(20).max(1);
         let per_cell: Vec<(Vec<u8>, Vec<u32>)> = cells
             .into_par_iter()
             .map(|flat| {
@@ -135,6 +149,11 @@ impl SignProver {
                 let mut out = (Vec::new(), Vec::new());
                 let two_phase = TwoPhase::new();
                 self.prove_piece(&idx, &two_phase, 0, &vec![0; self.n], &mut out);
+                let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+                if self.progress && (d % step == 0 || d == count) {
+                    let secs = start.elapsed().as_secs_f64();
+                    eprintln!("sign open loop: {d} of {count} cells, {secs:.1} s");
+                }
                 out
             })
             .collect();
@@ -155,7 +174,7 @@ impl SignProver {
     /// covered. Unchanged for the other systems.
     pub fn cover(&self, m: &IntervalModel, hint: SignHint) -> (SignHint, usize, usize) {
         match &self.guide {
-            Some(g) => super::cover::cover(&self.c, g, m, hint),
+            Some(g) => super::cover::cover(&self.c, g, m, hint, self.progress),
             None => (hint, 0, 0),
         }
     }

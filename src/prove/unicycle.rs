@@ -135,9 +135,8 @@ impl Guide {
     /// time. In f64 with a margin of 1e-3 r: a wrong answer can only drop a candidate, and the
     /// checker tests those kept.
     pub fn plausible(&self, start: &[f64; 3], player: usize, seq: &[usize], outside: bool) -> bool {
-        let other = 1 - player;
         let r = self.radius;
-        let mut states: Vec<[f64; 3]> = vec![*start; self.rates[other].len()];
+        let mut states = self.starts(start, player);
         let inside_now = |s: &[[f64; 3]], bound: f64| s.iter().all(|x| x[0].hypot(x[1]) < bound);
         let any_in = |s: &[[f64; 3]], bound: f64| s.iter().any(|x| x[0].hypot(x[1]) < bound);
         for k in 0..=seq.len() {
@@ -148,19 +147,72 @@ impl Guide {
                 return true;
             }
             let Some(&a) = seq.get(k) else { break };
-            let Some(&ra) = self.rates[player].get(a) else {
+            if self.advance(&mut states, player, a).is_none() {
                 return false;
-            };
-            for (x, &rb) in states.iter_mut().zip(&self.rates[other]) {
-                let (u, d) = if player == CONTROL {
-                    (ra, rb)
-                } else {
-                    (rb, ra)
-                };
-                *x = self.rk4(x, u, d);
             }
         }
         outside
+    }
+
+    /// One state per constant action of the other player than `player`, all at `start`.
+    fn starts(&self, start: &[f64; 3], player: usize) -> Vec<[f64; 3]> {
+        vec![*start; self.rates[1 - player].len()]
+    }
+
+    /// One RK4 step of every state of [`Guide::starts`] under action `a` of `player` and its
+    /// own constant action of the other player (`None`: no action `a`).
+    fn advance(&self, states: &mut [[f64; 3]], player: usize, a: usize) -> Option<()> {
+        let ra = *self.rates[player].get(a)?;
+        for (x, &rb) in states.iter_mut().zip(&self.rates[1 - player]) {
+            let (u, d) = if player == CONTROL {
+                (ra, rb)
+            } else {
+                (rb, ra)
+            };
+            *x = self.rk4(x, u, d);
+        }
+        Some(())
+    }
+
+    /// Where `seq` of `player` takes `start` under each constant action of the other player
+    /// (RK4 steps of the flow, so up to rounding points of the set the checker's reach boxes
+    /// enclose); `None` when `seq` names an action `player` does not have.
+    pub fn ends(&self, start: &[f64; 3], player: usize, seq: &[usize]) -> Option<Vec<[f64; 3]>> {
+        let mut states = self.starts(start, player);
+        for &a in seq {
+            self.advance(&mut states, player, a)?;
+        }
+        Some(states)
+    }
+
+    /// The level-0 cell holding `y` (flat, C order over the cells: `nodes - 1` on a clamped
+    /// axis, `nodes` on a periodic one) and `y`'s place in it, in [0, 1] per axis; a heading
+    /// is taken modulo 2 pi into [lo, lo + 2 pi), as the checker's look-ups do. `None` off
+    /// the grid.
+    pub fn locate(&self, y: &[f64; 3]) -> Option<(usize, [f64; 3])> {
+        let (mut flat, mut frac) = (0usize, [0.0; 3]);
+        for k in 0..3 {
+            let n = self.nodes[k];
+            let cells = if self.periodic[k] {
+                n
+            } else {
+                n.checked_sub(1)?
+            };
+            let off = y[k] - self.lo[k];
+            let off = if self.periodic[k] {
+                off.rem_euclid(std::f64::consts::TAU)
+            } else {
+                off
+            };
+            let s = off / self.h[k];
+            if !(0.0..=cells as f64).contains(&s) {
+                return None;
+            }
+            let c = (s.floor() as usize).min(cells.checked_sub(1)?);
+            frac[k] = s - c as f64;
+            flat = flat * cells + c;
+        }
+        Some((flat, frac))
     }
 
     fn step(&self, x: &[f64; 3], u: f64, d: f64) -> [f64; 3] {

@@ -214,6 +214,19 @@ fn unicycle_bytes(s: &SignSize) -> u64 {
         8,
     ])
     .saturating_add(mul(&[s.unicycle_units, l::LATTICE_ENTRIES, 2, IVAL]))
+    .saturating_add(cover_map_bytes(s))
+}
+
+/// A covered piece's look-up map (`cover::boxes_cover`, one at a time per walking thread,
+/// counted once): at most COVER_BOXES x COVER_CELLS entries, each a cell index (n i64), one
+/// box's ends (n pairs of f64) and, coarsely, 128 bytes of map node and vector headers.
+fn cover_map_bytes(s: &SignSize) -> u64 {
+    use crate::verify::sign::{COVER_BOXES, COVER_CELLS};
+    if s.unicycle_units == 0 {
+        return 0;
+    }
+    let entry = mul(&[u(s.dim), 24]).saturating_add(128);
+    mul(&[u(COVER_BOXES), u(COVER_CELLS), entry])
 }
 
 /// A unicycle system's work: building the fans (BINS x K x SUBSTEPS entries of a few
@@ -241,10 +254,14 @@ fn unicycle_work(s: &SignSize, tokens: u64) -> u64 {
         lookups + 20,
     ])
     .saturating_add(mul(&[64, s.unicycle_units, lookups + 20]))
-    // a covered piece's look-ups: at most COVER_TOKENS tokens, a few interval operations
-    // each, and COVER_TESTS leaf-box tests (2 comparisons per axis)
-    .saturating_add(mul(&[u(crate::verify::sign::COVER_TOKENS), 8]))
-    .saturating_add(mul(&[u(crate::verify::sign::COVER_TESTS), 2]));
+    // a covered piece's look-ups: at most COVER_TOKENS tokens (a token read, a record read,
+    // and a leaf's ends: 4 interval operations per axis; 8 + 4 n), and COVER_TESTS leaf-box
+    // tests (2 comparisons per axis)
+    .saturating_add(mul(&[
+        u(crate::verify::sign::COVER_TOKENS),
+        u(s.dim).saturating_mul(4).saturating_add(8),
+    ]))
+    .saturating_add(mul(&[u(crate::verify::sign::COVER_TESTS), 2, u(s.dim)]));
     fans.saturating_add(tokens.saturating_mul(per_piece))
 }
 

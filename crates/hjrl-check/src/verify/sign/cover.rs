@@ -15,7 +15,8 @@ use super::*;
 use crate::format::sign_hint::{SignHint, COVERED, COVERED_OUTSIDE, INSIDE, OUTSIDE, SPLIT};
 use std::collections::BTreeMap;
 
-/// Most level-0 cells the reachable box of one covered piece may meet (else its proof fails).
+/// Most level-0 cells one box of a covered piece's reachable set may meet (else its proof
+/// fails); an axis meeting more fails before its cells are listed.
 pub const COVER_CELLS: usize = 64;
 /// Most tokens the look-ups of one covered piece may read, over all the cells its boxes
 /// meet, each cell read once (else its proof fails).
@@ -76,15 +77,16 @@ fn int_ival(j: i64) -> Ival {
 }
 
 /// The cells j in [0, cells) that the interval `t` (index units) meets, each with t's
-/// ends: cell j = [j, j + 1] meets [a, b] when j + 1 >= a and j <= b.
-fn meeting(t: Ival, cells: i64) -> AxisCells {
+/// ends: cell j = [j, j + 1] meets [a, b] when j + 1 >= a and j <= b. `None` when they are
+/// more than [`COVER_CELLS`] (checked before they are listed).
+fn meeting(t: Ival, cells: i64) -> Option<AxisCells> {
     let floor = |x: f64| {
         ival::point(x)
             .and_then(|p| num_traits::ToPrimitive::to_i64(&ival::floor(p).inf()))
             .filter(|v| v.unsigned_abs() < 1 << 52)
     };
     let (Some(fa), Some(fb)) = (floor(t.inf()), floor(t.sup())) else {
-        return Vec::new();
+        return Some(Vec::new());
     };
     // fa = floor(a) <= a, equal when a is an integer
     let first = if int_ival(fa).inf() >= t.inf() {
@@ -92,9 +94,11 @@ fn meeting(t: Ival, cells: i64) -> AxisCells {
     } else {
         fa
     };
-    (first.max(0)..=fb.min(cells - 1))
-        .map(|j| (j, (t.inf(), t.sup())))
-        .collect()
+    let (a, b) = (first.max(0), fb.min(cells - 1));
+    if b.saturating_sub(a) >= i64::try_from(COVER_CELLS).ok()? {
+        return None;
+    }
+    Some((a..=b).map(|j| (j, (t.inf(), t.sup()))).collect())
 }
 
 impl Classifier {
@@ -149,7 +153,8 @@ impl Classifier {
     /// The largest steps to the target (an inside leaf's witness steps, a covered leaf's n)
     /// among the leaves of `all` whose closed boxes meet one of the closed `boxes` (state
     /// coordinates), when every one of them is proved inside; `None` when one is not, when a
-    /// box leaves the grid on a clamped axis or wraps a whole period, when a box meets more
+    /// box leaves the grid on a clamped axis or reaches a heading more than 3 turns from the
+    /// axis' start (a box 2 pi wide or more meets every cell of the axis), when a box meets more
     /// than [`COVER_CELLS`] cells or there are more than [`COVER_BOXES`] boxes, or when the
     /// look-ups read more than [`COVER_TOKENS`] tokens or make more than [`COVER_TESTS`]
     /// leaf-box tests (or when there is no box, or a box meets no cell). Every point of a box lies in some leaf that meets it (the leaves of a
@@ -244,7 +249,7 @@ impl Classifier {
             if t.is_empty() || t.inf() < 0.0 || int_ival(cells).inf() < t.sup() {
                 return None;
             }
-            return Some(meeting(t, cells));
+            return meeting(t, cells);
         }
         if !self.circle.get(k).copied().unwrap_or(false) {
             return None;
@@ -258,7 +263,10 @@ impl Classifier {
         for m in -3..=3 {
             let t = index(x - int_ival(m) * two_pi);
             if t.sup() >= 0.0 && t.inf() <= int_ival(cells).sup() {
-                out.extend(meeting(t, cells));
+                out.extend(meeting(t, cells)?);
+            }
+            if out.len() > COVER_CELLS {
+                return None;
             }
         }
         Some(out)
@@ -380,34 +388,135 @@ mod tests {
     /// cell `X`, split once: its child 0 (the lower half on every axis) undecided, the other
     /// children inside in 5 steps.
     fn split_cell_hint() -> (Classifier, SignHint, HintIndex) {
+        hint_with(|c, cell, h| {
+            if cell != c.flat(X) {
+                return false;
+            }
+            h.tokens
+                .extend([SPLIT, crate::format::sign_hint::UNDECIDED]);
+            for _ in 1..8 {
+                inside(h, 5);
+            }
+            true
+        })
+    }
+
+    /// An inside leaf of `steps` steps.
+    fn inside(h: &mut SignHint, steps: u32) {
+        h.tokens.push(INSIDE);
+        h.words.extend([1, steps]);
+    }
+
+    impl Classifier {
+        fn flat(&self, j: [usize; 3]) -> usize {
+            (j[0] * self.cell_shape[1] + j[1]) * self.cell_shape[2] + j[2]
+        }
+    }
+
+    /// The Air3D preset's classifier and a hint whose cells are inside in 3 steps, but those
+    /// for which `tree` writes their tree (and says so).
+    fn hint_with(
+        tree: impl Fn(&Classifier, usize, &mut SignHint) -> bool,
+    ) -> (Classifier, SignHint, HintIndex) {
         use crate::verify::network::next_state::tests::preset;
         let p = preset("air3d", |_| {});
         let m = crate::verify::interval_model::IntervalModel::new(&p);
         let c = Classifier::new(&p, &m).unwrap();
         let total = m.cell_count();
-        let flat = (X[0] * c.cell_shape[1] + X[1]) * c.cell_shape[2] + X[2];
         let mut h = SignHint {
             dim: 3,
             cells: total as u64,
             ..SignHint::default()
         };
-        let inside = |h: &mut SignHint, steps: u32| {
-            h.tokens.push(INSIDE);
-            h.words.extend([1, steps]);
-        };
         for cell in 0..total {
-            if cell != flat {
+            if !tree(&c, cell, &mut h) {
                 inside(&mut h, 3);
-                continue;
-            }
-            h.tokens
-                .extend([SPLIT, crate::format::sign_hint::UNDECIDED]);
-            for _ in 1..8 {
-                inside(&mut h, 5);
             }
         }
         let ix = c.index_hint(&h, total).unwrap();
         (c, h, ix)
+    }
+
+    /// A full tree of `depth` levels of inside leaves (585 tokens at depth 3).
+    fn full_tree(h: &mut SignHint, depth: u32) {
+        if depth == 0 {
+            inside(h, 3);
+            return;
+        }
+        h.tokens.push(SPLIT);
+        for _ in 0..8 {
+            full_tree(h, depth - 1);
+        }
+    }
+
+    #[test]
+    fn a_box_across_the_heading_seam_meets_the_cells_on_both_sides() {
+        // cell (10, 10, 0) split, its lower heading half (child 0) undecided
+        let (c, h, ix) = hint_with(|c, cell, h| {
+            if cell != c.flat([10, 10, 0]) {
+                return false;
+            }
+            h.tokens
+                .extend([SPLIT, crate::format::sign_hint::UNDECIDED]);
+            for _ in 1..8 {
+                inside(h, 5);
+            }
+            true
+        });
+        let all = (&h, &ix);
+        let top = c.cell_shape[2] as f64;
+        // headings about lo + 2 pi (index `top`) are headings about lo: cell 0's lower half
+        assert_eq!(c.cover_steps(&[box_at(&c, [10.25, 10.25, top])], all), None);
+        assert_eq!(c.cover_steps(&[box_at(&c, [10.25, 10.25, 0.0])], all), None);
+        // the last cell's upper part alone, and cell 0's upper half: inside
+        assert_eq!(
+            c.cover_steps(&[box_at(&c, [10.25, 10.25, top - 0.5])], all),
+            Some(3)
+        );
+        assert_eq!(
+            c.cover_steps(&[box_at(&c, [10.25, 10.25, 0.75])], all),
+            Some(5)
+        );
+        // a turn later the same
+        let later = box_at(&c, [10.25, 10.25, 2.0 * top]);
+        assert_eq!(c.cover_steps(&[later], all), None);
+    }
+
+    #[test]
+    fn look_ups_past_the_token_limit_fail() {
+        // cells (10..14, 10..14, 10..14) hold full depth-3 trees: 64 x 585 tokens
+        let (c, h, ix) = hint_with(|c, cell, h| {
+            let s = &c.cell_shape;
+            let j = [cell / (s[1] * s[2]), cell / s[2] % s[1], cell % s[2]];
+            let deep = j.iter().all(|jk| (10..14).contains(jk));
+            if deep {
+                full_tree(h, 3);
+            }
+            deep
+        });
+        let all = (&h, &ix);
+        let mut one = SignHint::default();
+        full_tree(&mut one, 3);
+        let tokens = one.tokens.len();
+        assert_eq!(tokens, 585);
+        assert!(64 * tokens > COVER_TOKENS && 8 * tokens <= COVER_TOKENS);
+        // 2 x 2 x 2 deep cells: within the limit
+        assert_eq!(
+            c.cover_steps(&[box_at(&c, [11.0, 11.0, 11.0])], all),
+            Some(3)
+        );
+        // 4 x 4 x 4 deep cells: over it, though every leaf is inside
+        let wide: [Ival; 3] = std::array::from_fn(|k| {
+            let at = |x: f64| c.lo[k] + c.h[k] * ival::point(x).unwrap();
+            ival::hull(at(10.25), at(13.75))
+        });
+        assert_eq!(c.cover_steps(&[wide], all), None);
+        // the same box over shallow cells passes
+        let shifted: [Ival; 3] = std::array::from_fn(|k| {
+            let at = |x: f64| c.lo[k] + c.h[k] * ival::point(x).unwrap();
+            ival::hull(at(20.25), at(23.75))
+        });
+        assert_eq!(c.cover_steps(&[shifted], all), Some(3));
     }
 
     /// The split cell of [`split_cell_hint`].
@@ -451,7 +560,13 @@ mod tests {
     #[test]
     fn meeting_takes_the_cells_of_closed_intervals() {
         let iv = |a: f64, b: f64| ival::hull(ival::point(a).unwrap(), ival::point(b).unwrap());
-        let js = |t: Ival| meeting(t, 10).iter().map(|c| c.0).collect::<Vec<_>>();
+        let js = |t: Ival| {
+            meeting(t, 10)
+                .unwrap()
+                .iter()
+                .map(|c| c.0)
+                .collect::<Vec<_>>()
+        };
         assert_eq!(js(iv(2.5, 3.5)), vec![2, 3]);
         // an integer end meets the cell below it too
         assert_eq!(js(iv(3.0, 3.5)), vec![2, 3]);
