@@ -387,3 +387,36 @@ fn cell_index(shape: &[usize], flat: usize) -> Vec<usize> {
     }
     idx
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn leaf(token: u8, level: u32, local: [u64; 3]) -> Item {
+        Item {
+            token,
+            level,
+            local: local.to_vec(),
+            record: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn leaf_token_finds_the_leaf_holding_a_place() {
+        // cell 0 split once: child 0 (lower on every axis) undecided, the others inside;
+        // cell 1 one outside leaf
+        let mut split = vec![leaf(SPLIT, 0, [0; 3])];
+        for child in 0..8u64 {
+            let token = if child == 0 { UNDECIDED } else { INSIDE };
+            split.push(leaf(token, 1, [child & 1, child >> 1 & 1, child >> 2 & 1]));
+        }
+        let cells = vec![split, vec![leaf(OUTSIDE, 0, [0; 3])]];
+        assert_eq!(leaf_token(&cells, 0, &[0.25, 0.25, 0.25]), Some(UNDECIDED));
+        assert_eq!(leaf_token(&cells, 0, &[0.75, 0.25, 0.25]), Some(INSIDE));
+        assert_eq!(leaf_token(&cells, 0, &[0.25, 0.25, 0.75]), Some(INSIDE));
+        // the cell's upper faces belong to its upper children
+        assert_eq!(leaf_token(&cells, 0, &[1.0, 1.0, 1.0]), Some(INSIDE));
+        assert_eq!(leaf_token(&cells, 1, &[0.5; 3]), Some(OUTSIDE));
+        assert_eq!(leaf_token(&cells, 2, &[0.5; 3]), None);
+    }
+}

@@ -358,6 +358,43 @@ mod tests {
     }
 
     #[test]
+    fn locate_finds_the_cell_and_wraps_only_the_heading() {
+        let g = Guide {
+            lo: vec![-1.0, -1.0, 0.0],
+            h: vec![0.5, 0.5, std::f64::consts::TAU / 4.0],
+            nodes: vec![5, 5, 4],
+            ..dubins()
+        };
+        // cells 4 x 4 x 4 (the periodic heading: 4 nodes, 4 cells)
+        let (flat, frac) = g.locate(&[-0.75, 0.5, 0.1]).unwrap();
+        assert_eq!(flat, 3 * 4, "x cell 0, y cell 3, heading cell 0");
+        assert!((frac[0] - 0.5).abs() < 1e-12 && frac[1].abs() < 1e-12);
+        // the last node of a clamped axis is in its last cell
+        assert_eq!(g.locate(&[1.0, -1.0, 0.0]).unwrap().0, 3 * 16);
+        // a heading a turn below lo is the same heading
+        let turned = g
+            .locate(&[-0.75, 0.5, 0.1 - std::f64::consts::TAU])
+            .unwrap();
+        assert_eq!(turned.0, flat);
+        assert!((turned.1[2] - frac[2]).abs() < 1e-9);
+        // off a clamped axis: no cell
+        assert!(g.locate(&[1.01, 0.0, 0.0]).is_none());
+        assert!(g.locate(&[0.0, -1.01, 0.0]).is_none());
+    }
+
+    #[test]
+    fn ends_follow_each_constant_reply() {
+        // an Air3D-like game is not needed: with one null reply there is one end
+        let g = dubins();
+        let ends = g.ends(&[0.0, 0.0, 0.0], CONTROL, &[1, 1]).unwrap();
+        assert_eq!(ends.len(), 1);
+        assert!((ends[0][0] - 0.2).abs() < 1e-12 && ends[0][1].abs() < 1e-12);
+        // the disturbance's view: one end per control action
+        assert_eq!(g.ends(&[0.0; 3], 1, &[0]).unwrap().len(), 3);
+        assert!(g.ends(&[0.0; 3], CONTROL, &[3]).is_none());
+    }
+
+    #[test]
     fn the_pre_screen_keeps_what_can_prove_and_drops_what_cannot() {
         let g = dubins();
         let straight = vec![1usize; 30];
