@@ -760,13 +760,22 @@ fn run_prove(
                 c.new
             );
         }
-        for c in &proved.unreached {
+        for u in &proved.unreached {
+            let (c, why) = (&u.change, u.reason());
             let old = c.old.as_deref().unwrap_or("(none)");
             if proved.raised {
-                println!("raised: {} {old} -> {} (the bound its hint proves; its search stopped short of the claim)", c.name, c.new);
-            } else {
                 println!(
-                    "short: {} claimed {old}, but its search stopped at {} (hjrl-verify will refute the claim: raise the search's budget, or use --tighten)",
+                    "raised: {} {old} -> {} (the bound its hint proves; {why})",
+                    c.name, c.new
+                );
+            } else {
+                let fix = if u.looks_false {
+                    "use --tighten or --raise-unreached"
+                } else {
+                    "raise the search's budget, or use --tighten"
+                };
+                println!(
+                    "short: {} claimed {old}, but its search's bound is {} ({why}; hjrl-verify will refute the claim: {fix})",
                     c.name, c.new
                 );
             }

@@ -173,12 +173,14 @@ pub fn run_train(
             &crate::format::limits::Limits::default(),
         )
         .map_err(|e| anyhow::anyhow!("hjrl prove {}: {e}", paths.cert.display()))?;
-        for c in &proved.unreached {
+        for u in &proved.unreached {
+            let c = &u.change;
             raised.push_str(&format!(
-                "\nraised: {} {} -> {} (its search stopped short of the sampled estimate's claim; the bound its hint proves)",
+                "\nraised: {} {} -> {} (the sampled estimate's claim was not reached: {}; the bound its hint proves)",
                 c.name,
                 c.old.as_deref().unwrap_or("(none)"),
-                c.new
+                c.new,
+                u.reason()
             ));
         }
     }

@@ -45,7 +45,7 @@ pub struct Proved {
     pub tightened: Vec<tighten::Change>,
     /// network values: the claims whose searches stopped above them (name, the claim, the
     /// search's bound rounded up); raised to that bound when `raised`
-    pub unreached: Vec<tighten::Change>,
+    pub unreached: Vec<Unreached>,
     pub raised: bool,
     pub seconds: f64,
 }
@@ -255,10 +255,31 @@ pub fn prove(cert_path: &Path, opts: &ProveOptions, limits: &Limits) -> Result<P
     Ok(out)
 }
 
-/// The claims (residual, Lipschitz, HJB) whose box searches stopped with a bound above them:
-/// name, the claim, the search's bound rounded up to a decimal (the checker recomputes that
-/// bound from the hint, so the claim is refuted and the new value is what the hint proves).
-fn unreached(claims: &crate::format::cert_v1::Claims, boxes: &[BoxProved]) -> Vec<tighten::Change> {
+/// A claim whose box search stopped with a bound above it.
+#[derive(Clone, Debug)]
+pub struct Unreached {
+    /// name, the claim, the search's bound rounded up to a decimal (the checker recomputes
+    /// that bound from the hint, so the claim is refuted and the new value is what the hint
+    /// proves)
+    pub change: tighten::Change,
+    /// the search's lower bound (an f64 value at a point of the ROI) is above the claim too:
+    /// the claim looks false, not the search short
+    pub looks_false: bool,
+}
+
+impl Unreached {
+    /// Why the claim was not reached, for the commands' output.
+    pub fn reason(&self) -> &'static str {
+        if self.looks_false {
+            "the search found a point whose value is above the claim: the claim looks false"
+        } else {
+            "its search stopped at its budget or depth short of the claim"
+        }
+    }
+}
+
+/// The claims (residual, Lipschitz, HJB) whose box searches stopped with a bound above them.
+fn unreached(claims: &crate::format::cert_v1::Claims, boxes: &[BoxProved]) -> Vec<Unreached> {
     let mut out = Vec::new();
     for b in boxes.iter().filter(|b| b.sup.is_finite()) {
         let (name, claim) = match b.role {
@@ -269,10 +290,14 @@ fn unreached(claims: &crate::format::cert_v1::Claims, boxes: &[BoxProved]) -> Ve
         let Some(c) = claim else { continue };
         let bound = crate::solve::write_cert::dec_above(b.sup);
         if bound.to_rational() > c.to_rational() {
-            out.push(tighten::Change {
-                name,
-                old: Some(c.to_string()),
-                new: bound.to_string(),
+            let lower = num_rational::BigRational::from_float(b.lower);
+            out.push(Unreached {
+                change: tighten::Change {
+                    name,
+                    old: Some(c.to_string()),
+                    new: bound.to_string(),
+                },
+                looks_false: lower.is_some_and(|l| l > c.to_rational()),
             });
         }
     }
@@ -280,8 +305,8 @@ fn unreached(claims: &crate::format::cert_v1::Claims, boxes: &[BoxProved]) -> Ve
 }
 
 /// Sets each claim of `changes` to its new value.
-fn raise(claims: &mut crate::format::cert_v1::Claims, changes: &[tighten::Change]) {
-    for c in changes {
+fn raise(claims: &mut crate::format::cert_v1::Claims, changes: &[Unreached]) {
+    for c in changes.iter().map(|u| &u.change) {
         let slot = match c.name {
             "bellman_residual" => &mut claims.bellman_residual,
             "lipschitz" => &mut claims.lipschitz,
@@ -516,7 +541,7 @@ mod tests {
             role,
             path: PathBuf::new(),
             sup,
-            lower: 0.0,
+            lower: sup / 2.0,
             leaves: 1,
             second: 0,
             bounded: 1,
@@ -537,8 +562,20 @@ mod tests {
         ];
         let changes = unreached(&claims, &boxes);
         assert_eq!(changes.len(), 1, "{changes:?}");
-        assert_eq!(changes[0].name, "lipschitz");
-        assert_eq!(changes[0].old.as_deref(), Some("1"));
+        assert_eq!(changes[0].change.name, "lipschitz");
+        assert_eq!(changes[0].change.old.as_deref(), Some("1"));
+        // its lower bound (half the bound, 6.25) is above the claim 1: it looks false
+        assert!(changes[0].looks_false);
+        assert!(changes[0].reason().contains("looks false"));
+        // a claim between the lower bound and the bound: the search stopped short
+        let short = crate::format::cert_v1::Claims {
+            lipschitz: Some(Dec::literal("10")),
+            ..Default::default()
+        };
+        let changes_short = unreached(&short, &boxes);
+        assert_eq!(changes_short.len(), 1, "{changes_short:?}");
+        assert!(!changes_short[0].looks_false);
+        assert!(changes_short[0].reason().contains("short"));
         raise(&mut claims, &changes);
         let l = claims.lipschitz.as_ref().unwrap().to_rational();
         assert!(
