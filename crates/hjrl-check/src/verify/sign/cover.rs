@@ -388,8 +388,13 @@ mod tests {
     /// cell `X`, split once: its child 0 (the lower half on every axis) undecided, the other
     /// children inside in 5 steps.
     fn split_cell_hint() -> (Classifier, SignHint, HintIndex) {
+        split_cell_hint_at(X)
+    }
+
+    /// [`split_cell_hint`] with the split cell at `j`.
+    fn split_cell_hint_at(j: [usize; 3]) -> (Classifier, SignHint, HintIndex) {
         hint_with(|c, cell, h| {
-            if cell != c.flat(X) {
+            if cell != c.flat(j) {
                 return false;
             }
             h.tokens
@@ -452,17 +457,7 @@ mod tests {
     #[test]
     fn a_box_across_the_heading_seam_meets_the_cells_on_both_sides() {
         // cell (10, 10, 0) split, its lower heading half (child 0) undecided
-        let (c, h, ix) = hint_with(|c, cell, h| {
-            if cell != c.flat([10, 10, 0]) {
-                return false;
-            }
-            h.tokens
-                .extend([SPLIT, crate::format::sign_hint::UNDECIDED]);
-            for _ in 1..8 {
-                inside(h, 5);
-            }
-            true
-        });
+        let (c, h, ix) = split_cell_hint_at([10, 10, 0]);
         let all = (&h, &ix);
         let top = c.cell_shape[2] as f64;
         // headings about lo + 2 pi (index `top`) are headings about lo: cell 0's lower half
