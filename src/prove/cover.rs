@@ -3,16 +3,19 @@
 //! state the prefix can reach lies in leaves already proved inside
 //! (`Classifier::cover_steps`), the leaf becomes covered (token 4) with n = b + their largest
 //! steps; likewise prefixes of the avoiding player that keep out and land in leaves proved
-//! outside (`Classifier::cover_outside`) make it covered outside (token 5). Passes repeat on the hint they produced (each pass reads the previous pass's hint,
-//! so a pass is deterministic and parallel) until one adds nothing. Every promotion is tested
-//! with the checker's `covered_holds`, so the hint still passes `hjrl-verify`.
+//! outside (`Classifier::cover_outside`) make it covered outside (token 5). Passes repeat on
+//! the hint they produced (each pass reads the previous pass's hint, so a pass is
+//! deterministic and parallel) until one adds nothing. Every promotion is tested with the
+//! checker's own look-ups (`cover_steps`, `cover_outside`) and the step conditions of its
+//! `covered_holds` and `covered_outside_holds`, so the hint still passes `hjrl-verify`; an f64
+//! pre-screen of the piece's center and corners drops most prefixes before that test.
 
 use super::unicycle::Guide;
 use crate::format::sign_hint::{
     SignHint, COVERED, COVERED_OUTSIDE, INSIDE, OUTSIDE, SPLIT, UNDECIDED,
 };
 use crate::verify::interval_model::IntervalModel;
-use crate::verify::ival;
+use crate::verify::ival::{self, Ival};
 use crate::verify::sign::{runs_of, Classifier, HintIndex, UnicyclePiece, Unicycles};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -112,27 +115,45 @@ fn leaf_token(cells: &[Vec<Item>], cell: usize, frac: &[f64; 3]) -> Option<u8> {
     })
 }
 
-/// The f64 pre-screen of a prefix: the piece's center, pushed by `seq` against each constant
-/// action of the other player, ends in leaves of `view` with one of the tokens `want`. A
-/// prefix the interval test can prove passes it up to rounding (its boxes contain these ends,
-/// and a box meeting a leaf of another token fails), so a wrong answer only drops a
-/// candidate.
+/// The f64 pre-screen of a prefix: each of `pts` (the piece's center, then its corners),
+/// pushed by `seq` against each constant action of the other player, ends in leaves of
+/// `view` with one of the tokens `want`. A prefix the interval test can prove passes it up
+/// to rounding (its boxes contain these ends, and a box meeting a leaf of another token
+/// fails), so a wrong answer only drops a candidate.
 fn lands_in(
     guide: &Guide,
     view: &View,
-    mid: &[f64; 3],
+    pts: &[[f64; 3]],
     player: usize,
     seq: &[usize],
     want: [u8; 2],
 ) -> bool {
-    guide.ends(mid, player, seq).is_some_and(|ends| {
-        ends.iter().all(|y| {
-            guide
-                .locate(y)
-                .and_then(|(cell, frac)| leaf_token(view.cells, cell, &frac))
-                .is_some_and(|t| want.contains(&t))
+    pts.iter().all(|p| {
+        guide.ends(p, player, seq).is_some_and(|ends| {
+            ends.iter().all(|y| {
+                guide
+                    .locate(y)
+                    .and_then(|(cell, frac)| leaf_token(view.cells, cell, &frac))
+                    .is_some_and(|t| want.contains(&t))
+            })
         })
     })
+}
+
+/// The piece's center and its 8 corners, pulled in by a thousandth of the half widths (so
+/// that rounding keeps them in the piece): points whose every trajectory the reach boxes hold.
+fn probes(c: &Classifier, center: &[Ival], scale: Ival) -> Vec<[f64; 3]> {
+    let mid: [f64; 3] = std::array::from_fn(|k| ival::mid(center[k]));
+    let half = c.half_widths();
+    let s = ival::mid(scale) * 0.999;
+    let mut out = vec![mid];
+    for corner in 0..8 {
+        out.push(std::array::from_fn(|k| {
+            let sign = if corner >> k & 1 == 1 { 1.0 } else { -1.0 };
+            mid[k] + sign * half[k] * s
+        }));
+    }
+    out
 }
 
 /// The token and record of the first prefix that covers one undecided leaf, if any: the
@@ -148,17 +169,17 @@ fn try_leaf(
     view.tally.leaves.fetch_add(1, Ordering::Relaxed);
     let (center, scale) = c.piece_box(idx, it.level, &it.local);
     let piece = c.unicycle_piece(&center, scale);
-    let mid: [f64; 3] = std::array::from_fn(|k| ival::mid(center[k]));
-    let outside_first = guide.value_at(&mid) >= 0.0;
+    let pts = probes(c, &center, scale);
+    let outside_first = guide.value_at(&pts[0]) >= 0.0;
     let outside_proofs = uni.limits().0 > 0;
     for outside in [outside_first, !outside_first] {
         if outside && !outside_proofs {
             continue;
         }
         let found = if outside {
-            try_outside(c, uni, guide, &piece, &mid, view)
+            try_outside(c, uni, guide, &piece, &pts, view)
         } else {
-            try_inside(c, uni, guide, &piece, &mid, view)
+            try_inside(c, uni, guide, &piece, &pts, view)
         };
         if found.is_some() {
             return found;
@@ -196,12 +217,12 @@ fn try_inside(
     uni: &Unicycles,
     guide: &Guide,
     piece: &UnicyclePiece,
-    mid: &[f64; 3],
+    pts: &[[f64; 3]],
     view: &View,
 ) -> Option<(u8, Vec<u32>)> {
     let (player, _) = uni.witness_player(false);
-    for seq in prefixes(guide, mid, player, true) {
-        if !lands_in(guide, view, mid, player, &seq, [INSIDE, COVERED]) {
+    for seq in prefixes(guide, &pts[0], player, true) {
+        if !lands_in(guide, view, pts, player, &seq, [INSIDE, COVERED]) {
             continue;
         }
         view.tally.kept.fetch_add(1, Ordering::Relaxed);
@@ -230,14 +251,14 @@ fn try_outside(
     uni: &Unicycles,
     guide: &Guide,
     piece: &UnicyclePiece,
-    mid: &[f64; 3],
+    pts: &[[f64; 3]],
     view: &View,
 ) -> Option<(u8, Vec<u32>)> {
     let (player, _) = uni.witness_player(true);
-    for seq in prefixes(guide, mid, player, false) {
+    for seq in prefixes(guide, &pts[0], player, false) {
         if seq.len() > c.step_limits().1
-            || !guide.plausible(mid, player, &seq, true)
-            || !lands_in(guide, view, mid, player, &seq, [OUTSIDE, COVERED_OUTSIDE])
+            || !guide.plausible(&pts[0], player, &seq, true)
+            || !lands_in(guide, view, pts, player, &seq, [OUTSIDE, COVERED_OUTSIDE])
         {
             continue;
         }

@@ -43,8 +43,8 @@ pub struct Proved {
     pub boxes: Vec<BoxProved>,
     /// `--tighten`: the claims set to what the checker proved (name, old value, new value)
     pub tightened: Vec<tighten::Change>,
-    /// network values: the claims whose searches stopped above them (name, the claim, the
-    /// search's bound rounded up); raised to that bound when `raised`
+    /// network values: the claims whose searches stopped above them ([`Unreached`]); raised
+    /// to the searches' bounds when `raised`
     pub unreached: Vec<Unreached>,
     pub raised: bool,
     pub seconds: f64,
@@ -265,15 +265,22 @@ pub struct Unreached {
     /// the search's lower bound (an f64 value at a point of the ROI) is above the claim too:
     /// the claim looks false, not the search short
     pub looks_false: bool,
+    /// why the search stopped
+    pub stop: boxes::Stop,
 }
 
 impl Unreached {
     /// Why the claim was not reached, for the commands' output.
     pub fn reason(&self) -> &'static str {
-        if self.looks_false {
-            "the search found a point whose value is above the claim: the claim looks false"
-        } else {
-            "its search stopped at its budget or depth short of the claim"
+        match (self.looks_false, self.stop) {
+            (true, _) => {
+                "the search found a point whose value is above the claim: the claim looks false"
+            }
+            (false, boxes::Stop::Budget) => "its search spent its budget short of the claim",
+            (false, boxes::Stop::Depth) => "its search reached its depth limit short of the claim",
+            (false, boxes::Stop::Tight) => {
+                "its search's bound, rounded up to a decimal, is just above the claim"
+            }
         }
     }
 }
@@ -298,6 +305,7 @@ fn unreached(claims: &crate::format::cert_v1::Claims, boxes: &[BoxProved]) -> Ve
                     new: bound.to_string(),
                 },
                 looks_false: lower.is_some_and(|l| l > c.to_rational()),
+                stop: b.stop,
             });
         }
     }
@@ -575,7 +583,7 @@ mod tests {
         let changes_short = unreached(&short, &boxes);
         assert_eq!(changes_short.len(), 1, "{changes_short:?}");
         assert!(!changes_short[0].looks_false);
-        assert!(changes_short[0].reason().contains("short"));
+        assert!(changes_short[0].reason().contains("budget"));
         raise(&mut claims, &changes);
         let l = claims.lipschitz.as_ref().unwrap().to_rational();
         assert!(

@@ -153,8 +153,8 @@ impl Classifier {
     /// The largest steps to the target (an inside leaf's witness steps, a covered leaf's n)
     /// among the leaves of `all` whose closed boxes meet one of the closed `boxes` (state
     /// coordinates), when every one of them is proved inside; `None` when one is not, when a
-    /// box leaves the grid on a clamped axis or reaches a heading more than 3 turns from the
-    /// axis' start (a box 2 pi wide or more meets every cell of the axis), when a box meets more
+    /// box leaves the grid on a clamped axis or reaches a heading outside [lo - 3 turns,
+    /// lo + 4 turns) (a box 2 pi wide or more meets every cell of the axis), when a box meets more
     /// than [`COVER_CELLS`] cells or there are more than [`COVER_BOXES`] boxes, or when the
     /// look-ups read more than [`COVER_TOKENS`] tokens or make more than [`COVER_TESTS`]
     /// leaf-box tests (or when there is no box, or a box meets no cell). Every point of a box lies in some leaf that meets it (the leaves of a
