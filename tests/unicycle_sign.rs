@@ -505,3 +505,52 @@ fn air3d_covered_leaves_are_checked_as_given() {
     );
     assert_eq!(verify(&good).0, 0);
 }
+
+/// `hjrl prove --sign --progress` reports each stage of the search on stderr: the open
+/// loop by twentieths of the cells (counts rising to every cell), then one line per cover
+/// pass (the first covers pieces on this grid); the hint it writes verifies.
+#[test]
+fn prove_progress_reports_the_open_loop_and_each_cover_pass() {
+    let dir = tempdir();
+    let problem = dir.path().join("air.json");
+    write_json(&problem, &shrunk("air3d", COVER_NODES));
+    // the coarse grid's value is not negative on every cell proved inside
+    let cert = solve(
+        &problem,
+        dir.path(),
+        "air",
+        &["--max-sign-mismatches", "1000000"],
+    );
+    let o = run(hjrl()
+        .arg("prove")
+        .arg(&cert)
+        .args(["--sign", "--progress"]));
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    let cells: u64 = COVER_NODES[0..2].iter().map(|n| n - 1).product::<u64>() * COVER_NODES[2];
+    let open: Vec<(u64, u64)> = err
+        .lines()
+        .filter_map(|l| l.strip_prefix("sign open loop: "))
+        .map(|l| {
+            let w: Vec<&str> = l.split_whitespace().collect();
+            (w[0].parse().unwrap(), w[2].parse().unwrap())
+        })
+        .collect();
+    assert!(open.len() >= 20, "{err}");
+    assert!(open.windows(2).all(|p| p[0].0 < p[1].0), "{err}");
+    assert_eq!(*open.last().unwrap(), (cells, cells), "{err}");
+    let passes: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("sign cover pass "))
+        .collect();
+    assert!(!passes.is_empty(), "{err}");
+    let covered = |l: &str| -> u64 {
+        let w: Vec<&str> = l.split(", ").collect();
+        w[w.len() - 2].trim_end_matches(" covered").parse().unwrap()
+    };
+    assert!(covered(passes[0]) > 0, "{err}");
+    // the search stops at the first pass that covers nothing more
+    assert_eq!(covered(passes[passes.len() - 1]), 0, "{err}");
+    let v = run(hjrl_verify().arg(&cert));
+    assert_eq!(code(&v), 0, "{}", text(&v));
+}
