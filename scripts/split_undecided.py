@@ -4,8 +4,10 @@ Usage: .venv/bin/python scripts/split_undecided.py HINT.sign.hint OTHER_VALUE.np
 
 Reads an `hjrl/sign-hint/v1` file (proofs-notes/sign_hints.md) of a problem whose grid has
 two clamped axes and a periodic third one (the Air3D and Dubins presets), and an array of
-another solver's value on the same nodes (C order; `scripts/compare_air3d.py` saves
-hj_reachability's as OUT.hj_reachability.npy). Each undecided leaf is classed by the other
+another solver's value on the same nodes or on a refinement of them by an integer factor r
+per axis ((n - 1) r + 1 nodes on a clamped axis, n r on the periodic one, the same r on
+every axis; C order; `scripts/compare_air3d.py` saves hj_reachability's as
+OUT.hj_reachability.npy on the hint's nodes, `scripts/hj_air3d.py` on a refinement). Each undecided leaf is classed by the other
 value's trilinear interpolant at its 8 corners: wholly inside (every corner negative), wholly
 outside (every corner positive) or straddling its zero level; prints each class's area as a
 percentage of the cells. Nothing here is trusted: it is an experiment (about 100 s for a
@@ -18,14 +20,15 @@ import sys
 import numpy as np
 
 
-def interpolant(v):
-    """The trilinear interpolant of `v` in index units (axes 0, 1 clamped, axis 2 periodic)."""
+def interpolant(v, r):
+    """The trilinear interpolant of `v` in the coarse grid's index units (axes 0, 1 clamped,
+    axis 2 periodic; `v` on the coarse nodes refined r times)."""
     nodes = v.shape
 
     def at(p):
         axes = []
         for k in range(3):
-            s = p[k]
+            s = p[k] * r
             if k == 2:
                 s = s % nodes[2]
                 c = min(int(np.floor(s)), nodes[2] - 1)
@@ -54,10 +57,16 @@ def main():
     n, _, count, tokens, _ = struct.unpack("<IIQQQ", data[8:40])
     tok = np.frombuffer(data, dtype=np.uint8, count=tokens, offset=40)
     v = np.load(sys.argv[2])
-    cells = (v.shape[0] - 1, v.shape[1] - 1, v.shape[2])
-    if n != 3 or cells[0] * cells[1] * cells[2] != count:
-        sys.exit(f"the hint has {count} cells of dimension {n}; the value's grid has {cells}")
-    at = interpolant(v)
+    fine = (v.shape[0] - 1, v.shape[1] - 1, v.shape[2])
+    cells, r = None, 1
+    for r in range(1, 9):
+        cells = (fine[0] // r, fine[1] // r, fine[2] // r)
+        if all(c * r == f for c, f in zip(cells, fine)) and cells[0] * cells[1] * cells[2] == count:
+            break
+        cells = None
+    if n != 3 or cells is None:
+        sys.exit(f"the hint has {count} cells of dimension {n}; the value's grid has {fine} cells")
+    at = interpolant(v, r)
     area = {"inside": 0.0, "outside": 0.0, "straddling": 0.0}
     t = 0
     for flat in range(count):
