@@ -22,7 +22,6 @@ not by the tests.
 
 import json
 import sys
-import time
 
 import numpy as np
 
@@ -30,41 +29,15 @@ import numpy as np
 def main():
     problem_path, value_path, out_path = sys.argv[1:4]
     cells_path = sys.argv[4] if len(sys.argv) > 4 else None
-    import jax
-    import jax.numpy as jnp
     import hj_reachability as hj
+    from hj_air3d import hj_air3d
 
-    jax.config.update("jax_enable_x64", True)
     p = json.load(open(problem_path))
-    assert p["system"]["kind"] == "air3d"
     axes = p["grid"]["axes"]
     lo = np.array([float(a["lo"]) for a in axes])
     hi = np.array([float(a["hi"]) for a in axes])
     shape = tuple(int(a["nodes"]) for a in axes)
-    periodic = [a.get("boundary", p["grid"].get("boundary", "clamp")) == "periodic" for a in axes]
-    assert periodic == [False, False, True], "this script handles a periodic heading only"
-    u_max = max(abs(float(x)) for x in p["controls"]["box"]["lo"] + p["controls"]["box"]["hi"])
-    d_max = max(abs(float(x)) for x in p["disturbances"]["box"]["lo"] + p["disturbances"]["box"]["hi"])
-    dyn = hj.systems.Air3d(
-        evader_speed=float(p["system"]["evader_speed"]),
-        pursuer_speed=float(p["system"]["pursuer_speed"]),
-        evader_max_turn_rate=u_max,
-        pursuer_max_turn_rate=d_max,
-    )
-    grid = hj.Grid.from_lattice_parameters_and_boundary_conditions(
-        hj.sets.Box(jnp.array(lo), jnp.array(hi)), shape, periodic_dims=2
-    )
-    r = float(p["cost"]["radius"])
-    values0 = jnp.linalg.norm(grid.states[..., :2], axis=-1) - r
-    settings = hj.SolverSettings.with_accuracy(
-        "very_high", hamiltonian_postprocessor=hj.solver.backwards_reachable_tube
-    )
-    horizon = float(p["horizon"]["finite"])
-    t0 = time.time()
-    v_hj = np.asarray(
-        hj.step(settings, dyn, grid, 0.0, values0, -horizon, progress_bar=False).block_until_ready()
-    )
-    hj_seconds = time.time() - t0
+    v_hj, hj_seconds = hj_air3d(p)
 
     np.save(out_path.replace(".json", "") + ".hj_reachability.npy", v_hj)
     v = np.load(value_path)

@@ -2,12 +2,13 @@
 
 Usage: .venv/bin/python scripts/hj_air3d.py PROBLEM.json R OUT.npy
 
-Runs hj_reachability's bundled `hj.systems.Air3d` (as `scripts/compare_air3d.py` does) with the
-problem's speeds, turn rates, capture radius and horizon, on its box with (n - 1) R + 1 nodes
-on each clamped axis and n R on the periodic heading (the problem's nodes are every R-th
-node), and saves the final value (C order). `scripts/split_undecided.py` reads it to split a
-hint's undecided area by a finer reference (R = 2: 101 x 79 x 100 nodes, about 2 min here).
-Installed into .venv by scripts/bench_air3d.sh, not by the tests; nothing here is trusted.
+Runs hj_reachability's bundled `hj.systems.Air3d` (`hj_air3d`, which `scripts/compare_air3d.py`
+calls with R = 1) with the problem's speeds, turn rates, capture radius and horizon, on its box
+with (n - 1) R + 1 nodes on each clamped axis and n R on the periodic heading (the problem's
+nodes are every R-th node), and saves the final value (C order). `scripts/split_undecided.py`
+reads it to split a hint's undecided area by a finer reference (R = 2: 101 x 79 x 100 nodes,
+about 2 min here). Installed into .venv by scripts/bench_air3d.sh, not by the tests; nothing
+here is trusted.
 """
 
 import json
@@ -17,17 +18,18 @@ import time
 import numpy as np
 
 
-def main():
-    problem_path, r, out_path = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+def hj_air3d(p, r=1):
+    """hj_reachability's final value of the Air3D problem `p` (parsed JSON) on its grid refined
+    r times, and the seconds its solve took."""
     import jax
     import jax.numpy as jnp
     import hj_reachability as hj
 
     jax.config.update("jax_enable_x64", True)
-    p = json.load(open(problem_path))
     assert p["system"]["kind"] == "air3d" and r >= 1
     axes = p["grid"]["axes"]
-    assert [a.get("boundary", "clamp") == "periodic" for a in axes] == [False, False, True]
+    periodic = [a.get("boundary", p["grid"].get("boundary", "clamp")) == "periodic" for a in axes]
+    assert periodic == [False, False, True], "this script handles a periodic heading only"
     lo = np.array([float(a["lo"]) for a in axes])
     hi = np.array([float(a["hi"]) for a in axes])
     n = [int(a["nodes"]) for a in axes]
@@ -50,7 +52,13 @@ def main():
     horizon = float(p["horizon"]["finite"])
     v = hj.step(settings, dyn, grid, 0.0, values0, -horizon, progress_bar=False)
     v = np.asarray(v.block_until_ready())
-    print(f"{shape}: {time.time() - t0:.1f} s")
+    return v, time.time() - t0
+
+
+def main():
+    problem_path, r, out_path = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+    v, seconds = hj_air3d(json.load(open(problem_path)), r)
+    print(f"{v.shape}: {seconds:.1f} s")
     np.save(out_path, v)
 
 

@@ -2,12 +2,12 @@
 
 Usage: .venv/bin/python scripts/split_undecided.py HINT.sign.hint OTHER_VALUE.npy
 
-Reads an `hjrl/sign-hint/v1` file (proofs-notes/sign_hints.md) of a problem whose grid has
-two clamped axes and a periodic third one (the Air3D and Dubins presets), and an array of
-another solver's value on the same nodes or on a refinement of them by an integer factor r
-per axis ((n - 1) r + 1 nodes on a clamped axis, n r on the periodic one, the same r on
-every axis; C order; `scripts/compare_air3d.py` saves hj_reachability's as
-OUT.hj_reachability.npy on the hint's nodes, `scripts/hj_air3d.py` on a refinement). Each undecided leaf is classed by the other
+Reads an `hjrl/sign-hint/v1` file (proofs-notes/sign_hints.md) of a problem whose grid has two
+clamped axes and a periodic third one (the Air3D and Dubins presets), and an array of another
+solver's value on the same nodes or on a refinement of them by an integer factor r per axis
+((n - 1) r + 1 nodes on a clamped axis, n r on the periodic one, the same r on every axis; C order;
+`scripts/compare_air3d.py` saves hj_reachability's as OUT.hj_reachability.npy on the hint's
+nodes, `scripts/hj_air3d.py` on a refinement). Each undecided leaf is classed by the other
 value's trilinear interpolant at its 8 corners: wholly inside (every corner negative), wholly
 outside (every corner positive) or straddling its zero level; prints each class's area as a
 percentage of the cells. Nothing here is trusted: it is an experiment (about 100 s for a
@@ -58,7 +58,7 @@ def main():
     tok = np.frombuffer(data, dtype=np.uint8, count=tokens, offset=40)
     v = np.load(sys.argv[2])
     fine = (v.shape[0] - 1, v.shape[1] - 1, v.shape[2])
-    cells, r = None, 1
+    cells = None
     for r in range(1, 9):
         cells = (fine[0] // r, fine[1] // r, fine[2] // r)
         if all(c * r == f for c, f in zip(cells, fine)) and cells[0] * cells[1] * cells[2] == count:
